@@ -1,0 +1,121 @@
+r"""Link laws: the force and its derivatives for one 3-vector measure per link.
+
+Every law here is written as an energy of one 3-vector Delta that depends on the two linked
+bodies; the solver provides Delta and its Jacobian, the law returns
+
+* ``g = dU/dDelta``        spring force on Delta [N] (or [N m] for angular laws), shape (n, 3);
+* ``H = d2U/dDelta2``      its stiffness [N/m], shape (n, 3, 3), kept symmetric positive
+  semi-definite so that the implicit solver's matrix stays SPD (the force itself is exact);
+* ``D``                    damping on dDelta/dt [N s/m], shape (n, 3, 3).
+
+The generalized force on the bodies is ``-J^T (g + D dDelta/dt)``. The equations, with the
+Unity/PhysX behaviour they reproduce, are in docs/link-laws.md.
+
+Laws
+----
+distance
+    Delta = x_a - x_b, L = |Delta|: U = k/2 (L - L0)^2; damping c along the link.
+anchor (Unity SpringJoint as the original sets it up; PhysX 4 distance joint)
+    Delta = x_a - (x_b + R_b r0): A's centre against a point fixed to B at their initial offset
+    r0, so the point turns with B. Zero rest length with a dead zone: with
+    upper = max_distance + tolerance and lower = min_distance - tolerance,
+    e = L - upper (L > upper), e = L - lower (L < lower), else 0; |g| = k e along Delta,
+    damping c along Delta even inside the dead zone.
+configurable (Unity ConfigurableJoint as the original sets it up; PhysX D6 joint)
+    Same Delta; linear drive g = k Delta, D = c I (no dead zone), plus a soft spherical limit:
+    beyond L > limit a spring k_lim (L - limit) and damper c_lim along Delta.
+angular drive (the ConfigurableJoint's angular X and YZ drives)
+    phi = log(R_a R_b^T), the relative rotation vector from the initial (identity) relative
+    orientation: g = k_r phi, D = c_r I. PhysX drives twist and swing separately with
+    the same k_r; for small angles that equals an isotropic drive on phi.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+EPS_LENGTH = 1e-12  # [m] below this a link has no direction
+
+
+class LinkLaw(enum.IntEnum):
+    """Closed set of link laws."""
+
+    DISTANCE = 0
+    ANCHOR = 1
+    CONFIGURABLE = 2
+
+    @classmethod
+    def parse(cls, name: str) -> "LinkLaw":
+        return cls[name.upper()]
+
+
+def _direction(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    length = np.linalg.norm(delta, axis=1)
+    has_dir = length > EPS_LENGTH
+    unit = np.where(has_dir[:, None], delta / np.maximum(length, EPS_LENGTH)[:, None], 0.0)
+    return length, unit, has_dir
+
+
+def _radial_spring(unit, length, k, e, rest_like):
+    """Force and SPD stiffness of |g| = k e along unit, where e = length - rest_like."""
+    g = (k * e)[:, None] * unit
+    nn = unit[:, :, None] * unit[:, None, :]
+    eye = np.eye(3)[None]
+    # Transverse term k*e/L: the exact Hessian; negative in compression, dropped there.
+    trans = np.clip(k * e / np.maximum(length, EPS_LENGTH), 0.0, None)
+    H = k[:, None, None] * nn + trans[:, None, None] * (eye - nn)
+    H = np.where((e != 0.0)[:, None, None], H, 0.0)
+    return g, H
+
+
+def _damper(damping, unit, axis):
+    """Damper c along `axis` (default: the current direction of Delta)."""
+    u = unit if axis is None else axis
+    return damping[:, None, None] * u[:, :, None] * u[:, None, :]
+
+
+def distance_law(delta, stiffness, damping, rest_length, axis=None):
+    """(Delta, k, c, L0) -> g, H, D for a classical rest-length spring-damper.
+
+    `axis`, (n, 3) unit vectors or zeros, fixes the damper's direction; the native solver
+    passes the direction at the start of the step so that the damping is linear in the
+    new velocities (a zero-length link's direction is undefined at rest).
+    """
+    length, unit, has_dir = _direction(delta)
+    e = np.where(has_dir, length - rest_length, 0.0)
+    g, H = _radial_spring(unit, length, stiffness, e, rest_length)
+    D = _damper(damping, unit, axis)
+    return g, H, D
+
+
+def anchor_law(delta, stiffness, damping, tolerance, min_distance, max_distance, axis=None):
+    """(Delta, k, c, tolerance, min, max) -> g, H, D for the Unity SpringJoint (zero-length, dead zone)."""
+    length, unit, has_dir = _direction(delta)
+    upper = max_distance + tolerance
+    lower = min_distance - tolerance
+    e = np.where(length > upper, length - upper, np.where(length < lower, length - lower, 0.0))
+    e = np.where(has_dir, e, 0.0)
+    g, H = _radial_spring(unit, length, stiffness, e, upper)
+    return g, H, _damper(damping, unit, axis)
+
+
+def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None):
+    """(Delta, k, c, limit, k_lim, c_lim) -> g, H, D for the Unity ConfigurableJoint's linear part."""
+    length, unit, _ = _direction(delta)
+    eye = np.eye(3)[None]
+    g = stiffness[:, None] * delta
+    H = stiffness[:, None, None] * eye
+    D = damping[:, None, None] * np.broadcast_to(eye, (delta.shape[0], 3, 3))
+    over = length > limit
+    e = np.where(over, length - limit, 0.0)
+    g_lim, H_lim = _radial_spring(unit, length, limit_stiffness, e, limit)
+    D = D + _damper(np.where(over, limit_damping, 0.0), unit, axis)
+    return g + g_lim, H + H_lim, D
+
+
+def angular_drive_law(phi, stiffness, damping):
+    """(relative rotation vector [rad], k_r [N m/rad], c_r [N m s/rad]) -> g [N m], H, D."""
+    eye = np.broadcast_to(np.eye(3), (phi.shape[0], 3, 3))
+    return stiffness[:, None] * phi, stiffness[:, None, None] * eye, damping[:, None, None] * eye

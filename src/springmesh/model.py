@@ -1,0 +1,424 @@
+"""Model: the frozen arrays a solver reads, built from a Scene (topology + link laws + bodies).
+
+Nodes and links are structure-of-arrays; nothing here changes during a run. What changes
+(positions, velocities, rotations) lives in a `State` (see `state.py`).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import rotations as rot
+from .errors import SceneError
+from .links import LinkLaw
+from .scene import BodySpec, Scene
+from .topology import LinkKind, Topology, beehive, beehive_cells_for_extent, grid, stack
+
+
+class Shape(enum.IntEnum):
+    BOX = 0
+    SPHERE = 1
+    PLANE = 2
+
+
+class Motion(enum.IntEnum):
+    DYNAMIC = 0
+    KINEMATIC = 1
+    STATIC = 2
+
+
+@dataclass(frozen=True)
+class BodyPath:
+    """Scripted pose of a kinematic body: waypoints, linearly interpolated, held after the last."""
+
+    times: np.ndarray
+    """Waypoint times [s], shape (P,)."""
+    positions: np.ndarray
+    """Centre positions [m], shape (P, 3)."""
+    euler: np.ndarray
+    """Euler angles about x, y, z [deg], shape (P, 3)."""
+
+    def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(time [s]) -> (position [m] (3,), quaternion (4,))."""
+        p = np.array([np.interp(t, self.times, self.positions[:, k]) for k in range(3)])
+        e = np.array([np.interp(t, self.times, self.euler[:, k]) for k in range(3)])
+        return p, rot.from_euler_xyz(e)[0]
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything constant about a simulation, as arrays. Units SI; shapes given per field."""
+
+    topology: Topology
+    scene: Scene
+    # --- nodes ---
+    node_position: np.ndarray
+    """Initial node positions [m], (node_count, 3)."""
+    node_mass: np.ndarray
+    """[kg], (node_count,)."""
+    node_inertia: np.ndarray
+    """Moment of inertia of the node's solid sphere, 2/5 m r^2 [kg m^2], (node_count,)."""
+    node_radius: np.ndarray
+    """Sphere collider radius [m], 0 = no collider, (node_count,)."""
+    node_lock: np.ndarray
+    """Locked DOFs: translation x, y, z then rotation x, y, z, (node_count, 6) bool."""
+    node_gravity: np.ndarray
+    """Whether gravity acts on the node, (node_count,) bool."""
+    node_drag: np.ndarray
+    """Linear drag [1/s], (node_count,)."""
+    node_angular_drag: np.ndarray
+    """Angular drag [1/s], (node_count,)."""
+    node_friction_static: np.ndarray
+    node_friction_dynamic: np.ndarray
+    node_restitution: np.ndarray
+    node_force: np.ndarray
+    """Constant external force [N], (node_count, 3)."""
+    # --- links ---
+    link_ends: np.ndarray
+    """(a, b) node indices, (link_count, 2); a owns the joint, b is its connected body."""
+    link_kind: np.ndarray
+    """`LinkKind`, (link_count,)."""
+    link_law: np.ndarray
+    """`LinkLaw`, (link_count,)."""
+    link_stiffness: np.ndarray
+    """Spring constant k, per-kind factors applied [N/m], (link_count,)."""
+    link_damping: np.ndarray
+    """Damper c [N s/m], (link_count,)."""
+    link_rest_offset: np.ndarray
+    """x_a - x_b at creation, in b's body frame [m], (link_count, 3)."""
+    link_rest_length: np.ndarray
+    """|x_a - x_b| at creation [m], (link_count,)."""
+    link_tolerance: np.ndarray
+    """anchor: dead zone [m], (link_count,)."""
+    link_min_distance: np.ndarray
+    link_max_distance: np.ndarray
+    link_limit: np.ndarray
+    """configurable: soft spherical limit radius [m], (link_count,)."""
+    link_limit_stiffness: np.ndarray
+    """[N/m], (link_count,)."""
+    link_limit_damping: np.ndarray
+    """[N s/m], (link_count,)."""
+    link_angular_stiffness: np.ndarray
+    """configurable: angular drive [N m/rad], (link_count,)."""
+    link_angular_damping: np.ndarray
+    """[N m s/rad], (link_count,)."""
+    # --- rigid bodies (loads, planes, jaws) ---
+    body_name: tuple[str, ...]
+    body_shape: np.ndarray
+    """`Shape`, (body_count,)."""
+    body_motion: np.ndarray
+    """`Motion`, (body_count,)."""
+    body_half_extents: np.ndarray
+    """box: half edges; sphere: radius in column 0 [m], (body_count, 3)."""
+    body_normal: np.ndarray
+    """plane: unit normal, (body_count, 3)."""
+    body_mass: np.ndarray
+    """[kg], inf for kinematic and static bodies, (body_count,)."""
+    body_inertia: np.ndarray
+    """Principal moments in the body frame [kg m^2], (body_count, 3)."""
+    body_position: np.ndarray
+    """Initial centre [m], (body_count, 3)."""
+    body_rotation: np.ndarray
+    """Initial orientation quaternion (w, x, y, z), (body_count, 4)."""
+    body_velocity: np.ndarray
+    """Initial (dynamic) or constant (kinematic, no path) velocity [m/s], (body_count, 3)."""
+    body_lock: np.ndarray
+    """Locked DOFs as for nodes, (body_count, 6) bool."""
+    body_gravity: np.ndarray
+    body_friction_static: np.ndarray
+    body_friction_dynamic: np.ndarray
+    body_restitution: np.ndarray
+    body_drag: np.ndarray
+    body_angular_drag: np.ndarray
+    body_path: tuple[BodyPath | None, ...]
+    # --- settings ---
+    dt: float
+    """Time step [s]."""
+    duration: float
+    """Longest simulated time [s]."""
+    gravity: np.ndarray
+    """[m/s^2], (3,)."""
+    contact_stiffness: float
+    """Penalty stiffness [N/m]."""
+    reference_force: float
+    """Scale of the forces in the scene [N]: load weights and applied forces."""
+    settle_speed: float
+    """[m/s]"""
+    settle_force: float
+    """[N]"""
+    load_index: int
+    """Body whose weight defines K_eq, -1 if none."""
+
+    @property
+    def node_count(self) -> int:
+        return int(self.node_position.shape[0])
+
+    @property
+    def link_count(self) -> int:
+        return int(self.link_ends.shape[0])
+
+    @property
+    def body_count(self) -> int:
+        return len(self.body_name)
+
+    @property
+    def node_frozen(self) -> np.ndarray:
+        """Nodes whose position is fully locked (the paper's frozen perimeter), (node_count,) bool."""
+        return self.node_lock[:, :3].all(axis=1)
+
+    def body_index(self, name: str) -> int:
+        return self.body_name.index(name)
+
+
+def _topology(scene: Scene) -> Topology:
+    m = scene.mesh
+    if m.cells is not None:
+        cells = m.cells
+    elif m.topology == "grid":
+        cells = (max(1, round(m.size[0] / m.spacing)), max(1, round(m.size[1] / m.spacing)))
+    else:
+        cells = beehive_cells_for_extent(m.size[0], m.size[1], m.spacing)
+    if m.topology == "grid":
+        base = grid(*cells, m.spacing, connectivity=m.connectivity, origin=m.origin)
+    else:
+        base = beehive(*cells, m.spacing, origin=m.origin)
+    gap = m.layer_gap if m.layer_gap is not None else m.spacing
+    return stack(base, m.layers, gap, links=m.layer_links) if m.layers > 1 else base
+
+
+def _select(topo: Topology, select: str, indices: list[int], field: str) -> np.ndarray:
+    n = topo.node_count
+    if select == "perimeter":
+        return topo.perimeter.copy()
+    if select == "interior":
+        return ~topo.perimeter
+    if select == "top-layer":
+        return topo.layer == 0
+    if select == "bottom-layer":
+        return topo.layer == topo.layer_count - 1
+    if select == "all":
+        return np.ones(n, dtype=bool)
+    bad = [i for i in indices if i >= n]
+    if bad:
+        raise SceneError(f"field `{field}.indices`: node indices {bad} out of range; the mesh has {n} nodes (0..{n - 1})")
+    mask = np.zeros(n, dtype=bool)
+    mask[indices] = True
+    return mask
+
+
+def _body_bottom_extent(b: BodySpec, q: np.ndarray) -> float:
+    """How far the body reaches below its centre along y [m]."""
+    if b.shape == "sphere":
+        return float(b.radius)
+    R = rot.matrices(q[None])[0]
+    half = np.asarray(b.size) / 2
+    return float(np.sum(np.abs(R[1]) * half))
+
+
+def build(scene: Scene) -> Model:
+    """(validated Scene) -> Model of frozen arrays."""
+    topo = _topology(scene)
+    n = topo.node_count
+    ns = scene.mesh.nodes
+    spacing = topo.spacing
+
+    radius = np.full(n, ns.radius if ns.radius is not None else spacing)
+    if ns.colliders == "top-layer":
+        radius[topo.layer != 0] = 0.0
+    mass = np.full(n, ns.mass)
+    # Unity's automatic inertia from the sphere collider; nodes without one use the half spacing.
+    r_inertia = np.where(radius > 0, radius, spacing / 2)
+    inertia = 0.4 * mass * r_inertia**2
+
+    lock = np.zeros((n, 6), dtype=bool)
+    for k, f in enumerate(scene.freeze):
+        sel = _select(topo, f.select, f.indices, f"freeze.{k}")
+        if f.lock in ("position", "all"):
+            lock[sel, :3] = True
+        if f.lock in ("rotation", "all"):
+            lock[sel, 3:] = True
+    if ns.kind == "point":
+        lock[:, 3:] = True
+
+    force = np.zeros((n, 3))
+    for k, f in enumerate(scene.forces):
+        force[_select(topo, f.select, f.indices, f"forces.{k}")] += f.force
+
+    # --- links ---
+    ls = scene.links
+    e = topo.edge_count
+    kind = topo.edge_kind
+    a, b = topo.edges.T
+    offset = topo.vertices[a] - topo.vertices[b]
+    length = np.linalg.norm(offset, axis=1)
+    k_v = ls.vertical_stiffness if ls.vertical_stiffness is not None else ls.stiffness
+    c_v = ls.vertical_damping if ls.vertical_damping is not None else ls.damping
+    interface = topo.layer[a]  # 0 for links from the top layer down
+    stiff = np.full(e, ls.stiffness)
+    damp = np.full(e, ls.damping)
+    diag = kind == LinkKind.DIAGONAL
+    stiff[diag] *= ls.diagonal_factor
+    damp[diag] *= ls.diagonal_factor
+    inter = (kind == LinkKind.VERTICAL) | (kind == LinkKind.BRACE)
+    stiff[inter] = k_v + interface[inter] * ls.vertical_stiffness_increment
+    damp[inter] = c_v + interface[inter] * ls.vertical_damping_increment
+    brace = kind == LinkKind.BRACE
+    if np.any(brace):
+        h = length[brace] / topo.layer_gap if ls.brace_factor == "length-over-gap" else ls.brace_factor
+        stiff[brace] *= h
+        damp[brace] *= h
+    law = np.full(e, LinkLaw.parse(ls.law), dtype=np.int8)
+    r_link = np.where(radius[a] > 0, radius[a], spacing)
+    ang_k = stiff * r_link**2 if ls.angular_stiffness is None else np.full(e, ls.angular_stiffness)
+    ang_c = damp * r_link**2 if ls.angular_damping is None else np.full(e, ls.angular_damping)
+    limit = np.full(e, ls.limit if ls.limit is not None else spacing)
+
+    # --- bodies ---
+    bodies = scene.bodies
+    nb = len(bodies)
+    shape = np.array([Shape[b_.shape.upper()] for b_ in bodies], dtype=np.int8)
+    motion = np.array([Motion[b_.motion.upper()] for b_ in bodies], dtype=np.int8)
+    half = np.zeros((nb, 3))
+    normal = np.tile([0.0, 1.0, 0.0], (nb, 1))
+    bmass = np.full(nb, np.inf)
+    binertia = np.full((nb, 3), np.inf)
+    bpos = np.zeros((nb, 3))
+    bquat = rot.identity(nb)
+    block = np.zeros((nb, 6), dtype=bool)
+    paths: list[BodyPath | None] = []
+    top_of_mesh = float(np.max(topo.vertices[:, 1] + radius))
+    for i, bs in enumerate(bodies):
+        bquat[i] = rot.from_euler_xyz(np.array(bs.rotation))[0]
+        bpos[i] = bs.position
+        if bs.shape == "box":
+            half[i] = np.asarray(bs.size) / 2
+        elif bs.shape == "sphere":
+            half[i] = bs.radius
+        else:
+            nrm = np.asarray(bs.normal, dtype=float)
+            normal[i] = nrm / np.linalg.norm(nrm)
+        if bs.place_on_mesh:
+            bpos[i, 1] = top_of_mesh + bs.gap + _body_bottom_extent(bs, bquat[i])
+        if bs.motion == "dynamic":
+            m_ = float(bs.mass)
+            bmass[i] = m_
+            if bs.shape == "box":
+                sx, sy, sz = bs.size
+                binertia[i] = m_ / 12 * np.array([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2])
+            else:
+                binertia[i] = 0.4 * m_ * bs.radius**2
+            block[i, :3] = bs.lock_position
+            block[i, 3:] = bs.lock_rotation
+        else:
+            block[i] = True
+        if bs.path:
+            paths.append(
+                BodyPath(
+                    times=np.array([w.t for w in bs.path]),
+                    positions=np.array([w.position for w in bs.path]),
+                    euler=np.array([w.rotation for w in bs.path]),
+                )
+            )
+            bpos[i], bquat[i] = paths[-1].pose(0.0)
+        else:
+            paths.append(None)
+
+    g = np.asarray(scene.simulation.gravity, dtype=float)
+    gmag = float(np.linalg.norm(g))
+    weights = [bmass[i] * gmag for i, bs in enumerate(bodies) if bs.motion == "dynamic" and bs.gravity]
+    applied = float(np.linalg.norm(force, axis=1).sum())
+    mesh_weight = float(mass.sum() * gmag) if ns.gravity else 0.0
+    reference = sum(weights) + applied + mesh_weight
+    if reference == 0.0:
+        reference = float(stiff.max() * spacing) if e else 1.0
+    r_min = float(radius[radius > 0].min()) if np.any(radius > 0) else spacing
+    biggest = max(weights + [applied, mesh_weight / max(n, 1), 1e-300])
+    if scene.contact.stiffness is not None:
+        k_contact = float(scene.contact.stiffness)
+    else:
+        # 0.1% of the node radius under the whole heaviest load on one node; never softer than 100 links.
+        k_contact = max(biggest / (1e-3 * r_min), 100.0 * float(stiff.max() if e else 1.0))
+
+    if scene.metrics.load is not None:
+        load_index = [b_.name for b_ in bodies].index(scene.metrics.load)
+    else:
+        dyn = [i for i, b_ in enumerate(bodies) if b_.motion == "dynamic"]
+        load_index = dyn[0] if dyn else -1
+
+    settle = scene.simulation.settle
+    return Model(
+        topology=topo,
+        scene=scene,
+        node_position=topo.vertices.copy(),
+        node_mass=mass,
+        node_inertia=inertia,
+        node_radius=radius,
+        node_lock=lock,
+        node_gravity=np.full(n, ns.gravity),
+        node_drag=np.full(n, ns.drag),
+        node_angular_drag=np.full(n, ns.angular_drag),
+        node_friction_static=np.full(n, ns.friction_static),
+        node_friction_dynamic=np.full(n, ns.friction_dynamic),
+        node_restitution=np.full(n, ns.restitution),
+        node_force=force,
+        link_ends=topo.edges.copy(),
+        link_kind=kind.copy(),
+        link_law=law,
+        link_stiffness=stiff,
+        link_damping=damp,
+        link_rest_offset=offset,
+        link_rest_length=length,
+        link_tolerance=np.full(e, ls.tolerance),
+        link_min_distance=np.full(e, ls.min_distance),
+        link_max_distance=np.full(e, ls.max_distance),
+        link_limit=limit,
+        link_limit_stiffness=stiff * ls.limit_stiffness_factor,
+        link_limit_damping=damp * ls.limit_damping_factor,
+        link_angular_stiffness=ang_k,
+        link_angular_damping=ang_c,
+        body_name=tuple(b_.name for b_ in bodies),
+        body_shape=shape,
+        body_motion=motion,
+        body_half_extents=half,
+        body_normal=normal,
+        body_mass=bmass,
+        body_inertia=binertia,
+        body_position=bpos,
+        body_rotation=bquat,
+        body_velocity=np.array([b_.velocity for b_ in bodies], dtype=float).reshape(nb, 3),
+        body_lock=block,
+        body_gravity=np.array([b_.gravity for b_ in bodies], dtype=bool),
+        body_friction_static=np.array([b_.friction_static for b_ in bodies], dtype=float),
+        body_friction_dynamic=np.array([b_.friction_dynamic for b_ in bodies], dtype=float),
+        body_restitution=np.array([b_.restitution for b_ in bodies], dtype=float),
+        body_drag=np.array([b_.drag for b_ in bodies], dtype=float),
+        body_angular_drag=np.array([b_.angular_drag for b_ in bodies], dtype=float),
+        body_path=tuple(paths),
+        dt=float(scene.simulation.dt),
+        duration=float(scene.simulation.duration),
+        gravity=g,
+        contact_stiffness=k_contact,
+        reference_force=float(reference),
+        settle_speed=float(settle.speed),
+        settle_force=float(settle.force) if settle.force is not None else 1e-4 * float(reference),
+        load_index=int(load_index),
+    )
+
+
+def combine(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
+    """Unity's PhysicMaterial combine rules for friction and bounciness."""
+    if mode == "average":
+        return 0.5 * (a + b)
+    if mode == "minimum":
+        return np.minimum(a, b)
+    if mode == "multiply":
+        return a * b
+    if mode == "maximum":
+        return np.maximum(a, b)
+    raise ValueError(mode)
+
+
+__all__ = ["Model", "BodyPath", "Shape", "Motion", "build", "combine"]

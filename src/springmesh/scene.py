@@ -1,0 +1,365 @@
+"""The TOML scene format: every field with its unit, validated, unknown keys rejected.
+
+A scene is a plain, frozen description (`Scene`); `springmesh.build(scene)` turns it into
+arrays. Load one with `load_scene(path_or_preset_name)`; the presets ship in
+`springmesh/presets/*.toml` and `list_presets()` names them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import SceneError
+
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+Vec3 = tuple[float, float, float]
+Bool3 = tuple[bool, bool, bool]
+Combine = Literal["average", "minimum", "multiply", "maximum"]
+Selector = Literal["perimeter", "interior", "top-layer", "bottom-layer", "all", "indices"]
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SettleSpec(_Spec):
+    """When a run counts as at rest: every condition must hold for `hold` seconds."""
+
+    speed: PositiveFloat = 1e-4
+    """Largest node or body speed allowed at rest [m/s]."""
+    force: PositiveFloat | None = None
+    """Largest residual (unbalanced static) force on any node or body at rest [N];
+    default 1e-4 x the scene's reference force (total load weight and applied forces)."""
+    hold: NonNegFloat = 0.5
+    """How long both conditions must hold without a break [s]."""
+
+
+class SimulationSpec(_Spec):
+    dt: PositiveFloat = 0.01
+    """Fixed time step [s]; the original's Unity project uses 0.01."""
+    duration: PositiveFloat = 30.0
+    """Longest simulated time [s]; a run stops earlier once settled if `stop_when_settled`."""
+    gravity: Vec3 = (0.0, -9.81, 0.0)
+    """Gravitational acceleration [m/s^2], y up."""
+    stop_when_settled: bool = True
+    settle: SettleSpec = SettleSpec()
+
+    @model_validator(mode="after")
+    def _dt_fits(self):
+        if self.dt > 0.1:
+            raise ValueError(
+                f"dt = {self.dt} s is larger than 0.1 s: contacts are detected once per step, so "
+                "loads tunnel through the sheet; use dt <= 0.01 (the original's value)"
+            )
+        if self.dt > self.duration:
+            raise ValueError(f"dt = {self.dt} s is longer than duration = {self.duration} s")
+        return self
+
+
+class NodeSpec(_Spec):
+    kind: Literal["point", "rigid"] = "point"
+    """point: 3 DOF; rigid: 6 DOF with solid-sphere inertia (needed by turning anchors and CJ drives)."""
+    mass: PositiveFloat = 0.01
+    """Mass of each node [kg]."""
+    radius: NonNegFloat | None = None
+    """Sphere collider radius [m]; default: the spacing (the original's 1_1 script forces it); 0 = no collider."""
+    colliders: Literal["all", "top-layer"] = "all"
+    """Which layers' nodes carry colliders (the original's V1 had the top layer only)."""
+    gravity: bool = False
+    """Whether gravity acts on the mesh (off in the original's protocol scenes)."""
+    drag: NonNegFloat = 0.0
+    """Linear drag [1/s]: force -m*drag*v, as Unity's Rigidbody.drag."""
+    angular_drag: NonNegFloat = 0.05
+    """Angular drag [1/s]: torque -I*angular_drag*w (Unity's default 0.05)."""
+    friction_static: NonNegFloat = 0.3
+    friction_dynamic: NonNegFloat = 0.4
+    restitution: Fraction = 0.1
+    """Bounciness (0..1), combined with the other body's by `contact.restitution_combine`."""
+
+
+class MeshSpec(_Spec):
+    topology: Literal["grid", "beehive"] = "grid"
+    cells: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]] | None = None
+    """(x_cells, z_cells) of the lattice; give this or `size`."""
+    size: tuple[PositiveFloat, PositiveFloat] | None = None
+    """Physical extent (x, z) [m]: the cell counts are chosen to cover it at `spacing`."""
+    spacing: PositiveFloat = 1.0
+    """Distance between neighbouring nodes along a lattice row [m] (Unity's MeshScale)."""
+    origin: Vec3 = (0.0, 0.0, 0.0)
+    """Position of node 0 [m]."""
+    connectivity: Literal[4, 8] = 8
+    """Grid only: 4 axial links per node, or 8 with both diagonals."""
+    layers: Annotated[int, Field(ge=1)] = 1
+    layer_gap: PositiveFloat | None = None
+    """Vertical distance between layers [m]; default: the spacing."""
+    layer_links: Literal["vertical", "x-brace"] = "vertical"
+    nodes: NodeSpec = NodeSpec()
+
+    @model_validator(mode="after")
+    def _one_size(self):
+        if (self.cells is None) == (self.size is None):
+            raise ValueError("give exactly one of `cells` (e.g. [20, 20]) or `size` [m] (e.g. [20.0, 20.0])")
+        if self.topology == "beehive" and self.cells is not None and self.cells[1] < 2:
+            raise ValueError("a beehive needs at least 2 cells along z")
+        return self
+
+
+class LinkSpec(_Spec):
+    law: Literal["distance", "anchor", "configurable"] = "anchor"
+    """distance: rest-length spring; anchor: Unity SpringJoint; configurable: Unity ConfigurableJoint."""
+    stiffness: PositiveFloat = 10.0
+    """Spring constant k of in-layer axial links [N/m]."""
+    damping: NonNegFloat = 1.0
+    """Damper c of in-layer axial links [N s/m]."""
+    diagonal_factor: PositiveFloat = 1.0
+    """k and c multiplier of diagonal links; the original uses sqrt(2) = 1.41421356."""
+    tolerance: NonNegFloat = 0.025
+    """anchor: dead zone of the spring [m] (0.025 hard-coded in the original)."""
+    min_distance: NonNegFloat = 0.0
+    """anchor: lower end of the free range between the anchor points [m]."""
+    max_distance: NonNegFloat = 0.0
+    """anchor: upper end of the free range between the anchor points [m]."""
+    limit: PositiveFloat | None = None
+    """configurable: radius of the soft spherical linear limit [m]; default: the spacing (1_3)."""
+    limit_stiffness_factor: NonNegFloat = 10.0
+    limit_damping_factor: NonNegFloat = 10.0
+    angular_stiffness: NonNegFloat | None = None
+    """configurable: angular drive [N m/rad]; default k*r^2 with r the node radius, as the original."""
+    angular_damping: NonNegFloat | None = None
+    """configurable: angular drive damper [N m s/rad]; default c*r^2."""
+    vertical_stiffness: PositiveFloat | None = None
+    """Layers: k of vertical links [N/m]; default: `stiffness`."""
+    vertical_damping: NonNegFloat | None = None
+    vertical_stiffness_increment: NonNegFloat = 0.0
+    """Layers: k added per interface below the first [N/m] (the original's springIncrementation)."""
+    vertical_damping_increment: NonNegFloat = 0.0
+    brace_factor: PositiveFloat | Literal["length-over-gap"] = "length-over-gap"
+    """Layers: multiplier of brace links' vertical k and c; the original uses length / layer gap."""
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.min_distance > self.max_distance:
+            raise ValueError(
+                f"min_distance = {self.min_distance} m exceeds max_distance = {self.max_distance} m"
+            )
+        return self
+
+
+class FreezeSpec(_Spec):
+    """Lock nodes, like Unity's RigidbodyConstraints (entries add up)."""
+
+    select: Selector
+    indices: list[Annotated[int, Field(ge=0)]] = []
+    lock: Literal["position", "rotation", "all"]
+
+
+class Waypoint(_Spec):
+    t: NonNegFloat
+    """Time [s]."""
+    position: Vec3
+    """Body centre [m]."""
+    rotation: Vec3 = (0.0, 0.0, 0.0)
+    """Euler angles about x, y, z [deg]."""
+
+
+class BodySpec(_Spec):
+    name: str
+    shape: Literal["box", "sphere", "plane"]
+    motion: Literal["dynamic", "kinematic", "static"] = "dynamic"
+    size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = None
+    """box: edge lengths (x, y, z) [m]."""
+    radius: PositiveFloat | None = None
+    """sphere: radius [m]."""
+    normal: Vec3 = (0.0, 1.0, 0.0)
+    """plane: outward normal; the plane passes through `position`."""
+    mass: PositiveFloat | None = None
+    """dynamic: mass [kg]."""
+    position: Vec3 = (0.0, 0.0, 0.0)
+    """Centre [m]; with `place_on_mesh`, y is computed."""
+    rotation: Vec3 = (0.0, 0.0, 0.0)
+    """Euler angles about x, y, z [deg]."""
+    place_on_mesh: bool = False
+    """Put the body's bottom `gap` above the highest node sphere top, released from rest."""
+    gap: NonNegFloat = 0.005
+    """Clearance used by `place_on_mesh` [m]."""
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    """Initial velocity [m/s]; for a kinematic body without a path, its constant velocity."""
+    gravity: bool = True
+    lock_position: Bool3 = (False, False, False)
+    """Freeze motion along world x, y, z (the original's cube: [true, false, true])."""
+    lock_rotation: Bool3 = (False, False, False)
+    friction_static: NonNegFloat = 0.6
+    friction_dynamic: NonNegFloat = 0.6
+    restitution: Fraction = 0.0
+    drag: NonNegFloat = 0.0
+    angular_drag: NonNegFloat = 0.05
+    path: list[Waypoint] = []
+    """kinematic: waypoints, linearly interpolated (held after the last)."""
+
+    @model_validator(mode="after")
+    def _shape_fields(self):
+        if self.shape == "box" and self.size is None:
+            raise ValueError(f"body '{self.name}': a box needs `size = [x, y, z]` [m]")
+        if self.shape == "sphere" and self.radius is None:
+            raise ValueError(f"body '{self.name}': a sphere needs `radius` [m]")
+        if self.shape == "plane":
+            if self.motion != "static":
+                raise ValueError(f"body '{self.name}': a plane must have motion = \"static\"")
+            if sum(c * c for c in self.normal) == 0:
+                raise ValueError(f"body '{self.name}': plane normal must not be zero")
+        if self.motion == "dynamic" and self.mass is None:
+            raise ValueError(f"body '{self.name}': a dynamic body needs `mass` [kg]")
+        if self.path and self.motion != "kinematic":
+            raise ValueError(f"body '{self.name}': `path` is only for motion = \"kinematic\"")
+        times = [w.t for w in self.path]
+        if times != sorted(times) or len(set(times)) != len(times):
+            raise ValueError(f"body '{self.name}': path times must increase strictly, got {times}")
+        return self
+
+
+class ForceSpec(_Spec):
+    """A constant external force on every selected node [N each]."""
+
+    select: Selector
+    indices: list[Annotated[int, Field(ge=0)]] = []
+    force: Vec3
+
+
+class ContactSpec(_Spec):
+    stiffness: PositiveFloat | None = None
+    """Penalty stiffness [N/m]; default: the heaviest load's weight over 0.1% of the node radius."""
+    damping_ratio: NonNegFloat = 0.5
+    """Normal damping as a fraction of critical for a node against a fixed surface."""
+    friction_combine: Combine = "average"
+    restitution_combine: Combine = "maximum"
+    bounce_threshold: NonNegFloat = 2.0
+    """Approach speed below which contacts do not bounce [m/s] (PhysX/Unity default 2)."""
+    slip_speed: PositiveFloat = 1e-3
+    """Sliding speed at which friction reaches its dynamic value [m/s] (smooth Coulomb law)."""
+    self_collision: bool = False
+    """Node-node contact between node spheres."""
+
+
+class MetricsSpec(_Spec):
+    d_mean_threshold: NonNegFloat = 0.0
+    """Leave out nodes that moved less than this [m]: 0 is the paper's definition, 0.001 its chart script's."""
+    load: str | None = None
+    """Body whose weight gives K_eq; default: the first dynamic body."""
+
+
+class SolverSpec(_Spec):
+    newton_iterations: Annotated[int, Field(ge=1, le=100)] = 25
+    """Most Newton iterations per implicit step."""
+    newton_tolerance: PositiveFloat = 1e-7
+    """Stop a step's Newton loop when the residual, scaled to a velocity [m/s], is below this."""
+
+
+class Scene(_Spec):
+    name: str = "scene"
+    description: str = ""
+    simulation: SimulationSpec = SimulationSpec()
+    mesh: MeshSpec
+    links: LinkSpec = LinkSpec()
+    freeze: list[FreezeSpec] = []
+    bodies: list[BodySpec] = []
+    forces: list[ForceSpec] = []
+    contact: ContactSpec = ContactSpec()
+    metrics: MetricsSpec = MetricsSpec()
+    solver: SolverSpec = SolverSpec()
+
+    @model_validator(mode="after")
+    def _cross(self):
+        names = [b.name for b in self.bodies]
+        if len(set(names)) != len(names):
+            raise ValueError(f"body names must be unique, got {names}")
+        if self.metrics.load is not None and self.metrics.load not in names:
+            raise ValueError(f"metrics.load = '{self.metrics.load}' names no body; bodies: {names}")
+        if self.links.law == "configurable" and self.mesh.nodes.kind != "rigid":
+            raise ValueError(
+                'links.law = "configurable" turns nodes (angular drives, turning anchors): '
+                'set mesh.nodes.kind = "rigid"'
+            )
+        return self
+
+    def hash(self) -> str:
+        """Content hash of the fully resolved scene (every default filled in)."""
+        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def with_updates(self, updates: dict) -> "Scene":
+        """A copy with dotted-key updates, e.g. {"mesh.cells": [10, 10]}, validated again."""
+        data = self.model_dump(mode="json")
+        for key, value in updates.items():
+            node = data
+            parts = key.split(".")
+            for p in parts[:-1]:
+                if p.isdigit():
+                    node = node[int(p)]
+                else:
+                    node = node.setdefault(p, {})
+            node[int(parts[-1]) if parts[-1].isdigit() else parts[-1]] = value
+        return scene_from_dict(data, source=f"{self.name} with {sorted(updates)}")
+
+
+def _format_validation_error(err: ValidationError, source: str) -> str:
+    lines = [f"{source}: invalid scene"]
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"] if not str(p).startswith("function-after"))
+        loc = loc or "(top level)"
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key (check the spelling; see docs/scene-format.md for the allowed keys)"
+        value = e.get("input")
+        shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" (got {value!r})"
+        lines.append(f"  field `{loc}`{shown}: {msg}")
+    return "\n".join(lines)
+
+
+def scene_from_dict(data: dict, *, source: str = "scene") -> Scene:
+    """(plain dict, as parsed from TOML) -> validated Scene, or SceneError naming each bad field."""
+    try:
+        return Scene.model_validate(data)
+    except ValidationError as err:
+        raise SceneError(_format_validation_error(err, source)) from None
+
+
+def list_presets() -> dict[str, str]:
+    """Preset name -> one-line description, for every scene shipped in the package."""
+    out = {}
+    for item in sorted(resources.files("springmesh.presets").iterdir(), key=lambda p: p.name):
+        if item.name.endswith(".toml"):
+            data = tomllib.loads(item.read_text())
+            out[item.name[:-5]] = data.get("description", "").strip().splitlines()[0] if data.get("description") else ""
+    return out
+
+
+def preset_text(name: str) -> str:
+    item = resources.files("springmesh.presets") / f"{name}.toml"
+    if not item.is_file():
+        raise SceneError(f"no preset named '{name}'; presets: {', '.join(list_presets())}")
+    return item.read_text()
+
+
+def load_scene(path_or_preset: str | Path) -> Scene:
+    """(a TOML file path, or a preset name from `list_presets()`) -> validated Scene."""
+    p = Path(path_or_preset)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise SceneError(f"{p}: no such scene file")
+        text, source = p.read_text(), str(p)
+    else:
+        text, source = preset_text(str(path_or_preset)), f"preset '{path_or_preset}'"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{source}: not valid TOML: {err}") from None
+    return scene_from_dict(data, source=source)

@@ -1,0 +1,148 @@
+"""Simulator: one model, one solver, a loop that knows when the material has come to rest."""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import SimulationError
+from .model import Model
+from .state import State
+
+SOLVERS = ("native",)
+
+
+def _make_solver(model: Model, name: str):
+    if name == "native":
+        from .solvers.native import NativeSolver
+
+        return NativeSolver(model)
+    raise ValueError(f"unknown solver '{name}'; available: {', '.join(SOLVERS)}")
+
+
+@dataclass
+class RunResult:
+    """What a run produced; `state` is the last good state even when the run failed."""
+
+    state: State
+    settled: bool
+    """True only if speeds and residual forces stayed under the thresholds for `hold` seconds."""
+    settle_time: float | None
+    """Start of the final quiet window [s], None if never settled."""
+    steps: int
+    wall_time: float
+    """[s]"""
+    error: str | None = None
+    residual_force: float = float("nan")
+    """Largest unbalanced static force at the end [N]."""
+    max_speed: float = float("nan")
+    """Largest node or body speed at the end [m/s]."""
+    history: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+class Simulator:
+    """sim = Simulator(model); sim.run() -> RunResult; or sim.step() and sim.state() by hand."""
+
+    def __init__(self, model: Model, solver: str = "native"):
+        self.model = model
+        self.solver = _make_solver(model, solver)
+        self.solver_name = solver
+        self._state = State.initial(model)
+        self._quiet_since: float | None = None
+
+    def state(self) -> State:
+        return self._state.copy()
+
+    def step(self, count: int = 1) -> State:
+        for _ in range(count):
+            self._state = self.solver.step(self._state)
+        return self._state
+
+    def at_rest(self) -> tuple[bool, float, float]:
+        """(is this instant quiet?, max speed [m/s], residual force [N])."""
+        m = self.model
+        speed = self.solver.max_speed(self._state)
+        if speed > m.settle_speed:
+            return False, speed, float("nan")
+        f_lin, f_rot = self.solver.static_residual(self._state)
+        force = max(f_lin, f_rot)
+        return force <= m.settle_force, speed, force
+
+    def run(
+        self,
+        duration: float | None = None,
+        *,
+        until_settled: bool | None = None,
+        progress: Callable[[float, float], None] | None = None,
+        record_every: int = 10,
+    ) -> RunResult:
+        """(duration [s]) -> RunResult; stops early when settled unless until_settled=False.
+
+        Errors mid-run (NaN, a diverging solve) are caught: the result carries the message and
+        the last good state, so nothing computed is lost.
+        """
+        from . import metrics
+
+        m = self.model
+        duration = m.duration if duration is None else duration
+        stop = m.scene.simulation.stop_when_settled if until_settled is None else until_settled
+        hold = m.scene.simulation.settle.hold
+        t_end = self._state.time + duration
+        t0 = _time.perf_counter()
+        steps0 = self._state.step
+        settled = False
+        error = None
+        speed = force = float("nan")
+        hist = {"time_s": [], "d_mean_m": [], "load_y_m": [], "contact_force_N": []}
+        try:
+            while self._state.time < t_end - 1e-9:
+                self.step()
+                quiet, speed, force = self.at_rest()
+                t = self._state.time
+                if quiet:
+                    if self._quiet_since is None:
+                        self._quiet_since = t
+                    settled = t - self._quiet_since >= hold - 1e-9
+                else:
+                    self._quiet_since = None
+                    settled = False
+                if (self._state.step - steps0) % record_every == 0:
+                    hist["time_s"].append(t)
+                    hist["d_mean_m"].append(metrics.d_mean(m, self._state))
+                    if m.load_index >= 0:
+                        hist["load_y_m"].append(float(self._state.body_positions[m.load_index, 1]))
+                        hist["contact_force_N"].append(float(self._state.body_contact_force[m.load_index, 1]))
+                if progress is not None:
+                    progress(t, t_end)
+                if settled and stop:
+                    break
+        except SimulationError as err:
+            error = str(err)
+        except KeyboardInterrupt:
+            error = f"interrupted at t = {self._state.time:.4g} s"
+        if error is None and not np.isfinite(force):
+            f_lin, f_rot = self.solver.static_residual(self._state)
+            force = max(f_lin, f_rot)
+        return RunResult(
+            state=self.state(),
+            settled=settled and error is None,
+            settle_time=self._quiet_since if settled else None,
+            steps=self._state.step - steps0,
+            wall_time=_time.perf_counter() - t0,
+            error=error,
+            residual_force=force,
+            max_speed=speed,
+            history={k: v for k, v in hist.items() if v},
+        )
+
+
+def simulator(model: Model, solver: str = "native") -> Simulator:
+    """(model, solver name) -> Simulator."""
+    return Simulator(model, solver=solver)

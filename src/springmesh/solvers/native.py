@@ -1,0 +1,449 @@
+r"""The native solver: float64 backward Euler with Newton iterations, nodes and rigid bodies alike.
+
+One step solves, for the new generalized velocities u+ (translations and world-frame angular
+velocities of every unlocked DOF),
+
+    M (u+ - u) = dt F(x + dt u+, u+)              (backward Euler; Baraff & Witkin 1998)
+
+by Newton's method with the matrix  A = M + dt C + dt^2 K  (C damping, K stiffness; both kept
+symmetric positive semi-definite by the link laws, so A is SPD and a sparse direct solve is
+safe). Backward Euler is stable for any stiffness at any dt, which is what the original's
+stiffest settings need (k = 1000 N/m on 0.01 kg nodes at dt = 0.01: omega*dt = 3.2, where
+explicit integration diverges); its numerical damping only affects the path, never the rest
+state, because at rest F(x) = 0 is solved exactly.
+
+Every interaction (link laws, angular drives, contacts) is an *element*: a 3-vector Delta
+between two bodies with Jacobian blocks J on their translations and rotations; the law gives
+g = dU/dDelta, H = d2U/dDelta2 and a damping D, and the element adds -J^T (g + D dDelta/dt) to
+the forces and J^T (dt D + dt^2 H) J to A. Rotations update as R+ = exp(dt w+) R.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .. import rotations as rot
+from ..errors import SimulationError
+from ..links import LinkLaw, anchor_law, angular_drive_law, configurable_law, distance_law
+from ..model import Model, Motion, combine
+from ..state import State
+from . import contacts
+
+DEBUG = False
+
+
+def _apply(J, v):
+    return J * v if np.isscalar(J) else np.einsum("eij,ej->ei", J, v)
+
+
+def _apply_t(J, v):
+    return J * v if np.isscalar(J) else np.einsum("eji,ej->ei", J, v)
+
+
+def _jt_s_j(Jp, S, Jq):
+    left = Jp * S if np.isscalar(Jp) else np.einsum("eji,ejk->eik", Jp, S)
+    return left * Jq if np.isscalar(Jq) else np.einsum("eij,ejk->eik", left, Jq)
+
+
+def _scatter(out, idx, vals):
+    """out[idx] += vals for (n, 3) vals, summing repeats (np.add.at without its slowness)."""
+    for k in range(3):
+        out[:, k] += np.bincount(idx, vals[:, k], minlength=out.shape[0])
+
+
+class _Assembly:
+    """Accumulates generalized forces (M, 6) and the COO triplets of dt C + dt^2 K."""
+
+    def __init__(self, body_count, dof, dt, matrix):
+        self.force = np.zeros((body_count, 6))
+        self.dof = dof
+        self.dt = dt
+        self.matrix = matrix
+        self.rows, self.cols, self.vals = [], [], []
+
+    def element(self, groups, g, H, D, vel):
+        """groups: [(body (E,), 0 translation | 3 rotation, J scalar or (E,3,3))] -> adds forces and matrix; returns g + D dDelta/dt."""
+        ddot = sum(_apply(J, vel[body, c : c + 3]) for body, c, J in groups)
+        f = g + np.einsum("eij,ej->ei", D, ddot)
+        for body, c, J in groups:
+            view = self.force[:, c : c + 3]
+            _scatter(view, body, -_apply_t(J, f))
+        if self.matrix:
+            S = self.dt * D + self.dt * self.dt * H
+            for bp, cp, Jp in groups:
+                rp = self.dof[bp, cp : cp + 3]
+                if not np.any(rp >= 0):
+                    continue
+                for bq, cq, Jq in groups:
+                    rq = self.dof[bq, cq : cq + 3]
+                    if not np.any(rq >= 0):
+                        continue
+                    block = _jt_s_j(Jp, S, Jq)
+                    r = np.broadcast_to(rp[:, :, None], block.shape)
+                    q = np.broadcast_to(rq[:, None, :], block.shape)
+                    keep = (r >= 0) & (q >= 0)
+                    self.rows.append(r[keep])
+                    self.cols.append(q[keep])
+                    self.vals.append(block[keep])
+        return f
+
+
+class NativeSolver:
+    """Reference solver: float64, implicit, every law and contact; see the module docstring."""
+
+    name = "native"
+
+    def __init__(self, model: Model):
+        self.model = m = model
+        n, nb = m.node_count, m.body_count
+        self.n = n
+        dynamic = m.body_motion == Motion.DYNAMIC
+        self._kinematic = np.flatnonzero(~dynamic)
+        lock = np.concatenate([m.node_lock, m.body_lock | ~dynamic[:, None]])
+        self.dof = np.full(lock.shape, -1, dtype=np.int64)
+        self.dof[~lock] = np.arange(int((~lock).sum()))
+        self.dof_count = int((~lock).sum())
+        self.free = ~lock
+        self.mass = np.concatenate([m.node_mass, np.where(dynamic, m.body_mass, 0.0)])
+        self.inertia = np.concatenate([np.repeat(m.node_inertia[:, None], 3, 1), np.where(dynamic[:, None], m.body_inertia, 0.0)])
+        grav = np.concatenate([m.node_gravity, m.body_gravity & dynamic])
+        self.weight = np.where(grav[:, None], self.mass[:, None] * m.gravity, 0.0)
+        self.weight[:n] += m.node_force
+        self.drag = np.concatenate([m.node_drag, m.body_drag])
+        self.angular_drag = np.concatenate([m.node_angular_drag, m.body_angular_drag])
+        self.spin = self.free[:, 3:].any(axis=1)  # bodies with a rotation DOF
+
+        a, b = m.link_ends.T
+        self._links = {}
+        for law in LinkLaw:
+            sel = np.flatnonzero(m.link_law == law)
+            if sel.size == 0:
+                continue
+            turning = self.spin[b[sel]]
+            self._links[law] = (sel[~turning], sel[turning])
+        ang = np.flatnonzero((m.link_law == LinkLaw.CONFIGURABLE) & (self.spin[a] | self.spin[b]))
+        self._angular = ang[(m.link_angular_stiffness[ang] > 0) | (m.link_angular_damping[ang] > 0)]
+        sc = m.scene.contact
+        self._contact = sc
+        self._bodies_collide = nb > 0 and np.any(m.node_radius > 0)
+        self._skin = 1e-3  # contact onset region, as a fraction of the node radius
+        self._axis = None  # damper directions, fixed at the start of each step
+
+    def link_directions(self, X, Q):
+        """(positions, rotations) -> unit Delta per link, zeros where a link has no direction, (link_count, 3)."""
+        m = self.model
+        a, b = m.link_ends.T
+        arm = rot.rotate(Q[b], m.link_rest_offset)
+        delta = np.where((m.link_law == LinkLaw.DISTANCE)[:, None], X[a] - X[b], X[a] - X[b] - arm)
+        length = np.linalg.norm(delta, axis=1)
+        return np.where((length > 1e-12)[:, None], delta / np.maximum(length, 1e-12)[:, None], 0.0)
+
+    # ------------------------------------------------------------------ state packing
+    def _unpack(self, s: State):
+        X = np.concatenate([s.positions, s.body_positions])
+        Q = np.concatenate([s.rotations, s.body_rotations])
+        V = np.concatenate([s.velocities, s.body_velocities])
+        W = np.concatenate([s.angular_velocities, s.body_angular_velocities])
+        return X, Q, V, W
+
+    def _gather(self, V, W):
+        U = np.concatenate([V, W], axis=1)
+        return U[self.free]
+
+    def _spread(self, u, V_fixed, W_fixed):
+        U = np.concatenate([V_fixed, W_fixed], axis=1)
+        U[self.free] = u
+        return U[:, :3], U[:, 3:]
+
+    # ------------------------------------------------------------------ forces
+    def forces(self, X, Q, V, W, *, matrix: bool, static: bool = False):
+        """(positions, rotations, velocities) -> (_Assembly with forces and matrix triplets, contact forces).
+
+        With static=True only the position-dependent forces (springs, contacts, loads): the
+        residual that must vanish at rest.
+        """
+        m = self.model
+        asm = _Assembly(X.shape[0], self.dof, m.dt, matrix)
+        vel = np.concatenate([V, W], axis=1)
+        if static:
+            vel = np.zeros_like(vel)
+        asm.force[:, :3] += self.weight
+        if not static:
+            asm.force[:, :3] -= (self.mass * self.drag)[:, None] * V
+        # rotation: world-frame inertia, angular drag and the gyroscopic torque -w x (I w)
+        R = rot.matrices(Q[self.spin])
+        Iw = np.einsum("eij,ej,ekj->eik", R, self.inertia[self.spin], R)
+        if not static:
+            Ws = W[self.spin]
+            asm.force[self.spin, 3:] -= self.angular_drag[self.spin, None] * np.einsum("eij,ej->ei", Iw, Ws)
+            asm.force[self.spin, 3:] -= np.cross(Ws, np.einsum("eij,ej->ei", Iw, Ws))
+        self._Iw = Iw
+        a_all, b_all = m.link_ends.T
+        for law, parts in self._links.items():
+            for sel, turning in zip(parts, (False, True)):
+                if sel.size == 0:
+                    continue
+                a, b = a_all[sel], b_all[sel]
+                axis = None if self._axis is None else self._axis[sel]
+                if law == LinkLaw.DISTANCE:
+                    delta = X[a] - X[b]
+                    g, H, D = distance_law(
+                        delta, m.link_stiffness[sel], m.link_damping[sel], m.link_rest_length[sel], axis
+                    )
+                    groups = [(a, 0, 1.0), (b, 0, -1.0)]
+                else:
+                    arm = rot.rotate(Q[b], m.link_rest_offset[sel]) if turning else m.link_rest_offset[sel]
+                    delta = X[a] - X[b] - arm
+                    if law == LinkLaw.ANCHOR:
+                        g, H, D = anchor_law(
+                            delta, m.link_stiffness[sel], m.link_damping[sel], m.link_tolerance[sel],
+                            m.link_min_distance[sel], m.link_max_distance[sel], axis,
+                        )
+                    else:
+                        g, H, D = configurable_law(
+                            delta, m.link_stiffness[sel], m.link_damping[sel], m.link_limit[sel],
+                            m.link_limit_stiffness[sel], m.link_limit_damping[sel], axis,
+                        )
+                    groups = [(a, 0, 1.0), (b, 0, -1.0)]
+                    if turning:
+                        groups.append((b, 3, rot.skew(arm)))
+                asm.element(groups, g, H, D, vel)
+        if self._angular.size:
+            sel = self._angular
+            a, b = a_all[sel], b_all[sel]
+            phi = rot.to_rotation_vector(rot.multiply(Q[a], rot.conjugate(Q[b])))
+            g, H, D = angular_drive_law(phi, m.link_angular_stiffness[sel], m.link_angular_damping[sel])
+            asm.element([(a, 3, 1.0), (b, 3, -1.0)], g, H, D, vel)
+        body_f, node_f = self._contacts(asm, X, Q, vel)
+        return asm, body_f, node_f
+
+    def _contacts(self, asm, X, Q, vel):
+        m = self.model
+        n = self.n
+        body_f = np.zeros((m.body_count, 3))
+        node_f = np.zeros((n, 3))
+        sets = []
+        if self._bodies_collide:
+            i, j, normal, depth, point = contacts.node_body(
+                X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
+            )
+            if i.size:
+                mu_s = combine(m.node_friction_static[i], m.body_friction_static[j], self._contact.friction_combine)
+                mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
+                sets.append((i, j + n, normal, depth, point, mu_s, mu_d, True))
+        if self._contact.self_collision:
+            i, j, normal, depth, point = contacts.node_node(X[:n], m.node_radius)
+            if i.size:
+                mu_s = combine(m.node_friction_static[i], m.node_friction_static[j], self._contact.friction_combine)
+                mu_d = combine(m.node_friction_dynamic[i], m.node_friction_dynamic[j], self._contact.friction_combine)
+                sets.append((i, j, normal, depth, point, mu_s, mu_d, False))
+        k = m.contact_stiffness
+        for i, j, normal, depth, point, mu_s, mu_d, with_body in sets:
+            arm_a = -m.node_radius[i][:, None] * normal
+            arm_b = point - X[j]
+            groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (j, 0, -1.0), (j, 3, rot.skew(arm_b))]
+            rel = sum(_apply(J, vel[b, c : c + 3]) for b, c, J in groups)
+            vn = np.sum(rel * normal, axis=1)
+            vt = rel - vn[:, None] * normal
+            slip = np.linalg.norm(vt, axis=1)
+            # C1 penalty: quadratic over the first `skin` of depth, then linear, so Newton's active
+            # set cannot flip-flop between iterations for nodes that barely touch
+            skin = self._skin * m.node_radius[i]
+            fn = np.where(depth < skin, 0.5 * k * depth**2 / skin, k * (depth - 0.5 * skin))
+            kn = np.where(depth < skin, k * depth / skin, k)
+            nn = normal[:, :, None] * normal[:, None, :]
+            # normal damping grows with depth over the skin (Hunt & Crossley 1975 in spirit), so the
+            # contact force stays continuous when a node arrives or leaves
+            c_n = 2.0 * self._contact.damping_ratio * np.sqrt(k * m.node_mass[i]) * np.minimum(depth / skin, 1.0)
+            # smooth Coulomb friction: viscous below slip_speed, mu_d*fn when sliding, mu_s at rest
+            vs = self._contact.slip_speed
+            mu = mu_d + (mu_s - mu_d) * np.exp(-slip / vs)
+            c_t = mu * fn / np.sqrt(slip**2 + vs**2)
+            D = c_n[:, None, None] * nn + c_t[:, None, None] * (np.eye(3) - nn)
+            g = -(fn[:, None] * normal)
+            H = kn[:, None, None] * nn
+            f = asm.element(groups, g, H, D, vel)
+            if with_body:
+                _scatter(body_f, j - n, f)
+            _scatter(node_f, i, -f)
+        return body_f, node_f
+
+    # ------------------------------------------------------------------ time stepping
+    def _kinematic_poses(self, t):
+        m = self.model
+        n = self.n
+        X = np.zeros((m.body_count, 3))
+        Q = np.zeros((m.body_count, 4))
+        for bi in self._kinematic:
+            path = m.body_path[bi]
+            if path is not None:
+                X[bi], Q[bi] = path.pose(t)
+            else:
+                X[bi] = m.body_position[bi] + t * m.body_velocity[bi]
+                Q[bi] = m.body_rotation[bi]
+        return X, Q
+
+    def _bounce(self, X, Q, V, W):
+        """Restitution: an impulse on node-body pairs that will touch this step at more than the bounce threshold."""
+        m = self.model
+        n = self.n
+        if not self._bodies_collide:
+            return
+        speed = np.linalg.norm(V[:n], axis=1) + np.linalg.norm(V[n:], axis=1).max()
+        reach = m.node_radius + m.dt * speed * (m.node_radius > 0)
+        i, j, normal, depth, _ = contacts.node_body(X[:n], reach, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape)
+        if i.size == 0:
+            return
+        approach = -np.sum((V[i] - V[n + j]) * normal, axis=1)
+        gap = (reach[i] - m.node_radius[i]) - depth  # > 0: not touching yet
+        hit = (approach > self._contact.bounce_threshold) & (gap < m.dt * approach)
+        if not np.any(hit):
+            return
+        i, j, normal, approach = i[hit], j[hit], normal[hit], approach[hit]
+        e = combine(m.node_restitution[i], m.body_restitution[j], self._contact.restitution_combine)
+        fa = self.free[i, :3]
+        fb = self.free[n + j, :3]
+        w_a = np.sum(fa * normal**2, axis=1) / m.node_mass[i]
+        mb = self.mass[n + j]
+        w_b = np.where(mb > 0, np.sum(fb * normal**2, axis=1) / np.where(mb > 0, mb, 1.0), 0.0)
+        w = w_a + w_b
+        ok = w > 0
+        imp = np.where(ok, (1.0 + e) * approach / np.where(ok, w, 1.0), 0.0)[:, None] * normal
+        V[i] += fa * imp / m.node_mass[i][:, None]
+        body_dv = np.zeros((m.body_count, 3))
+        _scatter(body_dv, j, -fb * imp / np.where(mb > 0, mb, np.inf)[:, None])
+        V[n:] += body_dv
+
+    def step(self, s: State) -> State:
+        """(state at t) -> state at t + dt."""
+        m = self.model
+        n = self.n
+        dt = m.dt
+        X, Q, V, W = self._unpack(s)
+        t1 = s.time + dt
+        if self._kinematic.size:
+            Xk0, Qk0 = self._kinematic_poses(s.time)
+            Xk1, Qk1 = self._kinematic_poses(t1)
+            kin = n + self._kinematic
+            V[kin] = (Xk1[self._kinematic] - Xk0[self._kinematic]) / dt
+            W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic], rot.conjugate(Qk0[self._kinematic]))) / dt
+        self._bounce(X, Q, V, W)
+        self._axis = self.link_directions(X, Q)
+
+        u0 = self._gather(V, W)
+        u = u0.copy()
+        V_fixed = np.where(self.free[:, :3], 0.0, V)
+        W_fixed = np.where(self.free[:, 3:], 0.0, W)
+        # mass matrix on the free DOFs: translation m, rotation the world-frame inertia
+        R = rot.matrices(Q[self.spin])
+        Iw = np.einsum("eij,ej,ekj->eik", R, self.inertia[self.spin], R)
+        Iw_damp = Iw * self.angular_drag[self.spin, None, None] * dt
+        tdof = self.dof[:, :3]
+        tfree = tdof >= 0
+        rdof = self.dof[self.spin, 3:]
+        rr = np.broadcast_to(rdof[:, :, None], Iw.shape)
+        rc = np.broadcast_to(rdof[:, None, :], Iw.shape)
+        rkeep = (rr >= 0) & (rc >= 0)
+        mass_rows = np.concatenate([tdof[tfree], rr[rkeep]])
+        mass_cols = np.concatenate([tdof[tfree], rc[rkeep]])
+        m_t = np.broadcast_to(self.mass[:, None], tdof.shape)[tfree]
+        drag_t = np.broadcast_to((self.mass * self.drag)[:, None], tdof.shape)[tfree]
+        Mmat = sp.csr_matrix(
+            (np.concatenate([m_t, Iw[rkeep]]), (mass_rows, mass_cols)), shape=(self.dof_count, self.dof_count)
+        )
+        # the implicit matrix's inertia part also carries the (linear) drag: M + dt C_drag
+        mass_vals = np.concatenate([m_t + dt * drag_t, (Iw + Iw_damp)[rkeep]])
+        diag_m = Mmat.diagonal()
+
+        def residual(u_try, matrix):
+            Vn, Wn = self._spread(u_try, V_fixed, W_fixed)
+            Xn = X + dt * Vn
+            Qn = rot.multiply(rot.from_rotation_vector(dt * Wn), Q)
+            if self._kinematic.size:
+                Xn[n + self._kinematic] = Xk1[self._kinematic]
+                Qn[n + self._kinematic] = Qk1[self._kinematic]
+            asm, body_f, node_f = self.forces(Xn, Qn, Vn, Wn, matrix=matrix)
+            F = asm.force[self.free]
+            r = Mmat @ (u_try - u0) - dt * F
+            return r, asm, (Xn, Qn, Vn, Wn, body_f, node_f)
+
+        tol = m.scene.solver.newton_tolerance
+        max_it = m.scene.solver.newton_iterations
+        r, asm, out = residual(u, True)
+        err = np.max(np.abs(r) / diag_m) if r.size else 0.0
+        self.newton_iterations = 0
+        for it in range(max_it):
+            if err <= tol:
+                break
+            A = sp.coo_matrix(
+                (np.concatenate([mass_vals, *asm.vals]), (np.concatenate([mass_rows, *asm.rows]), np.concatenate([mass_cols, *asm.cols]))),
+                shape=(self.dof_count, self.dof_count),
+            ).tocsc()
+            du = spla.spsolve(A, -r)
+            if not np.all(np.isfinite(du)):
+                raise SimulationError(
+                    f"the implicit solve produced NaN at step {s.step + 1} (t = {t1:.4g} s): the scene is "
+                    f"singular or diverging; check masses > 0 and reduce simulation.dt (now {dt})",
+                    step=s.step + 1, time=t1,
+                )
+            alpha = 1.0
+            while True:
+                u_try = u + alpha * du
+                r_try, asm_try, out_try = residual(u_try, True)
+                err_try = np.max(np.abs(r_try) / diag_m)
+                if it < 4 or err_try < err or alpha < 1.0 / 32 or not np.isfinite(err):
+                    break
+                alpha *= 0.5
+            u, r, asm, out, err = u_try, r_try, asm_try, out_try, err_try
+            if DEBUG: print("  it", it, "alpha", alpha, "err", err, "ncontact", len(asm.rows))
+            self.newton_iterations = it + 1
+            if np.max(np.abs(alpha * du)) < 1e-14 * (1.0 + np.max(np.abs(u))):
+                break
+        self.newton_residual = float(err)
+        Xn, Qn, Vn, Wn, body_f, node_f = out
+        Qn = Qn / np.linalg.norm(Qn, axis=1, keepdims=True)
+        ns = State(
+            time=t1,
+            step=s.step + 1,
+            positions=Xn[:n],
+            velocities=Vn[:n],
+            rotations=Qn[:n],
+            angular_velocities=Wn[:n],
+            body_positions=Xn[n:],
+            body_rotations=Qn[n:],
+            body_velocities=Vn[n:],
+            body_angular_velocities=Wn[n:],
+            body_contact_force=body_f,
+            node_contact_force=node_f,
+        )
+        if not ns.is_finite():
+            raise SimulationError(
+                f"NaN or infinity appeared at step {ns.step} (t = {t1:.4g} s); reduce simulation.dt (now {dt}) "
+                "or check for zero masses and overlapping bodies",
+                step=ns.step, time=t1,
+            )
+        return ns
+
+    def static_residual(self, s: State) -> tuple[float, float]:
+        """(state) -> (largest unbalanced force on a free translation [N], largest torque / lever [N])."""
+        X, Q, V, W = self._unpack(s)
+        asm, _, _ = self.forces(X, Q, V, W, matrix=False, static=True)
+        F = np.where(self.free, asm.force, 0.0)
+        lever = np.concatenate([np.where(self.model.node_radius > 0, self.model.node_radius, self.model.topology.spacing),
+                                np.max(self.model.body_half_extents, axis=1)])
+        f_lin = float(np.max(np.linalg.norm(F[:, :3], axis=1))) if F.size else 0.0
+        f_rot = float(np.max(np.linalg.norm(F[:, 3:], axis=1) / np.maximum(lever, 1e-12))) if F.size else 0.0
+        return f_lin, f_rot
+
+    def max_speed(self, s: State) -> float:
+        """Largest speed of a free node or body [m/s], rotation counted at the collider surface."""
+        m = self.model
+        v = np.concatenate([s.velocities, s.body_velocities])
+        w = np.concatenate([s.angular_velocities, s.body_angular_velocities])
+        lever = np.concatenate([np.where(m.node_radius > 0, m.node_radius, m.topology.spacing), np.max(m.body_half_extents, axis=1)])
+        free_t = self.free[:, :3].any(axis=1)
+        sp_t = np.where(free_t, np.linalg.norm(v, axis=1), 0.0)
+        sp_r = np.where(self.spin, np.linalg.norm(w, axis=1) * lever, 0.0)
+        return float(max(sp_t.max(initial=0.0), sp_r.max(initial=0.0)))
