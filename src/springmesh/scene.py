@@ -259,7 +259,7 @@ class MetricsSpec(_Spec):
 class SolverSpec(_Spec):
     newton_iterations: Annotated[int, Field(ge=1, le=100)] = 25
     """Most Newton iterations per implicit step."""
-    newton_tolerance: PositiveFloat = 1e-7
+    newton_tolerance: PositiveFloat = 1e-6
     """Stop a step's Newton loop when the residual, scaled to a velocity [m/s], is below this."""
 
 

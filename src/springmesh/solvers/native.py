@@ -31,7 +31,8 @@ from ..model import Model, Motion, combine
 from ..state import State
 from . import contacts
 
-DEBUG = False
+# Chord iterations reuse the factorization while each cuts the residual at least this much.
+REFACTOR_RATIO = 0.5
 
 
 def _apply(J, v):
@@ -89,6 +90,18 @@ class _Assembly:
                     self.vals.append(block[keep])
         return f
 
+    def block(self, body, c, B):
+        """Add dt^2 * B (E, 3, 3) to the (body, c) diagonal block: stiffness terms outside J^T H J."""
+        if not self.matrix:
+            return
+        r = self.dof[body, c : c + 3]
+        rr = np.broadcast_to(r[:, :, None], B.shape)
+        cc = np.broadcast_to(r[:, None, :], B.shape)
+        keep = (rr >= 0) & (cc >= 0)
+        self.rows.append(rr[keep])
+        self.cols.append(cc[keep])
+        self.vals.append(self.dt * self.dt * B[keep])
+
 
 class NativeSolver:
     """Reference solver: float64, implicit, every law and contact; see the module docstring."""
@@ -128,6 +141,13 @@ class NativeSolver:
         sc = m.scene.contact
         self._contact = sc
         self._bodies_collide = nb > 0 and np.any(m.node_radius > 0)
+        self._stick = np.zeros((n, nb), dtype=bool)  # node-body pairs holding a friction anchor
+        self._sliding = np.zeros((n, nb), dtype=bool)
+        self._anchor_node = np.zeros((n, nb, 3))  # anchor arm in the node's frame [m]
+        self._anchor_body = np.zeros((n, nb, 3))  # anchor point in the body's frame [m]
+        self._slip_dir = np.zeros((n, nb, 3))  # sliding direction of the node on the body
+        self._fn = np.zeros((n, nb))  # normal force at the end of the last step [N]
+        self._start = None
         self._skin = 1e-3  # contact onset region, as a fraction of the node radius
         self._axis = None  # damper directions, fixed at the start of each step
 
@@ -210,6 +230,10 @@ class NativeSolver:
                     if turning:
                         groups.append((b, 3, rot.skew(arm)))
                 asm.element(groups, g, H, D, vel)
+                if turning:
+                    # the arm turns with b: d(arm x g)/d(theta_b) adds (g.arm) I - arm g^T to K
+                    ga = np.sum(g * arm, axis=1)
+                    asm.block(b, 3, ga[:, None, None] * np.eye(3) - arm[:, :, None] * g[:, None, :])
         if self._angular.size:
             sel = self._angular
             a, b = a_all[sel], b_all[sel]
@@ -224,51 +248,138 @@ class NativeSolver:
         n = self.n
         body_f = np.zeros((m.body_count, 3))
         node_f = np.zeros((n, 3))
-        sets = []
+        k = m.contact_stiffness
         if self._bodies_collide:
             i, j, normal, depth, point = contacts.node_body(
                 X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
             )
             if i.size:
-                mu_s = combine(m.node_friction_static[i], m.body_friction_static[j], self._contact.friction_combine)
-                mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
-                sets.append((i, j + n, normal, depth, point, mu_s, mu_d, True))
+                fn = self._normal(asm, i, j + n, normal, depth, point, X, vel, body_f, node_f)
+                self._stick_friction(asm, i, j, normal, depth, fn, X, Q, vel, body_f, node_f)
         if self._contact.self_collision:
             i, j, normal, depth, point = contacts.node_node(X[:n], m.node_radius)
             if i.size:
+                fn = self._normal(asm, i, j, normal, depth, point, X, vel, None, node_f)
                 mu_s = combine(m.node_friction_static[i], m.node_friction_static[j], self._contact.friction_combine)
                 mu_d = combine(m.node_friction_dynamic[i], m.node_friction_dynamic[j], self._contact.friction_combine)
-                sets.append((i, j, normal, depth, point, mu_s, mu_d, False))
-        k = m.contact_stiffness
-        for i, j, normal, depth, point, mu_s, mu_d, with_body in sets:
-            arm_a = -m.node_radius[i][:, None] * normal
-            arm_b = point - X[j]
-            groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (j, 0, -1.0), (j, 3, rot.skew(arm_b))]
-            rel = sum(_apply(J, vel[b, c : c + 3]) for b, c, J in groups)
-            vn = np.sum(rel * normal, axis=1)
-            vt = rel - vn[:, None] * normal
-            slip = np.linalg.norm(vt, axis=1)
-            # C1 penalty: quadratic over the first `skin` of depth, then linear, so Newton's active
-            # set cannot flip-flop between iterations for nodes that barely touch
-            skin = self._skin * m.node_radius[i]
-            fn = np.where(depth < skin, 0.5 * k * depth**2 / skin, k * (depth - 0.5 * skin))
-            kn = np.where(depth < skin, k * depth / skin, k)
-            nn = normal[:, :, None] * normal[:, None, :]
-            # normal damping grows with depth over the skin (Hunt & Crossley 1975 in spirit), so the
-            # contact force stays continuous when a node arrives or leaves
-            c_n = 2.0 * self._contact.damping_ratio * np.sqrt(k * m.node_mass[i]) * np.minimum(depth / skin, 1.0)
-            # smooth Coulomb friction: viscous below slip_speed, mu_d*fn when sliding, mu_s at rest
-            vs = self._contact.slip_speed
-            mu = mu_d + (mu_s - mu_d) * np.exp(-slip / vs)
-            c_t = mu * fn / np.sqrt(slip**2 + vs**2)
-            D = c_n[:, None, None] * nn + c_t[:, None, None] * (np.eye(3) - nn)
-            g = -(fn[:, None] * normal)
-            H = kn[:, None, None] * nn
-            f = asm.element(groups, g, H, D, vel)
-            if with_body:
-                _scatter(body_f, j - n, f)
-            _scatter(node_f, i, -f)
+                arm_a = -m.node_radius[i][:, None] * normal
+                groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (j, 0, -1.0), (j, 3, rot.skew(point - X[j]))]
+                rel = sum(_apply(J, vel[b, c : c + 3]) for b, c, J in groups)
+                vt = rel - np.sum(rel * normal, axis=1)[:, None] * normal
+                slip = np.linalg.norm(vt, axis=1)
+                # node-node friction: smooth Coulomb (viscous below slip_speed), no stick anchors
+                vs = self._contact.slip_speed
+                mu = mu_d + (mu_s - mu_d) * np.exp(-slip / vs)
+                c_t = mu * fn / np.sqrt(slip**2 + vs**2)
+                nn = normal[:, :, None] * normal[:, None, :]
+                D = c_t[:, None, None] * (np.eye(3) - nn)
+                f = asm.element(groups, np.zeros_like(normal), np.zeros_like(D), D, vel)
+                _scatter(node_f, i, -f)
+                _scatter(node_f, j, f)
         return body_f, node_f
+
+    def _normal(self, asm, i, j, normal, depth, point, X, vel, body_f, node_f):
+        """Normal contact element between node i and body-or-node j; returns the elastic normal force [N]."""
+        m = self.model
+        k = m.contact_stiffness
+        arm_a = -m.node_radius[i][:, None] * normal
+        groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (j, 0, -1.0), (j, 3, rot.skew(point - X[j]))]
+        # C1 penalty: quadratic over the first `skin` of depth, then linear, so Newton's active
+        # set cannot flip-flop between iterations for nodes that barely touch
+        skin = self._skin * m.node_radius[i]
+        fn = np.where(depth < skin, 0.5 * k * depth**2 / skin, k * (depth - 0.5 * skin))
+        kn = np.where(depth < skin, k * depth / skin, k)
+        nn = normal[:, :, None] * normal[:, None, :]
+        # normal damping grows with depth over the skin (Hunt & Crossley 1975 in spirit), so the
+        # contact force stays continuous when a node arrives or leaves
+        c_n = 2.0 * self._contact.damping_ratio * np.sqrt(k * m.node_mass[i]) * np.minimum(depth / skin, 1.0)
+        # kn n n^T: the turn of the normal round edges and corners (-fn dn/dx) is left out; it is
+        # negative and made Newton overshoot when nodes reach a corner
+        H = kn[:, None, None] * nn
+        f = asm.element(groups, -(fn[:, None] * normal), H, c_n[:, None, None] * nn, vel)
+        if body_f is not None:
+            _scatter(body_f, j - self.n, f)
+        else:
+            _scatter(node_f, j, f)
+        _scatter(node_f, i, -f)
+        return fn
+
+    def _stick_friction(self, asm, i, j, normal, depth, fn, X, Q, vel, body_f, node_f):
+        """Coulomb friction between node i and body j, in two regimes fixed for the whole step.
+
+        Sticking: a tangential spring (stiffness = contact stiffness) to the anchor, the point
+        where the node first touched the body; it turns to sliding after a step whose spring
+        force exceeded mu_s * fn. Sliding: a force mu_d * fn against the slip direction of the
+        previous step; it turns back to sticking, with a fresh anchor, once the slip speed falls
+        below contact.slip_speed or reverses. Keeping the regime fixed inside a step keeps the
+        Newton iteration smooth; the cone may be exceeded for at most one step.
+        """
+        m = self.model
+        n = self.n
+        b = j + n
+        known = self._stick[i, j]
+        sliding = known & self._sliding[i, j]
+        arm_node = np.where(known[:, None], self._anchor_node[i, j], 0.0)
+        local_body = self._anchor_body[i, j].copy()
+        new = ~known
+        if np.any(new):
+            # a new contact anchors where the node's contact point was at the start of the step
+            X0, Q0 = self._start
+            ii, jj = i[new], j[new]
+            p0 = X0[ii] - m.node_radius[ii][:, None] * normal[new]
+            arm_node[new] = rot.rotate(rot.conjugate(Q0[ii]), p0 - X0[ii])
+            local_body[new] = rot.rotate(rot.conjugate(Q0[n + jj]), p0 - X0[n + jj])
+        arm_a = rot.rotate(Q[i], arm_node)
+        arm_b = rot.rotate(Q[b], local_body)
+        delta = X[i] + arm_a - X[b] - arm_b
+        s = delta - np.sum(delta * normal, axis=1)[:, None] * normal
+        kt = m.contact_stiffness
+        tang = np.eye(3) - normal[:, :, None] * normal[:, None, :]
+        mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
+        slip_dir = self._slip_dir[i, j]
+        slip_dir = slip_dir - np.sum(slip_dir * normal, axis=1)[:, None] * normal
+        # the spring fades in over the contact skin, so a node arriving mid-iteration adds no jump
+        kt = kt * np.minimum(depth / (self._skin * m.node_radius[i]), 1.0)
+        g = np.where(sliding[:, None], (mu_d * self._fn[i, j])[:, None] * slip_dir, kt[:, None] * s)
+        H = np.where(sliding[:, None, None], 0.0, kt[:, None, None] * tang)
+        groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (b, 0, -1.0), (b, 3, rot.skew(arm_b))]
+        f = asm.element(groups, g, H, np.zeros_like(H), vel)
+        _scatter(body_f, j, f)
+        _scatter(node_f, i, -f)
+        rel = sum(_apply(J, vel[bb, c : c + 3]) for bb, c, J in groups)
+        vt = rel - np.sum(rel * normal, axis=1)[:, None] * normal
+        asm.friction = (i, j, arm_node, arm_b, s, fn, sliding, vt, kt)
+
+    def _update_anchors(self, asm, Q):
+        """After a step: switch stick/slip regimes, keep anchors of lasting contacts, drop the rest."""
+        self._stick[:] = False
+        fr = getattr(asm, "friction", None)
+        if fr is None:
+            return
+        m = self.model
+        i, j, arm_node, arm_b, s, fn, sliding, vt, kt = fr
+        mu_s = combine(m.node_friction_static[i], m.body_friction_static[j], self._contact.friction_combine)
+        mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
+        # A contact holds up to max(mu_s, mu_d) * fn: with mu_d > mu_s (the original's node material
+        # has 0.3 static, 0.4 dynamic) a force between the two could neither stick nor slide, and the
+        # contact would chatter from step to step.
+        mu_s = np.maximum(mu_s, mu_d)
+        stretch = np.linalg.norm(s, axis=1)
+        speed = np.linalg.norm(vt, axis=1)
+        start_slide = ~sliding & (kt * stretch > mu_s * fn)
+        keep_slide = sliding & (speed > self._contact.slip_speed) & (np.sum(vt * self._slip_dir[i, j], axis=1) > 0)
+        now_sliding = start_slide | keep_slide
+        direction = np.where(start_slide[:, None], s / np.maximum(stretch, 1e-300)[:, None],
+                             vt / np.maximum(speed, 1e-300)[:, None])
+        # a contact that sticks (again) after sliding anchors where it is now
+        fresh = sliding & ~now_sliding
+        arm_b = np.where(fresh[:, None], arm_b + s, arm_b)
+        self._stick[i, j] = True
+        self._anchor_node[i, j] = arm_node
+        self._anchor_body[i, j] = rot.rotate(rot.conjugate(Q[self.n + j]), arm_b)
+        self._sliding[i, j] = now_sliding
+        self._slip_dir[i, j] = np.where(now_sliding[:, None], direction, 0.0)
+        self._fn[i, j] = fn
 
     # ------------------------------------------------------------------ time stepping
     def _kinematic_poses(self, t):
@@ -313,7 +424,7 @@ class NativeSolver:
         imp = np.where(ok, (1.0 + e) * approach / np.where(ok, w, 1.0), 0.0)[:, None] * normal
         V[i] += fa * imp / m.node_mass[i][:, None]
         body_dv = np.zeros((m.body_count, 3))
-        _scatter(body_dv, j, -fb * imp / np.where(mb > 0, mb, np.inf)[:, None])
+        _scatter(body_dv, j, -(fb * imp) / np.where(mb > 0, mb, np.inf)[:, None])
         V[n:] += body_dv
 
     def step(self, s: State) -> State:
@@ -331,6 +442,7 @@ class NativeSolver:
             W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic], rot.conjugate(Qk0[self._kinematic]))) / dt
         self._bounce(X, Q, V, W)
         self._axis = self.link_directions(X, Q)
+        self._start = (X.copy(), Q.copy())
 
         u0 = self._gather(V, W)
         u = u0.copy()
@@ -374,36 +486,61 @@ class NativeSolver:
         r, asm, out = residual(u, True)
         err = np.max(np.abs(r) / diag_m) if r.size else 0.0
         self.newton_iterations = 0
+        lu = None
+        fresh = True  # asm holds matrix triplets for the current u
         for it in range(max_it):
             if err <= tol:
                 break
-            A = sp.coo_matrix(
-                (np.concatenate([mass_vals, *asm.vals]), (np.concatenate([mass_rows, *asm.rows]), np.concatenate([mass_cols, *asm.cols]))),
-                shape=(self.dof_count, self.dof_count),
-            ).tocsc()
-            du = spla.spsolve(A, -r)
+            if lu is None:
+                if not fresh:
+                    r, asm, out = residual(u, True)
+                A = sp.coo_matrix(
+                    (
+                        np.concatenate([mass_vals, *asm.vals]),
+                        (np.concatenate([mass_rows, *asm.rows]), np.concatenate([mass_cols, *asm.cols])),
+                    ),
+                    shape=(self.dof_count, self.dof_count),
+                ).tocsc()
+                try:
+                    lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")  # A has a symmetric pattern
+                except RuntimeError as exc:  # exactly singular
+                    raise SimulationError(
+                        f"the implicit matrix is singular at step {s.step + 1} (t = {t1:.4g} s): {exc}; "
+                        "check that every node and body has a positive mass", step=s.step + 1, time=t1,
+                    ) from None
+            du = lu.solve(-r)
             if not np.all(np.isfinite(du)):
                 raise SimulationError(
                     f"the implicit solve produced NaN at step {s.step + 1} (t = {t1:.4g} s): the scene is "
                     f"singular or diverging; check masses > 0 and reduce simulation.dt (now {dt})",
                     step=s.step + 1, time=t1,
                 )
+            # The first iterations take the full step (a contact arriving needs it); later ones
+            # back off while the residual grows.
             alpha = 1.0
+            best = None
             while True:
                 u_try = u + alpha * du
-                r_try, asm_try, out_try = residual(u_try, True)
+                r_try, asm_try, out_try = residual(u_try, False)
                 err_try = np.max(np.abs(r_try) / diag_m)
-                if it < 4 or err_try < err or alpha < 1.0 / 32 or not np.isfinite(err):
+                if best is None or err_try < best[0]:
+                    best = (err_try, alpha, u_try, r_try, asm_try, out_try)
+                if it < 4 or err_try < err or alpha < 1.0 / 32:
                     break
                 alpha *= 0.5
+            err_try, alpha, u_try, r_try, asm_try, out_try = best
+            # Chord steps reuse the factorization while they converge fast; otherwise refactor.
+            if err_try > REFACTOR_RATIO * err:
+                lu = None
             u, r, asm, out, err = u_try, r_try, asm_try, out_try, err_try
-            if DEBUG: print("  it", it, "alpha", alpha, "err", err, "ncontact", len(asm.rows))
+            fresh = False
             self.newton_iterations = it + 1
             if np.max(np.abs(alpha * du)) < 1e-14 * (1.0 + np.max(np.abs(u))):
                 break
         self.newton_residual = float(err)
         Xn, Qn, Vn, Wn, body_f, node_f = out
         Qn = Qn / np.linalg.norm(Qn, axis=1, keepdims=True)
+        self._update_anchors(asm, Qn)
         ns = State(
             time=t1,
             step=s.step + 1,
@@ -438,12 +575,12 @@ class NativeSolver:
         return f_lin, f_rot
 
     def max_speed(self, s: State) -> float:
-        """Largest speed of a free node or body [m/s], rotation counted at the collider surface."""
-        m = self.model
+        """Largest speed of a free node or body [m/s].
+
+        Translations only: a node spinning about its own centre moves no mass point of the
+        material (its attachment points stay inside their dead zones, or the residual torque
+        check catches it).
+        """
         v = np.concatenate([s.velocities, s.body_velocities])
-        w = np.concatenate([s.angular_velocities, s.body_angular_velocities])
-        lever = np.concatenate([np.where(m.node_radius > 0, m.node_radius, m.topology.spacing), np.max(m.body_half_extents, axis=1)])
         free_t = self.free[:, :3].any(axis=1)
-        sp_t = np.where(free_t, np.linalg.norm(v, axis=1), 0.0)
-        sp_r = np.where(self.spin, np.linalg.norm(w, axis=1) * lever, 0.0)
-        return float(max(sp_t.max(initial=0.0), sp_r.max(initial=0.0)))
+        return float(np.where(free_t, np.linalg.norm(v, axis=1), 0.0).max(initial=0.0))
