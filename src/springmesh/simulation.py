@@ -58,7 +58,13 @@ class Simulator:
         self._quiet_since: float | None = None
 
     def state(self) -> State:
+        """A copy of the current state."""
         return self._state.copy()
+
+    def set_state(self, state: State) -> None:
+        """Continue from `state` (for example a perturbed copy of `state()`)."""
+        self._state = state.copy()
+        self._quiet_since = None
 
     def step(self, count: int = 1) -> State:
         for _ in range(count):

@@ -1,0 +1,232 @@
+"""The springmesh command line: thin; it parses, calls the library, prints."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import __version__
+from .errors import SpringmeshError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Elastic sheets, cloth and pads as mass-spring-damper networks.")
+
+
+def _fail(message: str, code: int = 2) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+                             cwd=Path(__file__).parent)
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _clean(obj):
+    """NaN and infinities become None so that the JSON is standard."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+class _LazyProgress:
+    """A rich progress bar on stderr that appears only once a run has taken a couple of seconds."""
+
+    def __init__(self, label: str, enabled: bool, delay: float = 2.0):
+        self.label, self.enabled, self.delay = label, enabled, delay
+        self.t0 = time.perf_counter()
+        self.progress = None
+        self.task = None
+
+    def __call__(self, t: float, t_end: float) -> None:
+        if not self.enabled:
+            return
+        if self.progress is None:
+            if time.perf_counter() - self.t0 < self.delay:
+                return
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.progress = Progress(
+                TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.1f}/{task.total:.1f} s simulated"),
+                TimeElapsedColumn(), console=Console(stderr=True), transient=True,
+            )
+            self.progress.start()
+            self.task = self.progress.add_task(self.label, total=t_end)
+        self.progress.update(self.task, completed=t)
+
+    def close(self) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+
+
+@app.command()
+def run(
+    scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
+    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference)."),
+    duration: Optional[float] = typer.Option(None, min=0.0, help="Longest simulated time [s]; default: the scene's."),
+    out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout, no progress bar."),
+    picture: bool = typer.Option(True, help="Write a height-coloured picture of the final state (sheet.png)."),
+) -> None:
+    """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
+    from . import build, load_scene, metrics, simulator
+    from .simulation import SOLVERS
+
+    if solver not in SOLVERS:
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
+    try:
+        sc = load_scene(scene)
+        model = build(sc)
+    except SpringmeshError as err:
+        _fail(str(err))
+    out = out or Path("results") / sc.name
+    out.mkdir(parents=True, exist_ok=True)
+    sim = simulator(model, solver=solver)
+    bar = _LazyProgress(f"{sc.name} [{solver}]", enabled=not json_out)
+    try:
+        result = sim.run(duration, progress=bar)
+    finally:
+        bar.close()
+    state_path = result.state.save(out / "state.npz", frozen=model.node_frozen)
+    summary = {
+        "scene": sc.name,
+        "scene_hash": sc.hash(),
+        "solver": solver,
+        "springmesh": __version__,
+        "git_commit": _git_commit(),
+        "status": "failed" if result.error else ("settled" if result.settled else "not settled"),
+        "settled": result.settled,
+        "settle_time_s": result.settle_time,
+        "error": result.error,
+        "steps": result.steps,
+        "dt_s": model.dt,
+        "wall_time_s": result.wall_time,
+        "max_speed_m_per_s": result.max_speed,
+        "residual_force_N": result.residual_force,
+        "settle_thresholds": {"speed_m_per_s": model.settle_speed, "force_N": model.settle_force,
+                              "hold_s": sc.simulation.settle.hold},
+        "nodes": model.node_count,
+        "links": model.link_count,
+        "metrics": metrics.summary(model, result.state),
+        "state": str(state_path),
+    }
+    if picture and not result.error:
+        summary["picture"] = str(sheet_picture_path := out / "sheet.png")
+        from .viewer import sheet_picture
+
+        sheet_picture(model, result.state, sheet_picture_path,
+                      title=f"{sc.name}: D_mean = {summary['metrics']['d_mean_m']:.3f} m")
+    summary = _clean(summary)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if json_out:
+        typer.echo(json.dumps(summary))
+    else:
+        m = summary["metrics"]
+        typer.echo(f"{sc.name}: {model.node_count} nodes, {model.link_count} links, solver {solver}")
+        if result.error:
+            typer.echo(f"FAILED: {result.error}", err=True)
+        elif result.settled:
+            typer.echo(f"settled at t = {result.settle_time:.2f} s (speed < {model.settle_speed:g} m/s, "
+                       f"residual force < {model.settle_force:.3g} N for {sc.simulation.settle.hold:g} s)")
+        else:
+            typer.echo(f"NOT SETTLED after {result.state.time:.2f} s: max speed {result.max_speed:.3g} m/s, "
+                       f"residual force {result.residual_force:.3g} N; the metrics below are not a rest state "
+                       "(raise simulation.duration)", err=True)
+        def fmt(v, unit):
+            return "n/a" if v is None else f"{v:.4g} {unit}"
+        typer.echo(f"  D_mean = {fmt(m['d_mean_m'], 'm')}   D_max = {fmt(m['d_max_m'], 'm')}   "
+                   f"K_eq = {fmt(m['k_eq_N_per_m'], 'N/m')}")
+        if "contact_force_N" in m:
+            typer.echo(f"  contact force on {m['load']} = {fmt(m['contact_force_N'], 'N')} "
+                       f"(weight {m['load_weight_N']:.4g} N), penetration {fmt(m['penetration_m'], 'm')}")
+        typer.echo(f"  wall time {result.wall_time:.1f} s for {result.state.time:.2f} s simulated; wrote {out}/")
+    if result.error:
+        raise typer.Exit(3)
+
+
+def _parse_cells(text: str) -> tuple[int, int]:
+    try:
+        x, z = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        _fail(f"--cells {text!r}: write it as XxZ, e.g. 6x7")
+    if x < 1 or z < 1:
+        _fail(f"--cells {text!r}: both counts must be at least 1")
+    return x, z
+
+
+@app.command()
+def topology(
+    kind: str = typer.Argument(..., help="grid or beehive"),
+    cells: str = typer.Option(..., help="x_cells x z_cells, e.g. 6x7"),
+    spacing: float = typer.Option(1.0, min=1e-9, help="Node spacing [m]."),
+    connectivity: int = typer.Option(8, help="Grid only: 4 or 8 links per node."),
+    layers: int = typer.Option(1, min=1, help="Number of stacked layers."),
+    layer_links: str = typer.Option("vertical", help="vertical or x-brace."),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Count nodes and links of a lattice (the paper's Table 1)."""
+    from .topology import beehive, grid, stack
+
+    x, z = _parse_cells(cells)
+    if kind not in ("grid", "beehive"):
+        _fail(f"topology {kind!r}: choose grid or beehive")
+    if connectivity not in (4, 8):
+        _fail(f"--connectivity {connectivity}: choose 4 or 8")
+    if layer_links not in ("vertical", "x-brace"):
+        _fail(f"--layer-links {layer_links!r}: choose vertical or x-brace")
+    try:
+        base = grid(x, z, spacing, connectivity=connectivity) if kind == "grid" else beehive(x, z, spacing)
+        topo = stack(base, layers, spacing, links=layer_links) if layers > 1 else base
+    except ValueError as err:
+        _fail(str(err))
+    counts = topo.counts()
+    if json_out:
+        typer.echo(json.dumps(counts))
+    else:
+        typer.echo(f"{kind} {x}x{z} cells, {counts['layers']} layer(s): {counts['nodes']} nodes, {counts['links']} links "
+                   f"({', '.join(f'{k} {v}' for k, v in counts['links_by_kind'].items())}), "
+                   f"at most {counts['max_links_per_node']} links per node")
+
+
+@app.command()
+def scenes(name: Optional[str] = typer.Argument(None, help="Print this preset's TOML (to copy and edit).")) -> None:
+    """List the preset scenes shipped with springmesh, or print one."""
+    from .scene import list_presets, preset_text
+
+    if name:
+        try:
+            typer.echo(preset_text(name), nl=False)
+        except SpringmeshError as err:
+            _fail(str(err))
+        return
+    for preset, desc in list_presets().items():
+        typer.echo(f"{preset:20s} {desc}")
+
+
+@app.command()
+def version() -> None:
+    """Print the version."""
+    typer.echo(__version__)
+
+
+def main() -> None:
+    try:
+        app()
+    except SpringmeshError as err:  # anything the commands did not turn into a message
+        typer.echo(f"error: {err}", err=True)
+        sys.exit(2)

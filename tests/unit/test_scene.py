@@ -1,0 +1,113 @@
+"""The scene format: presets load with the original's values; bad input names the field and the fix."""
+
+import math
+
+import pytest
+
+import springmesh as sm
+from springmesh.links import LinkLaw
+
+from ..conftest import build, sheet
+
+
+def test_presets_listed_and_valid():
+    names = sm.list_presets()
+    assert {"paper-cube-sj", "paper-cube-cj", "unity-scene1-sj", "unity-scene3-cj"} <= set(names)
+    for name in names:
+        model = sm.build(sm.load_scene(name))
+        assert model.node_count > 0 and all(names[name])
+
+
+def test_paper_preset_matches_the_protocol():
+    m = sm.build(sm.load_scene("paper-cube-sj"))
+    assert m.node_count == 441 and m.link_count == 1640
+    assert m.topology.spacing == 1.0 and m.node_radius.max() == 1.0  # r = spacing (1_1)
+    axial = m.link_kind == 0
+    assert set(m.link_stiffness[axial]) == {10.0}
+    assert math.isclose(m.link_stiffness[~axial].max(), 10 * math.sqrt(2))
+    assert math.isclose(m.link_damping[~axial].max(), math.sqrt(2))  # c = k/10, diagonals x sqrt(2)
+    assert set(m.link_law) == {LinkLaw.ANCHOR} and set(m.link_tolerance) == {0.025}
+    # perimeter: position frozen, rotation free; interior: rotation frozen
+    per = m.topology.perimeter
+    assert m.node_lock[per, :3].all() and not m.node_lock[per, 3:].any()
+    assert m.node_lock[~per, 3:].all() and not m.node_lock[~per, :3].any()
+    assert not m.node_gravity.any() and set(m.node_mass) == {0.01}
+    # the cube: 10 kg, 1 m, vertical motion only, released just above the node spheres
+    assert m.body_mass[0] == 10.0 and list(m.body_lock[0]) == [True, False, True, True, True, True]
+    assert 0 < m.body_position[0, 1] - 0.5 - 1.0 < 0.01
+
+
+def test_unity_scene1_values():
+    m = sm.build(sm.load_scene("unity-scene1-sj"))
+    assert m.topology.cells == (20, 20) and m.topology.spacing == 0.5
+    assert m.link_count == 1640 and int(m.node_frozen.sum()) == 80
+    assert set(m.link_stiffness[m.link_kind == 0]) == {100.0} and set(m.link_damping[m.link_kind == 0]) == {10.0}
+    assert m.body_half_extents[0, 0] == 1.0 and m.body_mass[0] == 5.0 and m.body_restitution[0] == 1.0
+
+
+def test_unity_scene3_values():
+    m = sm.build(sm.load_scene("unity-scene3-cj"))
+    assert m.node_count == 2601 and m.link_count == 10100 and int(m.node_frozen.sum()) == 200
+    axial = m.link_kind == 0
+    # angular drive k r^2 = 10 * 0.4^2 = 1.6, diagonals 2.26; limit spring 10k; limit 0.4 m
+    assert math.isclose(m.link_angular_stiffness[axial].max(), 1.6)
+    assert math.isclose(m.link_angular_stiffness[~axial].max(), 1.6 * math.sqrt(2))
+    assert set(m.link_limit_stiffness[axial]) == {100.0} and set(m.link_limit) == {0.4}
+    assert m.node_lock[m.topology.perimeter].all()  # FreezeAll
+
+
+def _error(data) -> str:
+    with pytest.raises(sm.SceneError) as info:
+        sm.scene_from_dict(data)
+    return str(info.value)
+
+
+@pytest.mark.parametrize(
+    "change, field, hint",
+    [
+        ({"mesh__nodes__mass": -0.01}, "mesh.nodes.mass", "greater than 0"),
+        ({"mesh__cells": [0, 5]}, "mesh.cells.0", "greater than or equal to 1"),
+        ({"mesh__nodes__colour": "red"}, "mesh.nodes.colour", "unknown key"),
+        ({"links__law": "rubber"}, "links.law", "'distance', 'anchor' or 'configurable'"),
+        ({"simulation__dt": 0.5}, "simulation", "use dt <= 0.01"),
+        ({"simulation__dt": float("nan")}, "simulation.dt", "finite"),
+        ({"links__law": "configurable"}, "(top level)", 'mesh.nodes.kind = "rigid"'),
+        ({"links__min_distance": 1.0, "links__max_distance": 0.5}, "links", "exceeds max_distance"),
+    ],
+)
+def test_bad_values_name_the_field(change, field, hint):
+    msg = _error(sheet(**change))
+    assert f"`{field}`" in msg and hint in msg, msg
+
+
+def test_bad_bodies():
+    msg = _error(sheet(bodies=[{"name": "cube", "shape": "box", "mass": 1.0}]))
+    assert "needs `size" in msg
+    msg = _error(sheet(bodies=[{"name": "c", "shape": "sphere", "radius": 1.0}]))
+    assert "needs `mass`" in msg
+    msg = _error(sheet(metrics={"load": "nothing"}))
+    assert "names no body" in msg
+
+
+def test_index_out_of_range_is_a_scene_error():
+    with pytest.raises(sm.SceneError, match=r"freeze.0.indices.*out of range"):
+        build(sheet(freeze=[{"select": "indices", "indices": [999], "lock": "all"}]))
+
+
+def test_toml_syntax_and_missing_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mesh\ncells = [2, 2]\n")
+    with pytest.raises(sm.SceneError, match="not valid TOML"):
+        sm.load_scene(bad)
+    with pytest.raises(sm.SceneError, match="no such scene file"):
+        sm.load_scene(tmp_path / "missing.toml")
+    with pytest.raises(sm.SceneError, match="no preset named"):
+        sm.load_scene("no-such-preset")
+
+
+def test_hash_is_stable_and_resolves_defaults():
+    a = sm.scene_from_dict(sheet())
+    b = sm.scene_from_dict(sheet(links__damping=1.0))  # the same value written out
+    c = sm.scene_from_dict(sheet(links__damping=2.0))
+    assert a.hash() == b.hash() != c.hash()
+    assert a.with_updates({"links.damping": 2.0}).hash() == c.hash()
