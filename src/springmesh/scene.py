@@ -259,8 +259,9 @@ class MetricsSpec(_Spec):
 class SolverSpec(_Spec):
     newton_iterations: Annotated[int, Field(ge=1, le=100)] = 25
     """Most Newton iterations per implicit step."""
-    newton_tolerance: PositiveFloat = 1e-6
-    """Stop a step's Newton loop when the residual, scaled to a velocity [m/s], is below this."""
+    newton_tolerance: PositiveFloat | None = None
+    """Stop a step's Newton loop when no DOF's unbalanced force exceeds this [N];
+    default 0.1 x the settle force threshold, so that a state called at rest is solved to 10x finer."""
 
 
 class Scene(_Spec):

@@ -324,7 +324,7 @@ class NativeSolver:
         new = ~known
         if np.any(new):
             # a new contact anchors where the node's contact point was at the start of the step
-            X0, Q0 = self._start
+            X0, Q0, _ = self._start
             ii, jj = i[new], j[new]
             p0 = X0[ii] - m.node_radius[ii][:, None] * normal[new]
             arm_node[new] = rot.rotate(rot.conjugate(Q0[ii]), p0 - X0[ii])
@@ -340,9 +340,19 @@ class NativeSolver:
         slip_dir = slip_dir - np.sum(slip_dir * normal, axis=1)[:, None] * normal
         # the spring fades in over the contact skin, so a node arriving mid-iteration adds no jump
         kt = kt * np.minimum(depth / (self._skin * m.node_radius[i]), 1.0)
-        g = np.where(sliding[:, None], (mu_d * self._fn[i, j])[:, None] * slip_dir, kt[:, None] * s)
-        H = np.where(sliding[:, None, None], 0.0, kt[:, None, None] * tang)
         groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (b, 0, -1.0), (b, 3, rot.skew(arm_b))]
+        fn_slide = self._fn[i, j]
+        if np.any(new):
+            # a contact that arrives sliding (faster than slip_speed at the start of the step) slides
+            rel0 = sum(_apply(J, self._start[2][bb, c : c + 3]) for bb, c, J in groups)
+            vt0 = rel0 - np.sum(rel0 * normal, axis=1)[:, None] * normal
+            speed0 = np.linalg.norm(vt0, axis=1)
+            arrive = new & (speed0 > self._contact.slip_speed)
+            sliding = sliding | arrive
+            slip_dir = np.where(arrive[:, None], vt0 / np.maximum(speed0, 1e-300)[:, None], slip_dir)
+            fn_slide = np.where(arrive, fn, fn_slide)
+        g = np.where(sliding[:, None], (mu_d * fn_slide)[:, None] * slip_dir, kt[:, None] * s)
+        H = np.where(sliding[:, None, None], 0.0, kt[:, None, None] * tang)
         f = asm.element(groups, g, H, np.zeros_like(H), vel)
         _scatter(body_f, j, f)
         _scatter(node_f, i, -f)
@@ -442,7 +452,7 @@ class NativeSolver:
             W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic], rot.conjugate(Qk0[self._kinematic]))) / dt
         self._bounce(X, Q, V, W)
         self._axis = self.link_directions(X, Q)
-        self._start = (X.copy(), Q.copy())
+        self._start = (X.copy(), Q.copy(), np.concatenate([V, W], axis=1))
 
         u0 = self._gather(V, W)
         u = u0.copy()
@@ -467,7 +477,6 @@ class NativeSolver:
         )
         # the implicit matrix's inertia part also carries the (linear) drag: M + dt C_drag
         mass_vals = np.concatenate([m_t + dt * drag_t, (Iw + Iw_damp)[rkeep]])
-        diag_m = Mmat.diagonal()
 
         def residual(u_try, matrix):
             Vn, Wn = self._spread(u_try, V_fixed, W_fixed)
@@ -481,10 +490,10 @@ class NativeSolver:
             r = Mmat @ (u_try - u0) - dt * F
             return r, asm, (Xn, Qn, Vn, Wn, body_f, node_f)
 
-        tol = m.scene.solver.newton_tolerance
+        tol = m.scene.solver.newton_tolerance or 0.1 * m.settle_force
         max_it = m.scene.solver.newton_iterations
         r, asm, out = residual(u, True)
-        err = np.max(np.abs(r) / diag_m) if r.size else 0.0
+        err = np.max(np.abs(r)) / dt if r.size else 0.0  # unbalanced force [N] (torque for rotations)
         self.newton_iterations = 0
         lu = None
         fresh = True  # asm holds matrix triplets for the current u
@@ -522,7 +531,7 @@ class NativeSolver:
             while True:
                 u_try = u + alpha * du
                 r_try, asm_try, out_try = residual(u_try, False)
-                err_try = np.max(np.abs(r_try) / diag_m)
+                err_try = np.max(np.abs(r_try)) / dt
                 if best is None or err_try < best[0]:
                     best = (err_try, alpha, u_try, r_try, asm_try, out_try)
                 if it < 4 or err_try < err or alpha < 1.0 / 32:
