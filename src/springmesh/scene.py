@@ -28,7 +28,7 @@ Selector = Literal["perimeter", "interior", "top-layer", "bottom-layer", "all", 
 
 
 class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
 
 class SettleSpec(_Spec):
@@ -51,7 +51,9 @@ class SimulationSpec(_Spec):
     gravity: Vec3 = (0.0, -9.81, 0.0)
     """Gravitational acceleration [m/s^2], y up."""
     stop_when_settled: bool = True
+    """End the run as soon as it has settled (see [simulation.settle])."""
     settle: SettleSpec = SettleSpec()
+    """When the material counts as at rest."""
 
     @model_validator(mode="after")
     def _dt_fits(self):
@@ -81,13 +83,16 @@ class NodeSpec(_Spec):
     angular_drag: NonNegFloat = 0.05
     """Angular drag [1/s]: torque -I*angular_drag*w (Unity's default 0.05)."""
     friction_static: NonNegFloat = 0.3
+    """Static friction coefficient of the node colliders (the original: 0.3)."""
     friction_dynamic: NonNegFloat = 0.4
+    """Dynamic friction coefficient (the original: 0.4)."""
     restitution: Fraction = 0.1
     """Bounciness (0..1), combined with the other body's by `contact.restitution_combine`."""
 
 
 class MeshSpec(_Spec):
     topology: Literal["grid", "beehive"] = "grid"
+    """grid: square cells, 4 or 8 links per node; beehive: the original's triangular lattice, 6 links per node."""
     cells: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]] | None = None
     """(x_cells, z_cells) of the lattice; give this or `size`."""
     size: tuple[PositiveFloat, PositiveFloat] | None = None
@@ -99,10 +104,13 @@ class MeshSpec(_Spec):
     connectivity: Literal[4, 8] = 8
     """Grid only: 4 axial links per node, or 8 with both diagonals."""
     layers: Annotated[int, Field(ge=1)] = 1
+    """Stacked copies of the lattice (multi-layer pads); layer 0 is on top."""
     layer_gap: PositiveFloat | None = None
     """Vertical distance between layers [m]; default: the spacing."""
     layer_links: Literal["vertical", "x-brace"] = "vertical"
+    """Layers: vertical (1 link per node, V1/V2) or x-brace (vertical + 4 to the next layer's axial neighbours, V3)."""
     nodes: NodeSpec = NodeSpec()
+    """Mass, collider and material of every node."""
 
     @model_validator(mode="after")
     def _one_size(self):
@@ -131,7 +139,9 @@ class LinkSpec(_Spec):
     limit: PositiveFloat | None = None
     """configurable: radius of the soft spherical linear limit [m]; default: the spacing (1_3)."""
     limit_stiffness_factor: NonNegFloat = 10.0
+    """configurable: limit spring = this x k (10 in the original)."""
     limit_damping_factor: NonNegFloat = 10.0
+    """configurable: limit damper = this x c (10 in the original)."""
     angular_stiffness: NonNegFloat | None = None
     """configurable: angular drive [N m/rad]; default k*r^2 with r the node radius, as the original."""
     angular_damping: NonNegFloat | None = None
@@ -139,9 +149,11 @@ class LinkSpec(_Spec):
     vertical_stiffness: PositiveFloat | None = None
     """Layers: k of vertical links [N/m]; default: `stiffness`."""
     vertical_damping: NonNegFloat | None = None
+    """Layers: c of vertical links [N s/m]; default: `damping`."""
     vertical_stiffness_increment: NonNegFloat = 0.0
     """Layers: k added per interface below the first [N/m] (the original's springIncrementation)."""
     vertical_damping_increment: NonNegFloat = 0.0
+    """Layers: c added per interface below the first [N s/m]."""
     brace_factor: PositiveFloat | Literal["length-over-gap"] = "length-over-gap"
     """Layers: multiplier of brace links' vertical k and c; the original uses length / layer gap."""
 
@@ -158,8 +170,11 @@ class FreezeSpec(_Spec):
     """Lock nodes, like Unity's RigidbodyConstraints (entries add up)."""
 
     select: Selector
+    """Which nodes: perimeter, interior, top-layer, bottom-layer, all, or the listed indices."""
     indices: list[Annotated[int, Field(ge=0)]] = []
+    """Node indices for select = "indices" (i = z*(x_cells+1) + x in a grid layer)."""
     lock: Literal["position", "rotation", "all"]
+    """position: Unity FreezePosition; rotation: FreezeRotation; all: FreezeAll."""
 
 
 class Waypoint(_Spec):
@@ -173,8 +188,11 @@ class Waypoint(_Spec):
 
 class BodySpec(_Spec):
     name: str
+    """Unique name, used by metrics.load."""
     shape: Literal["box", "sphere", "plane"]
+    """box (`size`), sphere (`radius`) or an infinite plane (`normal`, through `position`)."""
     motion: Literal["dynamic", "kinematic", "static"] = "dynamic"
+    """dynamic: moved by forces; kinematic: follows `path` or `velocity`; static: never moves."""
     size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = None
     """box: edge lengths (x, y, z) [m]."""
     radius: PositiveFloat | None = None
@@ -194,14 +212,21 @@ class BodySpec(_Spec):
     velocity: Vec3 = (0.0, 0.0, 0.0)
     """Initial velocity [m/s]; for a kinematic body without a path, its constant velocity."""
     gravity: bool = True
+    """Whether gravity acts on the body."""
     lock_position: Bool3 = (False, False, False)
     """Freeze motion along world x, y, z (the original's cube: [true, false, true])."""
     lock_rotation: Bool3 = (False, False, False)
+    """Freeze rotation about world x, y, z."""
     friction_static: NonNegFloat = 0.6
+    """Static friction coefficient (Unity's default material: 0.6)."""
     friction_dynamic: NonNegFloat = 0.6
+    """Dynamic friction coefficient."""
     restitution: Fraction = 0.0
+    """Bounciness (0..1)."""
     drag: NonNegFloat = 0.0
+    """Linear drag [1/s]."""
     angular_drag: NonNegFloat = 0.05
+    """Angular drag [1/s]."""
     path: list[Waypoint] = []
     """kinematic: waypoints, linearly interpolated (held after the last)."""
 
@@ -230,8 +255,11 @@ class ForceSpec(_Spec):
     """A constant external force on every selected node [N each]."""
 
     select: Selector
+    """Which nodes (as in [[freeze]])."""
     indices: list[Annotated[int, Field(ge=0)]] = []
+    """Node indices for select = "indices"."""
     force: Vec3
+    """Force on each selected node [N]."""
 
 
 class ContactSpec(_Spec):
@@ -240,7 +268,9 @@ class ContactSpec(_Spec):
     damping_ratio: NonNegFloat = 0.5
     """Normal damping as a fraction of critical for a node against a fixed surface."""
     friction_combine: Combine = "average"
+    """How two friction coefficients combine (Unity's PhysicMaterial rule; the original: average)."""
     restitution_combine: Combine = "maximum"
+    """How two bouncinesses combine (the original's node material: maximum)."""
     bounce_threshold: NonNegFloat = 2.0
     """Approach speed below which contacts do not bounce [m/s] (PhysX/Unity default 2)."""
     slip_speed: PositiveFloat = 1e-3
@@ -266,16 +296,27 @@ class SolverSpec(_Spec):
 
 class Scene(_Spec):
     name: str = "scene"
+    """Names the output folder and the results."""
     description: str = ""
+    """Free text; its first line is what `springmesh scenes` shows."""
     simulation: SimulationSpec = SimulationSpec()
+    """Time step, duration, gravity, settle criterion."""
     mesh: MeshSpec
+    """The lattice and its nodes."""
     links: LinkSpec = LinkSpec()
+    """The link law and its constants."""
     freeze: list[FreezeSpec] = []
+    """Node locks; entries add up."""
     bodies: list[BodySpec] = []
+    """Rigid bodies: loads, planes, jaws."""
     forces: list[ForceSpec] = []
+    """Constant forces on nodes."""
     contact: ContactSpec = ContactSpec()
+    """Penalty contact and friction settings."""
     metrics: MetricsSpec = MetricsSpec()
+    """How D_mean and K_eq are measured."""
     solver: SolverSpec = SolverSpec()
+    """Native solver settings."""
 
     @model_validator(mode="after")
     def _cross(self):
@@ -323,6 +364,58 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
         shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" (got {value!r})"
         lines.append(f"  field `{loc}`{shown}: {msg}")
     return "\n".join(lines)
+
+
+def _type_name(ann) -> str:
+    import types
+    import typing
+
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if origin is Annotated:
+        return _type_name(args[0])
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in args if a is not type(None)) + (" or none" if type(None) in args else "")
+    if origin is Literal:
+        return " / ".join(f'"{a}"' if isinstance(a, str) else str(a) for a in args)
+    if origin is tuple:
+        return "[" + ", ".join(_type_name(a) for a in args) + "]"
+    if origin is list:
+        return "list of " + _type_name(args[0])
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return "table"
+    return getattr(ann, "__name__", str(ann))
+
+
+def reference_markdown() -> str:
+    """The scene format's reference, one table per section, from the field docstrings (docs/scene-format.md)."""
+    sections = [
+        ("(top level)", Scene), ("[simulation]", SimulationSpec), ("[simulation.settle]", SettleSpec),
+        ("[mesh]", MeshSpec), ("[mesh.nodes]", NodeSpec), ("[links]", LinkSpec), ("[[freeze]]", FreezeSpec),
+        ("[[bodies]]", BodySpec), ("[[bodies]].path (list of tables)", Waypoint), ("[[forces]]", ForceSpec),
+        ("[contact]", ContactSpec), ("[metrics]", MetricsSpec), ("[solver]", SolverSpec),
+    ]
+    out = [
+        "# Scene file reference",
+        "",
+        "Generated by `python docs/make_scene_reference.py` from the field docstrings in `src/springmesh/scene.py`;",
+        "a test keeps it current. SI units throughout; unknown keys are rejected. Presets: `springmesh scenes`,",
+        "and `springmesh scenes NAME` prints one to start from.",
+        "",
+    ]
+    for title, model in sections:
+        out += [f"## {title}", ""]
+        if model.__doc__ and model is not Scene:
+            out += [" ".join(model.__doc__.split()), ""]
+        out += ["| key | type | default | meaning |", "|---|---|---|---|"]
+        for name, f in model.model_fields.items():
+            ann = _type_name(f.annotation)
+            default = "required" if f.is_required() else repr(f.get_default(call_default_factory=True))
+            if isinstance(f.get_default(call_default_factory=True), BaseModel):
+                default = "(its section)"
+            doc = " ".join((f.description or "").split())
+            out.append(f"| `{name}` | {ann} | `{default}` | {doc} |".replace("`required`", "**required**"))
+        out.append("")
+    return "\n".join(out)
 
 
 def scene_from_dict(data: dict, *, source: str = "scene") -> Scene:

@@ -111,3 +111,17 @@ def test_hash_is_stable_and_resolves_defaults():
     c = sm.scene_from_dict(sheet(links__damping=2.0))
     assert a.hash() == b.hash() != c.hash()
     assert a.with_updates({"links.damping": 2.0}).hash() == c.hash()
+
+
+def test_scene_reference_is_current_and_complete():
+    """docs/scene-format.md is generated from the field docstrings: every key documented, file current."""
+    from pathlib import Path
+
+    from springmesh.scene import reference_markdown
+
+    text = reference_markdown()
+    rows = [line for line in text.splitlines() if line.startswith("| `")]
+    undocumented = [r.split("|")[1].strip() for r in rows if r.rstrip().endswith("|  |")]
+    assert not undocumented, f"fields without a docstring: {undocumented}"
+    doc = Path(__file__).parents[2] / "docs" / "scene-format.md"
+    assert doc.read_text() == text + "\n", "regenerate with: python docs/make_scene_reference.py"

@@ -148,6 +148,7 @@ class NativeSolver:
         self._slip_dir = np.zeros((n, nb, 3))  # sliding direction of the node on the body
         self._fn = np.zeros((n, nb))  # normal force at the end of the last step [N]
         self._start = None
+        self._lu = None  # LU of the implicit matrix, reused while it converges
         self._skin = 1e-3  # contact onset region, as a fraction of the node radius
         self._axis = None  # damper directions, fixed at the start of each step
 
@@ -495,7 +496,9 @@ class NativeSolver:
         r, asm, out = residual(u, True)
         err = np.max(np.abs(r)) / dt if r.size else 0.0  # unbalanced force [N] (torque for rotations)
         self.newton_iterations = 0
-        lu = None
+        # A factorization carries over from a step that converged at once (free flight, rest): the
+        # matrix changes slowly there. A chord step that does not cut the residual enough refactors.
+        lu = self._lu
         fresh = True  # asm holds matrix triplets for the current u
         for it in range(max_it):
             if err <= tol:
@@ -546,6 +549,7 @@ class NativeSolver:
             self.newton_iterations = it + 1
             if np.max(np.abs(alpha * du)) < 1e-14 * (1.0 + np.max(np.abs(u))):
                 break
+        self._lu = lu if self.newton_iterations <= 2 else None
         self.newton_residual = float(err)
         Xn, Qn, Vn, Wn, body_f, node_f = out
         Qn = Qn / np.linalg.norm(Qn, axis=1, keepdims=True)

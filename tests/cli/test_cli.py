@@ -1,0 +1,115 @@
+"""The command line, end to end in subprocesses: outputs, JSON, exit codes, messages without tracebacks."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from ..conftest import sheet
+
+CLI = [sys.executable, "-m", "springmesh"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+@pytest.fixture
+def small_scene(tmp_path):
+    data = sheet(
+        name="cli-small",
+        simulation={"dt": 0.01, "duration": 20.0},
+        bodies=[{"name": "cube", "shape": "box", "size": [1.0, 1.0, 1.0], "mass": 1.0, "position": [3.0, 0.0, 3.0],
+                 "place_on_mesh": True, "lock_position": [True, False, True], "lock_rotation": [True, True, True]}],
+    )
+    path = tmp_path / "small.toml"
+    path.write_bytes(tomli_w.dumps(data).encode())
+    return path
+
+
+def test_run_writes_summary_state_and_picture(small_scene, tmp_path):
+    out = tmp_path / "out"
+    p = run("run", str(small_scene), "--out", str(out), "--json")
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    assert summary["settled"] is True and summary["status"] == "settled"
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["metrics"] == summary["metrics"]
+    state = np.load(out / "state.npz")
+    assert state["positions"].shape == (49, 3) and state["velocities"].shape == (49, 3)
+    assert state["frozen"].sum() == 24
+    # K_eq is m g / |D_mean| of the saved state: recomputed here from the arrays
+    dy = state["positions"][~state["frozen"], 1]
+    assert summary["metrics"]["d_mean_m"] == pytest.approx(dy.mean())
+    assert summary["metrics"]["k_eq_N_per_m"] == pytest.approx(9.81 / abs(dy.mean()))
+    assert (out / "sheet.png").stat().st_size > 10_000
+    assert summary["state"] == str(out / "state.npz")
+
+
+def test_run_human_output(small_scene, tmp_path):
+    p = run("run", str(small_scene), "--out", str(tmp_path / "o"), "--no-picture")
+    assert p.returncode == 0
+    assert "settled at t =" in p.stdout and "K_eq" in p.stdout
+
+
+def test_unsettled_run_says_so(small_scene, tmp_path):
+    p = run("run", str(small_scene), "--out", str(tmp_path / "o"), "--duration", "0.2", "--json", "--no-picture")
+    assert p.returncode == 0
+    summary = json.loads(p.stdout)
+    assert summary["settled"] is False and summary["status"] == "not settled" and summary["settle_time_s"] is None
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda d: d["mesh"]["nodes"].__setitem__("mass", -1.0), "mesh.nodes.mass"),
+        (lambda d: d.__setitem__("bogus", 1), "bogus"),
+        (lambda d: d["simulation"].__setitem__("dt", 1.0), "simulation"),
+    ],
+)
+def test_bad_scene_exit_2_no_traceback(tmp_path, edit, field):
+    data = sheet()
+    edit(data)
+    path = tmp_path / "bad.toml"
+    path.write_bytes(tomli_w.dumps(data).encode())
+    p = run("run", str(path), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2
+    assert f"`{field}`" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_unknown_preset_and_solver(tmp_path):
+    p = run("run", "no-such-preset")
+    assert p.returncode == 2 and "no preset named" in p.stderr and "paper-cube-sj" in p.stderr
+    p = run("run", "paper-cube-sj", "--solver", "warp")
+    assert p.returncode == 2 and "choose one of: native" in p.stderr
+
+
+def test_topology_counts_json():
+    p = run("topology", "grid", "--cells", "6x7", "--json")
+    assert json.loads(p.stdout)["links"] == 181
+    p = run("topology", "beehive", "--cells", "6x7", "--json")
+    c = json.loads(p.stdout)
+    assert (c["nodes"], c["links"], c["max_links_per_node"]) == (28, 63, 6)
+    p = run("topology", "grid", "--cells", "20x20", "--layers", "3", "--layer-links", "x-brace", "--json")
+    assert json.loads(p.stdout)["links_by_kind"] == {"axial": 2520, "diagonal": 2400, "vertical": 882, "brace": 3360}
+    p = run("topology", "grid", "--cells", "six")
+    assert p.returncode == 2 and "XxZ" in p.stderr
+
+
+def test_scenes_lists_and_prints_presets():
+    p = run("scenes")
+    assert p.returncode == 0 and "paper-cube-sj" in p.stdout and "unity-scene3-cj" in p.stdout
+    p = run("scenes", "paper-cube-sj")
+    assert 'law = "anchor"' in p.stdout
+
+
+def test_console_script_installed():
+    import shutil
+
+    exe = shutil.which("springmesh")
+    assert exe, "the console script `springmesh` is not on PATH: install the package (pip install -e .)"
+    assert subprocess.run([exe, "version"], capture_output=True, text=True).stdout.strip()
