@@ -26,4 +26,5 @@ def test_preset_result_unchanged(name):
     assert now["settled"] and golden["settled"]
     for key, rel in (("d_mean_m", 1e-3), ("k_eq_N_per_m", 1e-3), ("contact_force_N", 1e-3), ("d_max_m", 1e-2)):
         assert now[key] == pytest.approx(golden[key], rel=rel), key
-    assert now["settle_time_s"] == pytest.approx(golden["settle_time_s"], abs=1.0)
+    # the settle time is when a slow creep first drops under the threshold: 20% is its resolution
+    assert now["settle_time_s"] == pytest.approx(golden["settle_time_s"], rel=0.2)

@@ -33,6 +33,11 @@ from . import contacts
 
 # Chord iterations reuse the factorization while each cuts the residual at least this much.
 REFACTOR_RATIO = 0.5
+# A step is accepted when its residual is within this factor of the Newton tolerance (the settle
+# test asks 10x less again); otherwise it is split in two, at most MAX_HALVINGS times.
+ACCEPT_FACTOR = 10.0
+MAX_HALVINGS = 5
+DIVERGED = 1e4  # a Newton residual this many times the first one means the step is diverging
 
 
 def _apply(J, v):
@@ -149,6 +154,10 @@ class NativeSolver:
         self._fn = np.zeros((n, nb))  # normal force at the end of the last step [N]
         self._start = None
         self._lu = None  # LU of the implicit matrix, reused while it converges
+        self._dt = m.dt  # the (sub)step being solved
+        self.substeps = 0
+        self.newton_iterations = 0
+        self.newton_residual = 0.0
         self._skin = 1e-3  # contact onset region, as a fraction of the node radius
         self._axis = None  # damper directions, fixed at the start of each step
 
@@ -186,7 +195,7 @@ class NativeSolver:
         residual that must vanish at rest.
         """
         m = self.model
-        asm = _Assembly(X.shape[0], self.dof, m.dt, matrix)
+        asm = _Assembly(X.shape[0], self.dof, self._dt, matrix)
         vel = np.concatenate([V, W], axis=1)
         if static:
             vel = np.zeros_like(vel)
@@ -407,20 +416,20 @@ class NativeSolver:
                 Q[bi] = m.body_rotation[bi]
         return X, Q
 
-    def _bounce(self, X, Q, V, W):
+    def _bounce(self, X, Q, V, W, dt):
         """Restitution: an impulse on node-body pairs that will touch this step at more than the bounce threshold."""
         m = self.model
         n = self.n
         if not self._bodies_collide:
             return
         speed = np.linalg.norm(V[:n], axis=1) + np.linalg.norm(V[n:], axis=1).max()
-        reach = m.node_radius + m.dt * speed * (m.node_radius > 0)
+        reach = m.node_radius + dt * speed * (m.node_radius > 0)
         i, j, normal, depth, _ = contacts.node_body(X[:n], reach, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape)
         if i.size == 0:
             return
         approach = -np.sum((V[i] - V[n + j]) * normal, axis=1)
         gap = (reach[i] - m.node_radius[i]) - depth  # > 0: not touching yet
-        hit = (approach > self._contact.bounce_threshold) & (gap < m.dt * approach)
+        hit = (approach > self._contact.bounce_threshold) & (gap < dt * approach)
         if not np.any(hit):
             return
         i, j, normal, approach = i[hit], j[hit], normal[hit], approach[hit]
@@ -439,10 +448,32 @@ class NativeSolver:
         V[n:] += body_dv
 
     def step(self, s: State) -> State:
-        """(state at t) -> state at t + dt."""
+        """(state at t) -> state at t + dt; a step whose Newton iteration fails is split in halves."""
+        self.substeps = 0
+        ns = self._substep(s, self.model.dt, 0)
+        ns.step = s.step + 1
+        return ns
+
+    def _substep(self, s: State, dt: float, depth: int) -> State:
+        ns = self._advance(s, dt)
+        if ns is not None:
+            self.substeps += depth > 0
+            return ns
+        if depth == MAX_HALVINGS:
+            raise SimulationError(
+                f"the implicit step did not converge at step {s.step + 1} (t = {s.time + dt:.4g} s), not even "
+                f"split into {2 ** depth} substeps (residual {self.newton_residual:.3g} N); reduce simulation.dt "
+                f"(now {self.model.dt}) or contact.stiffness, or check for zero masses and overlapping bodies",
+                step=s.step + 1, time=s.time + dt,
+            )
+        mid = self._substep(s, dt / 2, depth + 1)
+        return self._substep(mid, dt / 2, depth + 1)
+
+    def _advance(self, s: State, dt: float) -> State | None:
+        """(state at t, dt) -> state at t + dt, or None when Newton did not converge (nothing is changed then)."""
         m = self.model
         n = self.n
-        dt = m.dt
+        self._dt = dt
         X, Q, V, W = self._unpack(s)
         t1 = s.time + dt
         if self._kinematic.size:
@@ -451,7 +482,7 @@ class NativeSolver:
             kin = n + self._kinematic
             V[kin] = (Xk1[self._kinematic] - Xk0[self._kinematic]) / dt
             W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic], rot.conjugate(Qk0[self._kinematic]))) / dt
-        self._bounce(X, Q, V, W)
+        self._bounce(X, Q, V, W, dt)
         self._axis = self.link_directions(X, Q)
         self._start = (X.copy(), Q.copy(), np.concatenate([V, W], axis=1))
 
@@ -495,6 +526,7 @@ class NativeSolver:
         max_it = m.scene.solver.newton_iterations
         r, asm, out = residual(u, True)
         err = np.max(np.abs(r)) / dt if r.size else 0.0  # unbalanced force [N] (torque for rotations)
+        err0 = err
         self.newton_iterations = 0
         # A factorization carries over from a step that converged at once (free flight, rest): the
         # matrix changes slowly there. A chord step that does not cut the residual enough refactors.
@@ -515,18 +547,13 @@ class NativeSolver:
                 ).tocsc()
                 try:
                     lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")  # A has a symmetric pattern
-                except RuntimeError as exc:  # exactly singular
-                    raise SimulationError(
-                        f"the implicit matrix is singular at step {s.step + 1} (t = {t1:.4g} s): {exc}; "
-                        "check that every node and body has a positive mass", step=s.step + 1, time=t1,
-                    ) from None
+                except RuntimeError:  # exactly singular
+                    self._lu = None
+                    return None
             du = lu.solve(-r)
             if not np.all(np.isfinite(du)):
-                raise SimulationError(
-                    f"the implicit solve produced NaN at step {s.step + 1} (t = {t1:.4g} s): the scene is "
-                    f"singular or diverging; check masses > 0 and reduce simulation.dt (now {dt})",
-                    step=s.step + 1, time=t1,
-                )
+                self._lu = None
+                return None
             # The first iterations take the full step (a contact arriving needs it); later ones
             # back off while the residual grows.
             alpha = 1.0
@@ -547,11 +574,18 @@ class NativeSolver:
             u, r, asm, out, err = u_try, r_try, asm_try, out_try, err_try
             fresh = False
             self.newton_iterations = it + 1
+            if not np.isfinite(err) or err > DIVERGED * max(err0, tol):
+                self.newton_residual = float(err)
+                self._lu = None
+                return None  # diverging: give up early, the caller halves the step
             if np.max(np.abs(alpha * du)) < 1e-14 * (1.0 + np.max(np.abs(u))):
                 break
-        self._lu = lu if self.newton_iterations <= 2 else None
         self.newton_residual = float(err)
         Xn, Qn, Vn, Wn, body_f, node_f = out
+        if not (err <= ACCEPT_FACTOR * tol) or not np.all(np.isfinite(Xn)) or not np.all(np.isfinite(Vn)):
+            self._lu = None
+            return None
+        self._lu = lu if self.newton_iterations <= 2 else None
         Qn = Qn / np.linalg.norm(Qn, axis=1, keepdims=True)
         self._update_anchors(asm, Qn)
         ns = State(
@@ -568,12 +602,6 @@ class NativeSolver:
             body_contact_force=body_f,
             node_contact_force=node_f,
         )
-        if not ns.is_finite():
-            raise SimulationError(
-                f"NaN or infinity appeared at step {ns.step} (t = {t1:.4g} s); reduce simulation.dt (now {dt}) "
-                "or check for zero masses and overlapping bodies",
-                step=ns.step, time=t1,
-            )
         return ns
 
     def static_residual(self, s: State) -> tuple[float, float]:
