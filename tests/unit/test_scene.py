@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 
 import springmesh as sm
@@ -125,3 +127,32 @@ def test_scene_reference_is_current_and_complete():
     assert not undocumented, f"fields without a docstring: {undocumented}"
     doc = Path(__file__).parents[2] / "docs" / "scene-format.md"
     assert doc.read_text() == text + "\n", "regenerate with: python docs/make_scene_reference.py"
+
+
+def test_multilayer_pad_like_the_original_v2_and_v3():
+    """V2: vertical k = k_v + (interface) * increment, colliders and freeze options per layer;
+    V3: x-brace links get the vertical k and c times length / layer gap (sqrt(2) at gap = spacing)."""
+    base = sheet(
+        mesh={"topology": "grid", "cells": [4, 4], "spacing": 1.0, "layers": 3, "layer_links": "x-brace",
+              "nodes": {"kind": "point", "mass": 0.1, "radius": 1.0, "colliders": "top-layer"}},
+        links={"law": "anchor", "stiffness": 1000.0, "damping": 100.0, "vertical_stiffness": 50.0,
+               "vertical_damping": 2.0, "vertical_stiffness_increment": 5.0},
+        freeze=[{"select": "bottom-layer", "lock": "all"}],
+    )
+    m = build(base)
+    kind, layer_a = m.link_kind, m.topology.layer[m.link_ends[:, 0]]
+    vertical = kind == 2
+    assert set(m.link_stiffness[vertical & (layer_a == 0)]) == {50.0}
+    assert set(m.link_stiffness[vertical & (layer_a == 1)]) == {55.0}
+    brace = kind == 3
+    assert np.allclose(m.link_stiffness[brace & (layer_a == 0)], 50.0 * np.sqrt(2))
+    assert np.allclose(m.link_damping[brace & (layer_a == 0)], 2.0 * np.sqrt(2))
+    assert np.all(m.node_radius[m.topology.layer == 0] == 1.0) and np.all(m.node_radius[m.topology.layer > 0] == 0.0)
+    assert m.node_frozen.sum() == 25 and m.node_frozen[m.topology.layer == 2].all()
+
+
+def test_beehive_sized_by_extent_in_a_scene():
+    m = build(sheet(mesh={"topology": "beehive", "size": [20.0, 20.0], "spacing": 1.0,
+                          "nodes": {"kind": "point", "mass": 0.01}}))
+    span = m.node_position.max(axis=0) - m.node_position.min(axis=0)
+    assert span[0] == pytest.approx(20.0, abs=1.0) and span[2] == pytest.approx(20.0, abs=1.0)
