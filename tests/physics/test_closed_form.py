@@ -6,12 +6,10 @@ Each test names its reference equation; tolerances say where they come from.
 import dataclasses
 
 import numpy as np
-import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import springmesh as sm
-from springmesh.topology import LinkKind
 
 from ..conftest import build, sheet
 

@@ -12,7 +12,6 @@ def test_nan_mid_run_keeps_the_last_good_state(monkeypatch):
     model = build(sheet(mesh__nodes__gravity=True))
     sim = sm.simulator(model)
     real = sim.solver.forces
-    calls = {"n": 0}
 
     def poisoned(X, Q, V, W, **kw):
         asm, bf, nf = real(X, Q, V, W, **kw)

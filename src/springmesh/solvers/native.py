@@ -258,7 +258,6 @@ class NativeSolver:
         n = self.n
         body_f = np.zeros((m.body_count, 3))
         node_f = np.zeros((n, 3))
-        k = m.contact_stiffness
         if self._bodies_collide:
             i, j, normal, depth, point = contacts.node_body(
                 X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
@@ -404,7 +403,6 @@ class NativeSolver:
     # ------------------------------------------------------------------ time stepping
     def _kinematic_poses(self, t):
         m = self.model
-        n = self.n
         X = np.zeros((m.body_count, 3))
         Q = np.zeros((m.body_count, 4))
         for bi in self._kinematic:
