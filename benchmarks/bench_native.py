@@ -94,20 +94,22 @@ def main() -> None:
         "python": platform.python_version(), "cpu": cpu_model(), "git_commit": git_commit(), "device": "cpu",
     }
     scenes = ([] if args.no_cj else [sm.load_scene("unity-scene3-cj")]) + [sj_sheet(n) for n in args.sizes]
-    rows = []
-    for sc in scenes:
-        row = {**measure(sc, args.steps, args.warmup), **meta}
-        rows.append(row)
-        print(f"{row['scene']:24s} {row['nodes']:6d} nodes  build {row['build_s']:.3f} s  first step {row['first_step_s']:.3f} s  "
-              f"step {row['step_s'] * 1e3:8.1f} ms  {row['wall_s_per_sim_s']:7.2f} wall s/sim s  "
-              f"{row['node_steps_per_s']:9d} node-steps/s  Newton {row['newton_iterations_mean']}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    with open(args.out / "bench_native.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    path = args.out / "bench_native.csv"
+    writer = None
+    with open(path, "w", newline="") as f:  # row by row: an interrupted run keeps the finished cases
+        for sc in scenes:
+            row = {**measure(sc, args.steps, args.warmup), **meta}
+            if writer is None:
+                writer = csv.DictWriter(f, fieldnames=list(row))
+                writer.writeheader()
+            writer.writerow(row)
+            f.flush()
+            print(f"{row['scene']:24s} {row['nodes']:6d} nodes  build {row['build_s']:.3f} s  first step {row['first_step_s']:.3f} s  "
+                  f"step {row['step_s'] * 1e3:8.1f} ms  {row['wall_s_per_sim_s']:7.2f} wall s/sim s  "
+                  f"{row['node_steps_per_s']:9d} node-steps/s  Newton {row['newton_iterations_mean']}", flush=True)
     print(json.dumps(meta))
-    print(f"wrote {args.out / 'bench_native.csv'}")
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
