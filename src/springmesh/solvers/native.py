@@ -203,13 +203,12 @@ class NativeSolver:
         if not static:
             asm.force[:, :3] -= (self.mass * self.drag)[:, None] * V
         # rotation: world-frame inertia, angular drag and the gyroscopic torque -w x (I w)
-        R = rot.matrices(Q[self.spin])
-        Iw = np.einsum("eij,ej,ekj->eik", R, self.inertia[self.spin], R)
         if not static:
+            R = rot.matrices(Q[self.spin])
+            Iw = np.einsum("eij,ej,ekj->eik", R, self.inertia[self.spin], R)
             Ws = W[self.spin]
             asm.force[self.spin, 3:] -= self.angular_drag[self.spin, None] * np.einsum("eij,ej->ei", Iw, Ws)
             asm.force[self.spin, 3:] -= np.cross(Ws, np.einsum("eij,ej->ei", Iw, Ws))
-        self._Iw = Iw
         a_all, b_all = m.link_ends.T
         for law, parts in self._links.items():
             for sel, turning in zip(parts, (False, True)):
