@@ -339,9 +339,9 @@ def build(scene: Scene) -> Model:
     if scene.contact.stiffness is not None:
         k_contact = float(scene.contact.stiffness)
     else:
-        # 0.1% of the node radius under the whole heaviest load on one node, and 1e4 x the stiffest
-        # link, so that a node pressed by a kinematic body sinks 1e-4 of the distance it is pushed
-        k_contact = max(biggest / (1e-3 * r_min), 1e4 * float(stiff.max() if e else 1.0))
+        # 0.1% of the node radius under the whole heaviest load on one node; never softer than 100
+        # links (a kinematic body pushing the mesh needs contact.stiffness set for its force)
+        k_contact = max(biggest / (1e-3 * r_min), 100.0 * float(stiff.max() if e else 1.0))
 
     if scene.metrics.load is not None:
         load_index = [b_.name for b_ in bodies].index(scene.metrics.load)

@@ -264,7 +264,7 @@ class ForceSpec(_Spec):
 
 class ContactSpec(_Spec):
     stiffness: PositiveFloat | None = None
-    """Penalty stiffness [N/m]; default: the larger of the heaviest load's weight over 0.1% of the node radius and 1e4 x the stiffest link."""
+    """Penalty stiffness [N/m]; default: the heaviest load's weight over 0.1% of the node radius (at least 100 x the stiffest link). Set it for kinematic bodies that push the mesh: about (largest push force) / (allowed penetration)."""
     damping_ratio: NonNegFloat = 0.5
     """Normal damping as a fraction of critical for a node against a fixed surface."""
     friction_combine: Combine = "average"

@@ -11,13 +11,15 @@ from ..conftest import build, sheet
 
 def test_kinematic_body_follows_waypoints_and_presses_the_sheet():
     """A kinematic sphere driven down 0.5 m into a 6x6 sheet in 1 s, then held: it moves exactly on
-    its path (linear interpolation), and the node under it ends tangent to it (pressed, not pierced)."""
+    its path (linear interpolation), and the node under it ends tangent to it (pressed, not pierced).
+    contact.stiffness = 1e5 N/m: the push takes some 50 N, so a penetration under 1% of r = 5 mm."""
     data = sheet(
         simulation={"dt": 0.01, "duration": 3.0, "gravity": [0.0, -9.81, 0.0]},
         bodies=[{"name": "finger", "shape": "sphere", "radius": 0.5, "motion": "kinematic",
                  "path": [{"t": 0.0, "position": [3.0, 1.0, 3.0]}, {"t": 1.0, "position": [3.0, 0.5, 3.0]},
                           {"t": 1.5, "position": [3.0, 0.0, 3.0]}]}],
         metrics={"load": "finger"},
+        contact={"stiffness": 1e5},
     )
     model = build(data)
     sim = sm.simulator(model)
