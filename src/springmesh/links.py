@@ -58,8 +58,8 @@ def _direction(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return length, unit, has_dir
 
 
-def _radial_spring(unit, length, k, e, rest_like):
-    """Force and SPD stiffness of |g| = k e along unit, where e = length - rest_like."""
+def _radial_spring(unit, length, k, e):
+    """Force and SPD stiffness of |g| = k e along unit, e being the stretch beyond the free length."""
     g = (k * e)[:, None] * unit
     nn = unit[:, :, None] * unit[:, None, :]
     eye = np.eye(3)[None]
@@ -85,7 +85,7 @@ def distance_law(delta, stiffness, damping, rest_length, axis=None):
     """
     length, unit, has_dir = _direction(delta)
     e = np.where(has_dir, length - rest_length, 0.0)
-    g, H = _radial_spring(unit, length, stiffness, e, rest_length)
+    g, H = _radial_spring(unit, length, stiffness, e)
     D = _damper(damping, unit, axis)
     return g, H, D
 
@@ -97,7 +97,7 @@ def anchor_law(delta, stiffness, damping, tolerance, min_distance, max_distance,
     lower = min_distance - tolerance
     e = np.where(length > upper, length - upper, np.where(length < lower, length - lower, 0.0))
     e = np.where(has_dir, e, 0.0)
-    g, H = _radial_spring(unit, length, stiffness, e, upper)
+    g, H = _radial_spring(unit, length, stiffness, e)
     return g, H, _damper(damping, unit, axis)
 
 
@@ -110,7 +110,7 @@ def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_da
     D = damping[:, None, None] * np.broadcast_to(eye, (delta.shape[0], 3, 3))
     over = length > limit
     e = np.where(over, length - limit, 0.0)
-    g_lim, H_lim = _radial_spring(unit, length, limit_stiffness, e, limit)
+    g_lim, H_lim = _radial_spring(unit, length, limit_stiffness, e)
     D = D + _damper(np.where(over, limit_damping, 0.0), unit, axis)
     return g + g_lim, H + H_lim, D
 

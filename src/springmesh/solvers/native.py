@@ -262,16 +262,14 @@ class NativeSolver:
                 X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
             )
             if i.size:
-                fn = self._normal(asm, i, j + n, normal, depth, point, X, vel, body_f, node_f)
+                fn, _ = self._normal(asm, i, j + n, normal, depth, point, X, vel, body_f, node_f)
                 self._stick_friction(asm, i, j, normal, depth, fn, X, Q, vel, body_f, node_f)
         if self._contact.self_collision:
             i, j, normal, depth, point = contacts.node_node(X[:n], m.node_radius)
             if i.size:
-                fn = self._normal(asm, i, j, normal, depth, point, X, vel, None, node_f)
+                fn, groups = self._normal(asm, i, j, normal, depth, point, X, vel, None, node_f)
                 mu_s = combine(m.node_friction_static[i], m.node_friction_static[j], self._contact.friction_combine)
                 mu_d = combine(m.node_friction_dynamic[i], m.node_friction_dynamic[j], self._contact.friction_combine)
-                arm_a = -m.node_radius[i][:, None] * normal
-                groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (j, 0, -1.0), (j, 3, rot.skew(point - X[j]))]
                 rel = sum(_apply(J, vel[b, c : c + 3]) for b, c, J in groups)
                 vt = rel - np.sum(rel * normal, axis=1)[:, None] * normal
                 slip = np.linalg.norm(vt, axis=1)
@@ -287,7 +285,7 @@ class NativeSolver:
         return body_f, node_f
 
     def _normal(self, asm, i, j, normal, depth, point, X, vel, body_f, node_f):
-        """Normal contact element between node i and body-or-node j; returns the elastic normal force [N]."""
+        """Normal contact element between node i and body-or-node j -> (elastic normal force [N], element groups)."""
         m = self.model
         k = m.contact_stiffness
         arm_a = -m.node_radius[i][:, None] * normal
@@ -310,7 +308,7 @@ class NativeSolver:
         else:
             _scatter(node_f, j, f)
         _scatter(node_f, i, -f)
-        return fn
+        return fn, groups
 
     def _stick_friction(self, asm, i, j, normal, depth, fn, X, Q, vel, body_f, node_f):
         """Coulomb friction between node i and body j, in two regimes fixed for the whole step.
