@@ -4,7 +4,8 @@ D_mean (the paper's Section 4.1): the mean vertical displacement of the non-froz
 their initial height, sign kept (negative for a dent). The original's chart script instead
 averages only nodes that moved at least 1 mm (`threshold=0.001`); that variant makes K_eq
 depend on the dented area, one of the reasons the paper's K_eq grows with load.
-K_eq = m g / |D_mean| (the paper's Equation 1).
+K_eq = m g / |D_mean| (the paper's Equation 1); for a scene loaded by [[forces]] instead of a body,
+the total downward applied force takes the place of m g.
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ def d_max(model: Model, state: State, *, select: np.ndarray | None = None) -> fl
 
 
 def load_weight(model: Model) -> float:
-    """m g of the scene's load [N] (0 if there is none)."""
+    """m g of the scene's load [N]; without a load body, the total applied downward node force [N]."""
     if model.load_index < 0:
-        return 0.0
+        return float(-model.node_force[:, 1].sum()) if model.node_force.size else 0.0
     return float(model.body_mass[model.load_index] * np.linalg.norm(model.gravity))
 
 

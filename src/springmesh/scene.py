@@ -338,18 +338,43 @@ class Scene(_Spec):
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def with_updates(self, updates: dict) -> "Scene":
-        """A copy with dotted-key updates, e.g. {"mesh.cells": [10, 10]}, validated again."""
+        """A copy with dotted-key updates, validated again.
+
+        Keys are dotted paths: {"mesh.cells": [10, 10], "bodies.cube.mass": 5.0}; a list entry is
+        named by its index ("bodies.0.mass") or, for bodies, by its name.
+        """
         data = self.model_dump(mode="json")
         for key, value in updates.items():
             node = data
             parts = key.split(".")
             for p in parts[:-1]:
-                if p.isdigit():
-                    node = node[int(p)]
-                else:
-                    node = node.setdefault(p, {})
-            node[int(parts[-1]) if parts[-1].isdigit() else parts[-1]] = value
+                node = _child(node, p, key)
+            last = parts[-1]
+            if isinstance(node, list):
+                node[_list_index(node, last, key)] = value
+            else:
+                node[last] = value
         return scene_from_dict(data, source=f"{self.name} with {sorted(updates)}")
+
+
+def _list_index(items: list, part: str, key: str) -> int:
+    if part.isdigit() and int(part) < len(items):
+        return int(part)
+    for i, item in enumerate(items):
+        if isinstance(item, dict) and item.get("name") == part:
+            return i
+    names = [item.get("name") for item in items if isinstance(item, dict) and "name" in item]
+    raise SceneError(
+        f"`{key}`: no list entry '{part}' (entries: {list(range(len(items)))}" + (f", names {names})" if names else ")")
+    )
+
+
+def _child(node, part: str, key: str):
+    if isinstance(node, list):
+        return node[_list_index(node, part, key)]
+    if not isinstance(node, dict):
+        raise SceneError(f"`{key}`: '{part}' is inside a value, not a table")
+    return node.setdefault(part, {})
 
 
 def _format_validation_error(err: ValidationError, source: str) -> str:

@@ -41,6 +41,8 @@ class RunResult:
     max_speed: float = float("nan")
     """Largest node or body speed at the end [m/s]."""
     history: dict = field(default_factory=dict)
+    interrupted: bool = False
+    """True when Ctrl-C (KeyboardInterrupt) ended the run early; `error` then says when."""
 
     @property
     def ok(self) -> bool:
@@ -105,6 +107,7 @@ class Simulator:
         steps0 = self._state.step
         settled = False
         error = None
+        interrupted = False
         speed = force = float("nan")
         hist = {"time_s": [], "d_mean_m": [], "load_y_m": [], "contact_force_N": []}
         try:
@@ -133,6 +136,7 @@ class Simulator:
             error = str(err)
         except KeyboardInterrupt:
             error = f"interrupted at t = {self._state.time:.4g} s"
+            interrupted = True
         if error is None and not np.isfinite(force):
             f_lin, f_rot = self.solver.static_residual(self._state)
             force = max(f_lin, f_rot)
@@ -146,6 +150,7 @@ class Simulator:
             residual_force=force,
             max_speed=speed,
             history={k: v for k, v in hist.items() if v},
+            interrupted=interrupted,
         )
 
 

@@ -61,15 +61,27 @@ class State:
             body_angular_velocities=np.zeros((b, 3)),
         )
 
+    @classmethod
+    def load(cls, path) -> "State":
+        """Read a file written by `save` (a path or an open binary file)."""
+        with np.load(path) as data:
+            names = [f.name for f in cls.__dataclass_fields__.values() if f.name not in ("time", "step")]
+            arrays = {k: data[k] for k in names if k in data}
+            return cls(time=float(data["time"]), step=int(data["step"]), **arrays)
+
     def copy(self) -> "State":
         return replace(self, **{k: np.array(v, copy=True) for k, v in self.__dict__.items() if isinstance(v, np.ndarray)})
 
     def is_finite(self) -> bool:
         return all(np.all(np.isfinite(v)) for v in self.__dict__.values() if isinstance(v, np.ndarray))
 
-    def save(self, path: str | Path, *, frozen: np.ndarray | None = None, **extra) -> Path:
-        """Write an .npz with `positions` (N, 3) [m], `velocities` (N, 3) [m/s], `frozen` (N,) and the rest."""
-        path = Path(path)
+    def save(self, path, *, frozen: np.ndarray | None = None, **extra):
+        """Write an .npz with `positions` (N, 3) [m], `velocities` (N, 3) [m/s], `frozen` (N,) and the rest.
+
+        `path` is a file name or an open binary file; returns it.
+        """
+        if isinstance(path, str):
+            path = Path(path)
         arrays = {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
         arrays["time"] = np.array(self.time)
         arrays["step"] = np.array(self.step)

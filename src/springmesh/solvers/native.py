@@ -222,6 +222,7 @@ class NativeSolver:
                         delta, m.link_stiffness[sel], m.link_damping[sel], m.link_rest_length[sel], axis
                     )
                     groups = [(a, 0, 1.0), (b, 0, -1.0)]
+                    turning = False  # a distance link acts between node centres: no lever arm
                 else:
                     arm = rot.rotate(Q[b], m.link_rest_offset[sel]) if turning else m.link_rest_offset[sel]
                     delta = X[a] - X[b] - arm

@@ -1,0 +1,237 @@
+"""The paper's Section 4 protocol (Sellart et al. 2026), and the reruns that explain its load growth.
+
+Protocol: a 20 m x 20 m sheet with a frozen perimeter, n x n **cells** for n in 5, 10, 20, 40, 50
+(the paper writes "nodes", but cells reproduce its numbers: unity-original.md section 9), spacing
+s = 20/n and collider radius s; a cube of edge 1, 2, 4 or 8 m and mass 1, 5 or 10 kg placed just
+above the node spheres and released; SpringJoint (SJ) or ConfigurableJoint (CJ) links with the
+original's settings (the `paper-cube-sj` and `paper-cube-cj` presets). Each case runs until the
+settle criterion holds, then D_mean and K_eq = m g / |D_mean| are recorded.
+
+Load growth: the paper's K_eq grows with the load. The set-up mixes several effects; the
+`load-growth` cases rerun one grid with each switched off in turn (see `VARIANTS`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from importlib import resources
+from typing import Iterable
+
+from ..scene import Scene, load_scene
+from .sweep import Case
+
+SHEET_M = 20.0
+GRIDS = (5, 10, 20, 40, 50)
+LOADS_KG = (1.0, 5.0, 10.0)
+CUBES_M = (1.0, 2.0, 4.0, 8.0)
+JOINTS = ("SJ", "CJ")
+PRESETS = {"SJ": "paper-cube-sj", "CJ": "paper-cube-cj"}
+DURATION_S = {"SJ": 90.0, "CJ": 180.0}
+"""Longest simulated time per case; a case stops as soon as it settles (most SJ cases within 25 s)."""
+GRID_MEANING = "cells"
+"""How "NxN" is read: N x N cells, (N+1)^2 nodes (recorded in every output)."""
+
+# Quick subset: every effect the full protocol shows, small enough for CI (about two minutes on
+# two cores): resolution 5 -> 10, cube size 1 -> 8 m, load 1 -> 10 kg, both joints, and one
+# load-growth rerun without the dead zone.
+QUICK_PROTOCOL = {
+    "SJ": [(5, 10.0, 1.0), (5, 10.0, 8.0), (10, 10.0, 1.0), (10, 10.0, 8.0), (10, 1.0, 1.0), (10, 5.0, 1.0),
+           (20, 10.0, 1.0)],
+    "CJ": [(5, 10.0, 1.0), (5, 1.0, 1.0), (10, 10.0, 1.0)],
+}
+LOAD_GROWTH_GRID = {"full": 20, "quick": 10}
+LOAD_GROWTH_LOADS = {"full": (0.5, 1.0, 2.0, 5.0, 10.0, 20.0), "quick": (1.0, 10.0)}
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    joints: tuple[str, ...]
+    meaning: str
+    quick: bool = False
+
+
+VARIANTS = (
+    Variant("original", JOINTS, "the protocol as published: cube contact, dead zone, the original's links"),
+    Variant("no-dead-zone", ("SJ",), "SpringJoint tolerance 0.025 m -> 0: the spring pulls from the first millimetre",
+            quick=True),
+    Variant("point-load", JOINTS, "the cube replaced by its weight on the nodes under its footprint: "
+            "no contact area that grows with the dent"),
+    Variant("point-load-no-dead-zone", ("SJ",), "both of the above: what is left is the lattice's own "
+            "geometric nonlinearity"),
+    Variant("no-limit", ("CJ",), "ConfigurableJoint soft linear limit switched off (limit spring 0)"),
+    Variant("membrane", JOINTS, "textbook springs (distance law, rest length = spacing, no pre-tension) under "
+            "the same point load: the cubic membrane law F ~ d^3 for contrast"),
+)
+
+
+DEFAULT_DT_S = 0.05
+"""Native-solver step for the protocol. Backward Euler's rest state does not depend on the step
+(20x20, 10 kg, 1 m: D_mean at dt 0.05 within 0.1% of dt 0.01 for SJ and CJ; tests/physics checks it
+on a small sheet); 0.05 s reaches rest in fewer steps. `--dt 0.01` runs at the original's step."""
+
+
+def paper_scene(joint: str, cells: int, load_kg: float, cube_m: float, *, dt: float | None = DEFAULT_DT_S,
+                duration: float | None = None) -> Scene:
+    """One protocol case as a resolved scene (dt None: the preset's 0.01 s)."""
+    if joint not in PRESETS:
+        raise ValueError(f"joint must be one of {', '.join(PRESETS)}, got {joint!r}")
+    s = SHEET_M / cells
+    updates = {
+        "name": f"paper-{joint}-{cells}x{cells}-{load_kg:g}kg-{cube_m:g}m",
+        "mesh.cells": [cells, cells], "mesh.spacing": s, "mesh.nodes.radius": s,
+        "bodies.cube.mass": load_kg, "bodies.cube.size": [cube_m] * 3,
+        "bodies.cube.position": [SHEET_M / 2, 0.0, SHEET_M / 2],
+        "simulation.duration": duration or DURATION_S[joint],
+    }
+    if dt is not None:
+        updates["simulation.dt"] = dt
+    return load_scene(PRESETS[joint]).with_updates(updates)
+
+
+def _tags(joint, cells, load_kg, cube_m, role, variant="original") -> dict:
+    return {
+        "role": role, "variant": variant, "joint": joint, "grid": f"{cells}x{cells}", "grid_meaning": GRID_MEANING,
+        "cells": cells, "load_kg": load_kg, "cube_m": cube_m, "spacing_m": SHEET_M / cells,
+    }
+
+
+def protocol_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False, dt: float | None = DEFAULT_DT_S) -> list[Case]:
+    """The Tables 2-5 cases: every grid x load x cube (or the quick subset)."""
+    out = []
+    for joint in joints:
+        combos = QUICK_PROTOCOL[joint] if quick else [(n, m, e) for n in GRIDS for m in LOADS_KG for e in CUBES_M]
+        for n, load, edge in combos:
+            out.append(Case(scene=paper_scene(joint, n, load, edge, dt=dt), tags=_tags(joint, n, load, edge, "protocol")))
+    return out
+
+
+def variant_scene(variant: str, joint: str, cells: int, load_kg: float, cube_m: float = 1.0, *,
+                  dt: float | None = DEFAULT_DT_S) -> Scene:
+    """A load-growth rerun: the protocol scene with one effect switched off."""
+    base = paper_scene(joint, cells, load_kg, cube_m, dt=dt)
+    if variant == "original":
+        return base
+    updates: dict = {"name": f"{base.name}-{variant}"}
+    if variant in ("no-dead-zone", "point-load-no-dead-zone"):
+        updates["links.tolerance"] = 0.0
+    if variant == "no-limit":
+        updates["links.limit_stiffness_factor"] = 0.0
+        updates["links.limit_damping_factor"] = 0.0
+    if variant == "membrane":
+        updates["links.law"] = "distance"
+        updates["simulation.duration"] = 3 * DURATION_S[joint]  # no pre-tension: soft and slow to settle
+    scene = base.with_updates(updates)
+    if variant in ("point-load", "point-load-no-dead-zone", "membrane"):
+        scene = _point_load(scene, load_kg, cube_m)
+    return scene
+
+
+def footprint_nodes(scene: Scene, cube_m: float) -> list[int]:
+    """Grid nodes under a cube of edge `cube_m` centred on the sheet (the centre node at least)."""
+    n = scene.mesh.cells[0]
+    s = scene.mesh.spacing
+    half = cube_m / 2 + 1e-9
+    centre = SHEET_M / 2
+    idx = [z * (n + 1) + x for z in range(n + 1) for x in range(n + 1)
+           if abs(x * s - centre) <= half and abs(z * s - centre) <= half]
+    return idx or [(n // 2) * (n + 1) + n // 2]
+
+
+def _point_load(scene: Scene, load_kg: float, cube_m: float) -> Scene:
+    data = scene.model_dump(mode="json")
+    nodes = footprint_nodes(scene, cube_m)
+    weight = load_kg * abs(scene.simulation.gravity[1])
+    data["bodies"] = []
+    data["metrics"]["load"] = None
+    data["forces"] = [{"select": "indices", "indices": nodes, "force": [0.0, -weight / len(nodes), 0.0]}]
+    from ..scene import scene_from_dict
+
+    return scene_from_dict(data, source=scene.name)
+
+
+def load_growth_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False, dt: float | None = DEFAULT_DT_S) -> list[Case]:
+    """Reruns of one grid with the 1 m cube over a range of loads, one effect switched off per variant."""
+    size = "quick" if quick else "full"
+    cells = LOAD_GROWTH_GRID[size]
+    out = []
+    for v in VARIANTS:
+        if quick and not (v.quick or v.name == "original"):
+            continue
+        for joint in joints:
+            if joint not in v.joints or (quick and v.name == "original"):
+                continue  # quick: the protocol subset already holds the original's 10x10 load series
+            for load in LOAD_GROWTH_LOADS[size]:
+                scene = variant_scene(v.name, joint, cells, load, 1.0, dt=dt)
+                out.append(Case(scene=scene, tags=_tags(joint, cells, load, 1.0, "load-growth", v.name)))
+    return out
+
+
+@dataclass(frozen=True)
+class Published:
+    table: str
+    joint: str
+    grid: str
+    load_kg: float
+    cube_m: float
+    d_mean_m: float
+    k_eq: float
+
+
+def published_cases() -> list[Published]:
+    """Tables 2 and 4 as published (positive D_mean, 10 kg)."""
+    text = (resources.files("springmesh.experiments") / "data" / "paper-tables.csv").read_text()
+    rows = csv.reader(line for line in text.splitlines() if line and not line.startswith("#"))
+    return [Published(t, j, g, float(m), float(e), float(d), float(k)) for t, j, g, m, e, d, k in rows]
+
+
+def published_load_summary() -> list[dict]:
+    """Tables 3 and 5: means over grids 10x10..50x50 and the four cubes, per load."""
+    text = (resources.files("springmesh.experiments") / "data" / "paper-load-summary.csv").read_text()
+    rows = csv.reader(line for line in text.splitlines() if line and not line.startswith("#"))
+    return [
+        {"table": t, "joint": j, "load_kg": float(m), "force_N": float(f), "d_mean_m": float(d),
+         "k_mean": float(k), "delta_percent": float(p)}
+        for t, j, m, f, d, k, p in rows
+    ]
+
+
+def typos(tolerance: float = 0.02) -> list[str]:
+    """Published rows whose K_eq disagrees with their own D_mean (K_eq = 98.1 N / D_mean)."""
+    out = []
+    for p in published_cases():
+        implied = p.load_kg * 9.81 / p.d_mean_m
+        if abs(implied - p.k_eq) > tolerance * implied:
+            out.append(
+                f"{p.table} {p.joint} {p.grid}, {p.cube_m:g} m cube: published K_eq {p.k_eq:.3f} N/m, but its "
+                f"D_mean {p.d_mean_m:.3f} m gives {implied:.1f} N/m"
+            )
+    return out
+
+
+def power_fit(force: list[float], deflection: list[float]) -> dict:
+    """Fits to a force-deflection series (F [N], d [m] > 0).
+
+    power: F = a d^p by least squares in log-log (p = 1 linear spring, p = 3 membrane without
+    pre-tension, where K_eq = F/d grows like F^(2/3)). affine: F = K (d - d0), the law of a linear
+    spring behind a dead zone of width d0 (K_eq = F/d rises towards K as the load grows).
+    """
+    import numpy as np
+
+    F = np.asarray(force, float)
+    d = np.asarray(deflection, float)
+    ok = np.isfinite(F) & np.isfinite(d) & (d > 0) & (F > 0)
+    F, d = F[ok], d[ok]
+    if F.size < 2:
+        return {"points": int(F.size)}
+    p, loga = np.polyfit(np.log(d), np.log(F), 1)
+    K, c0 = np.polyfit(d, F, 1)
+    pred = np.exp(loga) * d**p
+    return {
+        "points": int(F.size), "exponent_p": float(p), "coefficient_a": float(math.exp(loga)),
+        "power_rms_rel": float(np.sqrt(np.mean((pred / F - 1) ** 2))),
+        "affine_K_N_per_m": float(K), "affine_d0_m": float(-c0 / K) if K else float("nan"),
+        "affine_rms_rel": float(np.sqrt(np.mean(((K * d + c0) / F - 1) ** 2))),
+    }

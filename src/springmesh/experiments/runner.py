@@ -1,0 +1,259 @@
+"""Run cases (one by one, in local processes, or on a Dask cluster) into a ResultStore.
+
+`run_case` is a pure function of a plain-dict payload, so it can travel to a worker process or a
+Dask worker; only the client writes the database, one row as each case finishes.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import platform
+import subprocess
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any, Callable, Iterable, Literal
+
+import numpy as np
+
+from .store import ResultStore
+from .sweep import Case
+
+Executor = Literal["local", "dask"]
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def versions() -> dict[str, str]:
+    import scipy
+
+    from .. import __version__
+
+    return {
+        "springmesh": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def git_commit() -> str | None:
+    """The source checkout's commit (None for an installed wheel)."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+                             cwd=Path(__file__).parent)
+        if out.returncode:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, timeout=5, cwd=Path(__file__).parent).stdout.strip()
+        return out.stdout.strip() + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def centre_profile(model, state) -> tuple[list[float], list[float]]:
+    """Vertical displacement along the line through the load's centre, parallel to x: (x [m], dy [m])."""
+    from .. import metrics
+
+    rest = model.node_position
+    z0 = state.body_positions[model.load_index, 2] if model.load_index >= 0 else rest[:, 2].mean()
+    dz = np.abs(rest[:, 2] - z0)
+    on_line = dz <= dz.min() + 1e-9
+    dy = metrics.displacement(model, state)
+    order = np.argsort(rest[on_line, 0])
+    return rest[on_line, 0][order].tolist(), dy[on_line][order].tolist()
+
+
+def payload(case: Case, save_state: bool = True) -> dict[str, Any]:
+    return {
+        "key": case.key, "label": case.label, "scene": case.scene.model_dump(mode="json"), "solver": case.solver,
+        "params": case.params, "tags": case.tags, "save_state": save_state,
+    }
+
+
+def run_case(p: dict[str, Any]) -> dict[str, Any]:
+    """(payload) -> result row; a failure becomes a row with status "failed", never an exception.
+
+    KeyboardInterrupt is re-raised so that an interrupted case is not recorded (it reruns next time).
+    """
+    from .. import metrics
+    from ..model import build
+    from ..scene import scene_from_dict
+    from ..simulation import Simulator
+
+    row: dict[str, Any] = {k: p[k] for k in ("key", "label", "params", "tags", "scene")}
+    info = {"solver": p["solver"], **versions(), "machine": cpu_model(), "host": platform.node(), "pid": os.getpid()}
+    row["info"] = info
+    t0 = time.perf_counter()
+    try:
+        scene = scene_from_dict(p["scene"], source=p["label"])
+        info["dt_s"] = scene.simulation.dt
+        model = build(scene)
+        result = Simulator(model, solver=p["solver"]).run()
+        if result.interrupted:
+            raise KeyboardInterrupt
+        m = metrics.summary(model, result.state)
+        m.update(
+            settled=result.settled, settle_time_s=result.settle_time, steps=result.steps,
+            wall_time_s=result.wall_time, residual_force_N=result.residual_force, max_speed_m_per_s=result.max_speed,
+            nodes=model.node_count, frozen_nodes=int(model.node_frozen.sum()), links=model.link_count,
+        )
+        if model.load_index >= 0:
+            m["profile_x_m"], m["profile_dy_m"] = centre_profile(model, result.state)
+        row["metrics"] = m
+        row["status"] = "failed" if result.error else "ok"
+        row["error"] = result.error
+        if p.get("save_state"):
+            buf = io.BytesIO()
+            result.state.save(buf, frozen=model.node_frozen)
+            row["state_npz"] = buf.getvalue()
+    except KeyboardInterrupt:
+        raise
+    except Exception as err:  # noqa: BLE001 - any failure of one case is recorded, the sweep goes on
+        row["status"] = "failed"
+        row["error"] = f"{type(err).__name__}: {err}"
+        row["metrics"] = {"wall_time_s": time.perf_counter() - t0}
+        info["traceback"] = traceback.format_exc(limit=5)
+    row["finished_at"] = time.time()
+    return row
+
+
+class _Sink:
+    """Writes each finished row: the database first, then the state file."""
+
+    def __init__(self, store: ResultStore, state_dir: Path | None, on_row: Callable[[dict], None] | None):
+        self.store, self.state_dir, self.on_row = store, state_dir, on_row
+        self.commit = git_commit()
+
+    def __call__(self, row: dict) -> None:
+        blob = row.pop("state_npz", None)
+        row["info"]["git_commit"] = self.commit
+        self.store.put(row)
+        if blob is not None and self.state_dir is not None:
+            self.state_dir.mkdir(parents=True, exist_ok=True)
+            (self.state_dir / f"{row['key']}.npz").write_bytes(blob)
+        if self.on_row is not None:
+            self.on_row(row)
+
+
+def execute(
+    cases: Iterable[Case],
+    store: ResultStore,
+    *,
+    executor: Executor = "local",
+    workers: int = 1,
+    scheduler: str | None = None,
+    state_dir: Path | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    on_row: Callable[[dict], None] | None = None,
+) -> dict[str, int]:
+    """Run every case not yet in `store`; returns {"ran", "skipped", "failed"}.
+
+    local, workers = 1: in this process. local, workers > 1: a process pool. dask: the cluster at
+    `scheduler` (tcp://HOST:PORT), or a LocalCluster with `workers` workers when none is given.
+    """
+    cases = list(cases)
+    unique = {c.key: c for c in cases}
+    done = store.done_keys(include_failed=not retry_failed)
+    todo = [c for k, c in unique.items() if k not in done]
+    counts = {"ran": 0, "skipped": len(unique) - len(todo), "failed": 0}
+    sink = _Sink(store, state_dir, on_row)
+    bar = _Bar(len(todo), enabled=progress and bool(todo))
+
+    def finish(row):
+        sink(row)
+        counts["ran"] += 1
+        counts["failed"] += row["status"] != "ok"
+        bar.advance(row)
+
+    try:
+        if not todo:
+            return counts
+        if executor == "dask":
+            _run_dask(todo, finish, workers, scheduler)
+        elif workers > 1:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                pending = {pool.submit(run_case, payload(c)) for c in todo}
+                try:
+                    while pending:
+                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                        for f in finished:
+                            finish(f.result())
+                except KeyboardInterrupt:
+                    for f in pending:
+                        f.cancel()
+                    raise
+        else:
+            for c in todo:
+                bar.start(c)
+                finish(run_case(payload(c)))
+    finally:
+        bar.close()
+    return counts
+
+
+def _run_dask(todo: list[Case], finish, workers: int, scheduler: str | None) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise RuntimeError(
+            "--executor dask needs dask.distributed: pip install 'springmesh[cluster]'"
+        ) from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = [client.submit(run_case, payload(c), key=f"springmesh-{c.key}", pure=False) for c in todo]
+        for fut in as_completed(futures):
+            finish(fut.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+class _Bar:
+    """A rich progress bar over cases, with an ETA, on stderr."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.progress = None
+        if not enabled:
+            return
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self.progress = Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("cases"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=Console(stderr=True),
+        )
+        self.progress.start()
+        self.task = self.progress.add_task("running", total=total)
+
+    def start(self, case: Case) -> None:
+        if self.progress is not None:
+            self.progress.update(self.task, description=f"running {case.label[:60]}")
+
+    def advance(self, row: dict) -> None:
+        if self.progress is not None:
+            self.progress.update(self.task, advance=1)
+            if row["status"] != "ok":
+                self.progress.console.print(f"[yellow]failed[/]: {row['label']}: {row['error']}")
+
+    def close(self) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+            self.progress = None
+
