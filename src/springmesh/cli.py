@@ -159,6 +159,110 @@ def run(
         raise typer.Exit(3)
 
 
+experiment_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, reproduced and explained.")
+app.add_typer(experiment_app, name="experiment")
+
+
+def _execute_and_report(cases, out: Path, *, title: str, command: str, executor: str, scheduler: Optional[str],
+                        workers: int, retry_failed: bool, paper_tables: bool) -> None:
+    """Run the cases not yet in OUT/results.sqlite, then write the CSV, tables and plots for all of them."""
+    from .experiments import report, runner
+    from .experiments.store import ResultStore
+
+    if executor not in ("local", "dask"):
+        _fail(f"--executor {executor!r}: choose local or dask")
+    if scheduler and executor != "dask":
+        _fail("--scheduler needs --executor dask")
+    if workers < 1:
+        _fail(f"--workers {workers}: need at least 1")
+    keys = {c.key for c in cases}
+    interrupted = False
+    with ResultStore(out / "results.sqlite") as store:
+        typer.echo(f"{title}: {len(keys)} cases; results go to {out}/results.sqlite as each finishes", err=True)
+        try:
+            counts = runner.execute(cases, store, executor=executor, workers=workers, scheduler=scheduler,
+                                    state_dir=out / "states", retry_failed=retry_failed)
+        except KeyboardInterrupt:
+            interrupted = True
+            counts = None
+        except RuntimeError as err:
+            _fail(str(err))
+        rows = store.rows(keys)
+    files = report.write_report(rows, out, title=title, state_dir=out / "states", paper_tables=paper_tables,
+                                command=command)
+    if counts is not None:
+        typer.echo(f"ran {counts['ran']} cases ({counts['failed']} failed), skipped {counts['skipped']} already in "
+                   f"the database", err=True)
+    typer.echo(f"wrote {', '.join(str(p) for p in files.values())}")
+    if interrupted:
+        typer.echo(f"interrupted: {len(rows)} of {len(keys)} cases are saved; rerun the same command to run the rest",
+                   err=True)
+        raise typer.Exit(130)
+
+
+@experiment_app.command("paper")
+def experiment_paper(
+    quick: bool = typer.Option(False, help="A representative subset (about a minute on 2 cores); CI runs it."),
+    joint: str = typer.Option("both", help="SJ, CJ or both."),
+    solver: str = typer.Option("native", help="Solver: native."),
+    out: Path = typer.Option(Path("results/paper"), help="Output folder (the database in it makes reruns resume)."),
+    executor: str = typer.Option("local", help="local (this machine) or dask (a dask.distributed cluster)."),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
+    workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
+    dt: float = typer.Option(0.05, help="Native solver time step [s]; the rest state does not depend on it (0.01: the original's)."),
+    load_growth: bool = typer.Option(True, help="Also rerun one grid with each effect switched off (why K_eq grows with load)."),
+    retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
+) -> None:
+    """The paper's Section 4 protocol: Tables 2-5 beside the published values, plots, and the load-growth analysis."""
+    from .experiments import paper
+    from .simulation import SOLVERS
+
+    if solver not in SOLVERS:
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
+    joints = {"both": ["SJ", "CJ"], "sj": ["SJ"], "cj": ["CJ"]}.get(joint.lower())
+    if joints is None:
+        _fail(f"--joint {joint!r}: choose SJ, CJ or both")
+    try:
+        cases = paper.protocol_cases(joints, quick=quick, dt=dt)
+        if load_growth:
+            cases += paper.load_growth_cases(joints, quick=quick, dt=dt)
+    except SpringmeshError as err:
+        _fail(str(err))
+    cases = [c.with_solver(solver) for c in cases]
+    command = "springmesh experiment paper" + (" --quick" if quick else "") + (f" --joint {joint}" if joint != "both" else "")
+    _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
+                        command=command, executor=executor, scheduler=scheduler, workers=workers,
+                        retry_failed=retry_failed, paper_tables=True)
+
+
+@app.command()
+def sweep(
+    file: Path = typer.Argument(..., help="A sweep TOML file: base scene, overrides, axes (see docs/sweeps.md)."),
+    out: Optional[Path] = typer.Option(None, help="Output folder; default results/<sweep name>."),
+    executor: str = typer.Option("local", help="local or dask."),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
+    workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
+    retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
+    dry_run: bool = typer.Option(False, help="List the cases and exit."),
+) -> None:
+    """Run every case of a parameter sweep; finished cases are kept and skipped on a rerun."""
+    from .experiments.sweep import load_sweep
+
+    try:
+        sw = load_sweep(file)
+        cases = sw.cases()
+    except SpringmeshError as err:
+        _fail(str(err))
+    if dry_run:
+        for c in cases:
+            typer.echo(f"{c.key}  {c.label}")
+        typer.echo(f"{len(cases)} cases")
+        return
+    _execute_and_report(cases, out or Path("results") / sw.spec.name, title=f"Sweep {sw.spec.name}",
+                        command=f"springmesh sweep {file}", executor=executor, scheduler=scheduler,
+                        workers=workers, retry_failed=retry_failed, paper_tables=False)
+
+
 def _parse_cells(text: str) -> tuple[int, int]:
     try:
         x, z = (int(v) for v in text.lower().split("x"))

@@ -92,8 +92,9 @@ def paper_scene(joint: str, cells: int, load_kg: float, cube_m: float, *, dt: fl
 
 
 def _tags(joint, cells, load_kg, cube_m, role, variant="original") -> dict:
+    title = f"{joint} {cells}x{cells} {load_kg:g} kg {cube_m:g} m" + ("" if variant == "original" else f" {variant}")
     return {
-        "role": role, "variant": variant, "joint": joint, "grid": f"{cells}x{cells}", "grid_meaning": GRID_MEANING,
+        "title": title, "role": role, "variant": variant, "joint": joint, "grid": f"{cells}x{cells}", "grid_meaning": GRID_MEANING,
         "cells": cells, "load_kg": load_kg, "cube_m": cube_m, "spacing_m": SHEET_M / cells,
     }
 

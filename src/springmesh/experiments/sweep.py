@@ -53,8 +53,13 @@ class Case:
         """Hash of the fully resolved scene and the solver: the case's identity in the results database."""
         return hashlib.sha256(f"{self.scene.hash()}:{self.solver}".encode()).hexdigest()[:16]
 
+    def with_solver(self, solver: str) -> "Case":
+        return Case(scene=self.scene, solver=solver, params=self.params, tags=self.tags)
+
     @property
     def label(self) -> str:
+        if "title" in self.tags:
+            return str(self.tags["title"])
         parts = [f"{k}={v}" for k, v in {**self.tags, **self.params}.items() if not isinstance(v, (list, dict))]
         return ", ".join(parts) or self.scene.name
 

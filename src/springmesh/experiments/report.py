@@ -1,0 +1,557 @@
+"""From stored rows to what a reader looks at: a tidy CSV, Markdown tables beside the published
+values, and PNG plots. Everything here reads the ResultStore's rows; nothing reruns a case."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import statistics
+from pathlib import Path
+from typing import Any
+
+from . import paper
+
+SCALAR = (int, float, bool, str, type(None))
+
+
+def records(rows: list[dict]) -> list[dict[str, Any]]:
+    """Stored rows -> flat dicts, one per case: key, status, tags, params, scalar metrics, info."""
+    out = []
+    for r in rows:
+        rec: dict[str, Any] = {"key": r["key"], "status": r["status"], "error": r["error"] or ""}
+        rec.update({k: v for k, v in r["tags"].items() if isinstance(v, SCALAR)})
+        for k, v in r["params"].items():
+            rec[f"param:{k}"] = json.dumps(v) if isinstance(v, (list, dict)) else v
+        rec.update({k: v for k, v in r["metrics"].items() if isinstance(v, SCALAR)})
+        info = r["info"]
+        for k in ("solver", "dt_s", "springmesh", "numpy", "scipy", "python", "machine", "git_commit"):
+            rec[k] = info.get(k)
+        rec["scene_name"] = r["scene"].get("name")
+        rec["finished_at"] = r["finished_at"]
+        out.append(rec)
+    return out
+
+
+def write_csv(recs: list[dict], path: Path) -> Path:
+    """One row per case; columns are the union of every record's keys, first-seen order."""
+    cols: list[str] = []
+    for r in recs:
+        cols += [k for k in r if k not in cols]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for r in recs:
+            w.writerow({k: ("" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v)
+                        for k, v in r.items()})
+    return path
+
+
+# ------------------------------------------------------------------------------------------------
+# selection helpers
+
+
+def _ok(r) -> bool:
+    return r["status"] == "ok" and r.get("d_mean_m") is not None and math.isfinite(r["d_mean_m"])
+
+
+def _find(recs, **want) -> dict | None:
+    for r in recs:
+        if all(r.get(k) == v for k, v in want.items()):
+            return r
+    return None
+
+
+def _protocol(recs, joint):
+    return [r for r in recs if r.get("joint") == joint and r.get("variant") == "original" and "cells" in r]
+
+
+def _fmt(x, nd=3):
+    return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def _rel(ours, pub):
+    return (ours - pub) / pub if pub else float("nan")
+
+
+# ------------------------------------------------------------------------------------------------
+# tables
+
+
+def protocol_table(recs: list[dict], joint: str) -> str:
+    """Tables 2 (SJ) and 4 (CJ) in the paper's layout: grid rows, cube columns; ours, published, difference."""
+    table = "Table 2" if joint == "SJ" else "Table 4"
+    pub = {(p.grid, p.cube_m): p for p in paper.published_cases() if p.joint == joint}
+    typo_cells = {(p.grid, p.cube_m) for p in paper.published_cases() if p.joint == joint
+                  and abs(p.load_kg * 9.81 / p.d_mean_m - p.k_eq) > 0.02 * p.k_eq}
+    rows = _protocol(recs, joint)
+    lines = [
+        f"**{table} ({joint}, 10 kg load).** Each cell: ours / published (relative difference). "
+        "D_mean as a magnitude [m], K_eq = m g / |D_mean| [N/m]. † not settled within the run; "
+        "‡ published value inconsistent with its own D_mean (see notes); — not run.",
+        "",
+        "| Grid (cells) | Param. | " + " | ".join(f"Cube-{e:g}" for e in paper.CUBES_M) + " |",
+        "|---|---|" + "---|" * len(paper.CUBES_M),
+    ]
+    for n in paper.GRIDS:
+        grid = f"{n}x{n}"
+        cells_d, cells_k = [], []
+        for e in paper.CUBES_M:
+            r = _find(rows, grid=grid, cube_m=e, load_kg=10.0)
+            p = pub.get((grid, e))
+            if r is None or not _ok(r):
+                why = "failed" if r is not None else "—"
+                cells_d.append(why if p is None else f"{why} / {p.d_mean_m:.3f}")
+                cells_k.append(why if p is None else f"{why} / {p.k_eq:.1f}")
+                continue
+            mark = "" if r.get("settled") else "†"
+            d, k = abs(r["d_mean_m"]), r["k_eq_N_per_m"]
+            if p is None:
+                cells_d.append(f"{d:.3f}{mark}")
+                cells_k.append(f"{k:.1f}{mark}")
+                continue
+            t = "‡" if (grid, e) in typo_cells else ""
+            cells_d.append(f"{d:.3f}{mark} / {p.d_mean_m:.3f} ({_rel(d, p.d_mean_m):+.0%})")
+            cells_k.append(f"{k:.1f}{mark} / {p.k_eq:.1f}{t} ({_rel(k, p.k_eq):+.0%})")
+        lines.append(f"| {grid} | D_mean [m] | " + " | ".join(cells_d) + " |")
+        lines.append(f"|  | K_eq [N/m] | " + " | ".join(cells_k) + " |")
+    return "\n".join(lines)
+
+
+def load_summary(recs: list[dict], joint: str) -> list[dict]:
+    """Tables 3/5: per load, the mean D_mean and mean K_eq over grids 10..50 and the four cubes."""
+    rows = [r for r in _protocol(recs, joint) if r["cells"] >= 10 and _ok(r)]
+    out = []
+    base = None
+    for load in paper.LOADS_KG:
+        sel = [r for r in rows if r["load_kg"] == load and r["cube_m"] in paper.CUBES_M]
+        if not sel:
+            out.append({"load_kg": load, "cases": 0})
+            continue
+        k = statistics.fmean(r["k_eq_N_per_m"] for r in sel)
+        d = statistics.fmean(abs(r["d_mean_m"]) for r in sel)
+        base = k if load == paper.LOADS_KG[0] else base
+        out.append({
+            "load_kg": load, "cases": len(sel), "of": (len(paper.GRIDS) - 1) * len(paper.CUBES_M),
+            "d_mean_m": d, "k_mean": k, "delta_percent": 100 * (k / base - 1) if base else None,
+            "grids": sorted({r["cells"] for r in sel}),
+        })
+    return out
+
+
+def load_table(recs: list[dict], joint: str) -> str:
+    table = "Table 3" if joint == "SJ" else "Table 5"
+    pub = {p["load_kg"]: p for p in paper.published_load_summary() if p["joint"] == joint}
+    lines = [
+        f"**{table} ({joint}): K_eq against load.** Means over the grids 10x10..50x50 and the four cube sizes, "
+        "as the paper's; ours / published (relative difference). `cases` says how many of the 16 cases per load "
+        "the mean covers (a partial mean is not comparable with the published one).",
+        "",
+        "| Load [kg] | Fc [N] | D_mean [m] | K_mean [N/m] | Δ vs 1 kg | cases |",
+        "|---|---|---|---|---|---|",
+    ]
+    for s in load_summary(recs, joint):
+        p = pub.get(s["load_kg"])
+        fc = s["load_kg"] * 9.81
+        if not s["cases"]:
+            lines.append(f"| {s['load_kg']:g} | {fc:.2f} | — / {p['d_mean_m']:.3f} | — / {p['k_mean']:.2f} | "
+                         f"— / {p['delta_percent']:.0f}% | 0 |")
+            continue
+        lines.append(
+            f"| {s['load_kg']:g} | {fc:.2f} | {s['d_mean_m']:.3f} / {p['d_mean_m']:.3f} ({_rel(s['d_mean_m'], p['d_mean_m']):+.0%}) "
+            f"| {s['k_mean']:.1f} / {p['k_mean']:.1f} ({_rel(s['k_mean'], p['k_mean']):+.0%}) "
+            f"| {'—' if s['delta_percent'] is None else format(s['delta_percent'], '+.0f') + '%'} / {p['delta_percent']:+.0f}% "
+            f"| {s['cases']}/{s['of']} "
+            f"(grids {', '.join(str(g) for g in s['grids'])}) |"
+        )
+    return "\n".join(lines)
+
+
+def _growth_grid(recs, joint) -> int | None:
+    """The grid every variant of `joint` is compared on: the one with a load series (two loads or more,
+    1 m cube) in the most variants, the finest on a tie."""
+    series: dict[int, set] = {}
+    for r in recs:
+        if r.get("joint") == joint and r.get("cube_m") == 1.0 and _ok(r) and "cells" in r:
+            series.setdefault((r["cells"], r.get("variant")), set()).add(r["load_kg"])
+    score: dict[int, int] = {}
+    for (cells, _), loads in series.items():
+        if len(loads) >= 2:
+            score[cells] = score.get(cells, 0) + 1
+    return max(score, key=lambda c: (score[c], c)) if score else None
+
+
+def _growth(loads, k) -> tuple[float, str]:
+    """K_eq growth over the paper's 1 -> 10 kg where both were run, else smallest -> largest load."""
+    kk = dict(zip(loads, k))
+    lo, hi = (1.0, 10.0) if 1.0 in kk and 10.0 in kk else (loads[0], loads[-1])
+    return kk[hi] / kk[lo] - 1, f"{lo:g}->{hi:g} kg"
+
+
+def load_growth(recs: list[dict]) -> dict[tuple[str, str], dict]:
+    """(joint, variant) -> {"cells", "loads", "force", "d", "k", "k_1mm", "fit"} for the 1 m cube series."""
+    out = {}
+    for v in paper.VARIANTS:
+        for joint in v.joints:
+            sel = [r for r in recs if r.get("joint") == joint and r.get("variant") == v.name and r.get("cube_m") == 1.0
+                   and _ok(r)]
+            if not sel:
+                continue
+            by_grid: dict[int, list] = {}
+            for r in sel:
+                by_grid.setdefault(r["cells"], []).append(r)
+            cells = _growth_grid(recs, joint)
+            if cells not in by_grid or len({r["load_kg"] for r in by_grid[cells]}) < 2:
+                continue
+            rs = sorted({r["load_kg"]: r for r in by_grid[cells]}.values(), key=lambda r: r["load_kg"])
+            force = [r["load_kg"] * 9.81 for r in rs]
+            d = [abs(r["d_mean_m"]) for r in rs]
+            out[(joint, v.name)] = {
+                "cells": cells, "loads": [r["load_kg"] for r in rs], "force": force, "d": d,
+                "k": [r["k_eq_N_per_m"] for r in rs], "k_1mm": [r.get("k_eq_1mm_N_per_m") for r in rs],
+                "settled": [bool(r.get("settled")) for r in rs], "fit": paper.power_fit(force, d),
+                "meaning": v.meaning,
+            }
+    return out
+
+
+def load_growth_table(recs: list[dict]) -> str:
+    series = load_growth(recs)
+    if not series:
+        return "_No load-growth cases in this run._"
+    loads = sorted({x for s in series.values() for x in s["loads"]})
+    lines = [
+        "**Why K_eq grows with load.** K_eq = F / |D_mean| for the 1 m cube (or its weight as a point load) on one "
+        "grid, one effect switched off per row. Growth: K_eq at 10 kg over K_eq at 1 kg (else largest over smallest load). "
+        "Fits to F(d): exponent p of F = a d^p (1: linear spring, 3: membrane), and K, d0 of F = K (d - d0) "
+        "(a linear spring behind a dead zone d0).",
+        "",
+        "| Joint | Variant | Grid | " + " | ".join(f"{x:g} kg" for x in loads) + " | growth | p | K [N/m] | d0 [m] |",
+        "|---|---|---|" + "---|" * (len(loads) + 4),
+    ]
+    for (joint, name), s in series.items():
+        ks = dict(zip(s["loads"], s["k"]))
+        flags = dict(zip(s["loads"], s["settled"]))
+        cells = [("—" if x not in ks else f"{ks[x]:.1f}" + ("" if flags[x] else "†")) for x in loads]
+        growth, span = _growth(s["loads"], s["k"])
+        f = s["fit"]
+        lines.append(
+            f"| {joint} | {name} | {s['cells']}x{s['cells']} | " + " | ".join(cells)
+            + f" | {growth:+.0%} ({span}) | {_fmt(f.get('exponent_p'), 2)} | {_fmt(f.get('affine_K_N_per_m'), 1)} "
+            f"| {_fmt(f.get('affine_d0_m'), 3)} |"
+        )
+    # the chart script's 1 mm threshold, from the original rows (no rerun needed: both D_mean are recorded)
+    for joint in paper.JOINTS:
+        s = series.get((joint, "original"))
+        if s and all(k is not None for k in s["k_1mm"]):
+            cells = [("—" if x not in s["loads"] else f"{dict(zip(s['loads'], s['k_1mm']))[x]:.1f}") for x in loads]
+            growth, span = _growth(s["loads"], s["k_1mm"])
+            lines.append(f"| {joint} | original, 1 mm threshold in D_mean | {s['cells']}x{s['cells']} | "
+                         + " | ".join(cells) + f" | {growth:+.0%} ({span}) | | | |")
+    lines += ["", "Variants:", ""]
+    lines += [f"- `{v.name}`: {v.meaning}." for v in paper.VARIANTS if any(k[1] == v.name for k in series)]
+    return "\n".join(lines)
+
+
+def _ratio_by_grid(recs, joint) -> dict[int, float]:
+    """Median over cubes of published D_mean / our |D_mean| (10 kg), per grid: > 1 means ours is stiffer."""
+    pub = {(p.grid, p.cube_m): p for p in paper.published_cases() if p.joint == joint}
+    out = {}
+    for n in paper.GRIDS:
+        ratios = []
+        for e in paper.CUBES_M:
+            r = _find(_protocol(recs, joint), grid=f"{n}x{n}", cube_m=e, load_kg=10.0)
+            if r is not None and _ok(r) and (f"{n}x{n}", e) in pub:
+                ratios.append(pub[(f"{n}x{n}", e)].d_mean_m / abs(r["d_mean_m"]))
+        if ratios:
+            out[n] = statistics.median(ratios)
+    return out
+
+
+def explanations(recs: list[dict]) -> str:
+    """Which effect explains each difference from the published values (unity-original.md section 9)."""
+    lines = ["## Why ours differs from the published values", ""]
+    sj, cj = _ratio_by_grid(recs, "SJ"), _ratio_by_grid(recs, "CJ")
+    if sj:
+        lines.append(
+            "- **SJ: ours is stiffer** (published D_mean / ours, median over cubes: "
+            + ", ".join(f"{n}x{n} {v:.2f}" for n, v in sj.items()) + "). The native solver holds the frozen "
+            "perimeter exactly. PhysX keeps a locked 0.01 kg body's mass in its PGS solve and discards the locked "
+            "velocity afterwards, so the published perimeter gives way under every joint impulse; a faithful PhysX "
+            "rebuild was 1.1-2.2x softer than the same sheet with a truly fixed perimeter. The gap is largest on "
+            "coarse grids, where a larger share of the nodes sits on the perimeter. The perimeter's free rotation "
+            "(SpringJoint FreezePosition) is modelled here and is part of our numbers."
+        )
+    if cj:
+        lines.append(
+            "- **CJ: ours is stiffer too** ("
+            + ", ".join(f"{n}x{n} {v:.2f}" for n, v in cj.items()) + "). Besides the perimeter effect, the "
+            "published CJ rows carry unconverged-solver error: at 30/1 PGS iterations instead of 6/1, CJ D_mean drops "
+            "8-16%. The native solver solves each step to its Newton tolerance, so it gives the converged answer; "
+            "it is not tuned toward the published rows."
+        )
+    lines.append(
+        "- The published values are the target of the PhysX backend (the original's method, solver and "
+        "iteration counts); the native solver reports the physically converged response of the same model."
+    )
+    lines += [f"- **Published typo:** {t}; Table 3's mean needs the corrected value." for t in paper.typos()]
+    return "\n".join(lines)
+
+
+def growth_findings(recs: list[dict]) -> str:
+    s = load_growth(recs)
+    out = []
+
+    def growth(key):
+        v = s.get(key)
+        return None if v is None else _growth(v["loads"], v["k"])[0]
+
+    g0, g1 = growth(("SJ", "original")), growth(("SJ", "no-dead-zone"))
+    if g0 is not None and g1 is not None:
+        out.append(f"- SJ: K_eq grows {g0:+.0%} over the load range with the dead zone and {g1:+.0%} without it: "
+                   "the 0.025 m SpringJoint tolerance is where the growth comes from (the anchor law is a "
+                   "zero-length spring, linear in the displacement once past the dead zone; the affine fit's d0 "
+                   "is the dead zone seen through the lattice).")
+    gp = growth(("SJ", "point-load-no-dead-zone"))
+    if gp is not None:
+        out.append(f"- SJ without the dead zone and with a point load: {gp:+.0%}; what is left is geometric "
+                   "nonlinearity of the lattice (turning perimeter attachment points), and it is small.")
+    for joint in paper.JOINTS:
+        gm = growth((joint, "membrane"))
+        if gm is not None:
+            p = s[(joint, "membrane")]["fit"].get("exponent_p")
+            out.append(f"- {joint} membrane contrast (distance law, no pre-tension): F ~ d^{p:.2f} (theory 3) and "
+                       f"K_eq grows {gm:+.0%}; a textbook spring sheet stiffens with load for a geometric reason, "
+                       "the Unity links mostly do not.")
+    gc, gl = growth(("CJ", "original")), growth(("CJ", "no-limit"))
+    if gc is not None:
+        out.append(f"- CJ: K_eq grows {gc:+.0%}" + (f"; without the soft linear limit {gl:+.0%}" if gl is not None else "")
+                   + ". The CJ drives have no dead zone; what growth there is comes from the turning nodes "
+                   "(angular drives) and, where the stretch reaches the spacing, the limit.")
+    s0 = s.get(("SJ", "original"))
+    if s0 and all(k is not None for k in s0["k_1mm"]):
+        g = _growth(s0["loads"], s0["k_1mm"])[0]
+        out.append(f"- The chart script's 1 mm threshold (nodes that moved less are left out of D_mean) changes "
+                   f"the SJ growth to {g:+.0%}: at light loads it drops the many nodes the dent does not reach.")
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------------------------------------
+# plots
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_resolution(recs, path: Path) -> Path:
+    """K_eq against grid resolution per cube size, SJ and CJ, ours (solid) beside published (dashed)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=False)
+    for ax, joint in zip(axes, paper.JOINTS):
+        pub = [p for p in paper.published_cases() if p.joint == joint]
+        for i, e in enumerate(paper.CUBES_M):
+            color = f"C{i}"
+            pts = [(r["cells"], r["k_eq_N_per_m"]) for r in _protocol(recs, joint)
+                   if r["load_kg"] == 10.0 and r["cube_m"] == e and _ok(r)]
+            pts.sort()
+            if pts:
+                ax.plot(*zip(*pts), "o-", color=color, label=f"cube {e:g} m, native")
+            pp = sorted((int(p.grid.split("x")[0]), p.k_eq) for p in pub if p.cube_m == e)
+            ax.plot(*zip(*pp), "s--", color=color, alpha=0.5, mfc="none", label=f"cube {e:g} m, published")
+        ax.set_xscale("log")
+        ax.set_xticks(paper.GRIDS, [f"{n}x{n}" for n in paper.GRIDS])
+        ax.set_xlabel("grid (cells over 20 m)")
+        ax.set_ylabel("K_eq [N/m]")
+        ax.set_title(f"{joint}, 10 kg")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_load(recs, path: Path) -> Path:
+    """Left: K_eq against load (protocol means and published); right: force-deflection of the load-growth reruns."""
+    plt = _plt()
+    import numpy as np
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    pub = paper.published_load_summary()
+    for i, joint in enumerate(paper.JOINTS):
+        s = [x for x in load_summary(recs, joint) if x["cases"]]
+        if s:
+            ax.plot([x["load_kg"] for x in s], [x["k_mean"] for x in s], "o-", color=f"C{i}",
+                    label=f"{joint} native (mean of {min(x['cases'] for x in s)}+ cases)")
+        p = [x for x in pub if x["joint"] == joint]
+        ax.plot([x["load_kg"] for x in p], [x["k_mean"] for x in p], "s--", color=f"C{i}", mfc="none", alpha=0.6,
+                label=f"{joint} published")
+    ax.set_xlabel("load [kg]")
+    ax.set_ylabel("mean K_eq [N/m]")
+    ax.set_title("K_eq against load (Tables 3 and 5)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    series = load_growth(recs)
+    for i, ((joint, name), s) in enumerate(series.items()):
+        bx.loglog(s["d"], s["force"], "o-", color=f"C{i}", label=f"{joint} {name} (p = {s['fit'].get('exponent_p', float('nan')):.2f})")
+    if series:
+        d = np.array([min(min(s["d"]) for s in series.values()), max(max(s["d"]) for s in series.values())])
+        f0 = min(min(s["force"]) for s in series.values())
+        bx.loglog(d, f0 * d / d[0], "k:", lw=1, label="slope 1 (linear)")
+        bx.loglog(d, f0 * (d / d[0]) ** 3, "k--", lw=1, label="slope 3 (membrane)")
+    bx.set_xlabel("|D_mean| [m]")
+    bx.set_ylabel("load F [N]")
+    bx.set_title("force-deflection, 1 m cube or point load")
+    bx.grid(alpha=0.3, which="both")
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_profiles(recs, path: Path) -> Path:
+    """Vertical displacement along the centre line, one panel per joint: the finest grid run, every cube at 10 kg."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), sharey=True)
+    for ax, joint in zip(axes, paper.JOINTS):
+        rows = [r for r in _protocol(recs, joint) if _ok(r) and r["load_kg"] == 10.0 and r.get("_profile")]
+        if not rows:
+            ax.set_title(f"{joint}: no case run")
+            continue
+        cubes: dict[int, int] = {}
+        for r in rows:
+            cubes[r["cells"]] = cubes.get(r["cells"], 0) + 1
+        cells = max(cubes, key=lambda c: (cubes[c], c))
+        for i, r in enumerate(sorted((r for r in rows if r["cells"] == cells), key=lambda r: r["cube_m"])):
+            x, dy = r["_profile"]
+            ax.plot(x, dy, "o-", ms=3, color=f"C{i}", label=f"cube {r['cube_m']:g} m")
+        ax.set_title(f"{joint}, {cells}x{cells} cells, 10 kg: centre line")
+        ax.set_xlabel("x [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("vertical displacement [m]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def picture(rows: list[dict], state_dir: Path, path: Path) -> Path | None:
+    """Height-coloured picture of the finest SJ (else CJ) 10 kg, 1 m protocol case with a saved state."""
+    from ..model import build
+    from ..scene import scene_from_dict
+    from ..state import State
+    from ..viewer.picture import sheet_picture
+
+    best = None
+    for r in rows:
+        t = r["tags"]
+        f = state_dir / f"{r['key']}.npz"
+        if (r["status"] == "ok" and t.get("variant") == "original" and t.get("load_kg") == 10.0
+                and t.get("cube_m") == 1.0 and f.is_file()):
+            rank = (t.get("joint") == "SJ", t.get("cells", 0))
+            if best is None or rank > best[0]:
+                best = (rank, r, f)
+    if best is None:
+        return None
+    _, r, f = best
+    model = build(scene_from_dict(r["scene"]))
+    d = r["metrics"]["d_mean_m"]
+    return sheet_picture(model, State.load(f), path,
+                         title=f"{r['tags']['joint']} {r['tags']['grid']} cells, 10 kg 1 m cube: D_mean {d:.3f} m")
+
+
+# ------------------------------------------------------------------------------------------------
+
+
+def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | None = None,
+                 paper_tables: bool = True, command: str = "") -> dict[str, Path]:
+    """Write results.csv, report.md and the plots into `out`; returns what was written."""
+    out.mkdir(parents=True, exist_ok=True)
+    recs = records(rows)
+    for rec, row in zip(recs, rows):
+        if "profile_x_m" in row["metrics"]:
+            rec["_profile"] = (row["metrics"]["profile_x_m"], row["metrics"]["profile_dy_m"])
+    files = {"csv": write_csv([{k: v for k, v in r.items() if not k.startswith("_")} for r in recs],
+                              out / "results.csv")}
+    ok = [r for r in recs if r["status"] == "ok"]
+    failed = [r for r in recs if r["status"] != "ok"]
+    unsettled = [r for r in ok if not r.get("settled")]
+    info = rows[0]["info"] if rows else {}
+    md = io.StringIO()
+    w = lambda s="": md.write(s + "\n")  # noqa: E731
+    w(f"# {title}")
+    w()
+    if command:
+        w(f"Produced by `{command}`.")
+    w(f"{len(recs)} cases: {len(ok)} finished ({len(unsettled)} of them not settled), {len(failed)} failed. "
+      f"Solver {info.get('solver')}, dt {info.get('dt_s')} s; springmesh {info.get('springmesh')}, "
+      f"git {info.get('git_commit')}; machine: {info.get('machine')}. "
+      f"Grids are read as {paper.GRID_MEANING} (a 20x20 grid has 21x21 nodes).")
+    w()
+    if paper_tables and any(r.get("role") in ("protocol", "load-growth") for r in recs):
+        files["resolution"] = plot_resolution(recs, out / "k_eq_vs_resolution.png")
+        files["load"] = plot_load(recs, out / "k_eq_vs_load.png")
+        files["profiles"] = plot_profiles(recs, out / "profiles.png")
+        if state_dir is not None:
+            pic = picture(rows, state_dir, out / "sheet.png")
+            if pic is not None:
+                files["picture"] = pic
+        for joint in paper.JOINTS:
+            if _protocol(recs, joint):
+                w(protocol_table(recs, joint))
+                w()
+                w(load_table(recs, joint))
+                w()
+        w("![K_eq against resolution](k_eq_vs_resolution.png)")
+        w()
+        w(explanations(recs))
+        w()
+        w("## Why K_eq grows with load")
+        w()
+        w(load_growth_table(recs))
+        w()
+        w(growth_findings(recs))
+        w()
+        w("![K_eq against load, and force-deflection](k_eq_vs_load.png)")
+        w()
+        w("![Deformation along the centre line](profiles.png)")
+        w()
+        if "picture" in files:
+            w("![A deformed sheet](sheet.png)")
+            w()
+    else:
+        w(case_table(recs))
+        w()
+    if failed:
+        w("## Failed cases")
+        w()
+        for r in failed:
+            w(f"- `{r['key']}` {r.get('scene_name')}: {r['error']}")
+        w()
+    (out / "report.md").write_text(md.getvalue())
+    files["report"] = out / "report.md"
+    return files
+
+
+def case_table(recs: list[dict]) -> str:
+    """A sweep's table: one row per case, the swept values and the main metrics."""
+    params = [k for k in dict.fromkeys(k for r in recs for k in r if k.startswith("param:"))]
+    head = [p.removeprefix("param:") for p in params] + ["status", "settled", "D_mean [m]", "K_eq [N/m]",
+                                                         "D_max [m]", "settle [s]", "wall [s]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in recs:
+        vals = [str(r.get(p, "")) for p in params]
+        vals += [r["status"], "yes" if r.get("settled") else "no", _fmt(r.get("d_mean_m"), 4),
+                 _fmt(r.get("k_eq_N_per_m"), 2), _fmt(r.get("d_max_m"), 4), _fmt(r.get("settle_time_s"), 2),
+                 _fmt(r.get("wall_time_s"), 1)]
+        lines.append("| " + " | ".join(vals) + " |")
+    return "\n".join(lines)

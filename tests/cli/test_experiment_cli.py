@@ -1,0 +1,89 @@
+"""`springmesh sweep` and `springmesh experiment paper` end to end, in subprocesses."""
+
+import csv
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ..experiments.conftest import sweep_file  # noqa: F401  (fixture)
+
+CLI = [sys.executable, "-m", "springmesh"]
+
+
+def run(*args):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=900)
+
+
+def _rows(db):
+    if not db.exists():
+        return 0
+    with sqlite3.connect(db) as con:
+        try:
+            return con.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+        except sqlite3.OperationalError:
+            return 0
+
+
+def test_sweep_killed_midway_resumes_without_losing_cases(sweep_file, tmp_path):  # noqa: F811
+    out = tmp_path / "out"
+    db = out / "results.sqlite"
+    proc = subprocess.Popen([*CLI, "sweep", str(sweep_file), "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    deadline = time.time() + 300
+    while _rows(db) < 2 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)  # no chance to clean up: what is in the database must survive
+    proc.wait()
+    kept = _rows(db)
+    assert 2 <= kept <= 6
+    p = run("sweep", str(sweep_file), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert f"skipped {kept} already in the database" in p.stderr
+    with open(out / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6 and all(r["status"] == "ok" and r["settled"] == "True" for r in rows)
+    assert "param:links.stiffness" in rows[0] and rows[0]["solver"] == "native" and rows[0]["springmesh"]
+    assert "| links.stiffness |" in (out / "report.md").read_text()
+
+
+def test_sweep_dry_run_and_bad_input(sweep_file, tmp_path):  # noqa: F811
+    p = run("sweep", str(sweep_file), "--dry-run")
+    assert p.returncode == 0 and p.stdout.strip().endswith("6 cases")
+    p = run("sweep", str(tmp_path / "missing.toml"))
+    assert p.returncode == 2 and "no such sweep file" in p.stderr and "Traceback" not in p.stderr
+    p = run("experiment", "paper", "--joint", "XJ", "--out", str(tmp_path / "x"))
+    assert p.returncode == 2 and "--joint 'XJ'" in p.stderr
+    p = run("sweep", str(sweep_file), "--scheduler", "tcp://127.0.0.1:1")
+    assert p.returncode == 2 and "--executor dask" in p.stderr
+
+
+@pytest.mark.slow
+def test_paper_quick_writes_tables_plots_and_csv(tmp_path):
+    out = tmp_path / "paper"
+    p = run("experiment", "paper", "--quick", "--out", str(out), "--workers", "2")
+    assert p.returncode == 0, p.stderr
+    with open(out / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 12 and all(r["status"] == "ok" for r in rows)
+    assert {"solver", "dt_s", "git_commit", "springmesh", "numpy", "machine", "grid_meaning"} <= set(rows[0])
+    assert all(r["settled"] == "True" for r in rows)
+    md = (out / "report.md").read_text()
+    assert "| 5x5 | D_mean [m] |" in md and "/ 1.399 (" in md  # ours beside the published Table 2 value
+    assert "150.582" in md and "180.7" in md  # the Table 2 typo is flagged
+    for png in ("k_eq_vs_resolution.png", "k_eq_vs_load.png", "profiles.png", "sheet.png"):
+        assert (out / png).stat().st_size > 10_000
+
+    def k(variant, load):
+        (r,) = [r for r in rows if r["joint"] == "SJ" and r["grid"] == "10x10" and r["cube_m"] == "1.0"
+                and r["variant"] == variant and float(r["load_kg"]) == load]
+        return float(r["k_eq_N_per_m"])
+
+    # The anchor law is a zero-length spring: without its 0.025 m dead zone the sheet is linear, so K_eq
+    # hardly moves between 1 and 10 kg (5%: the cube's contact patch and the turning perimeter nodes
+    # are the only nonlinear parts left); with the dead zone K_eq more than doubles.
+    assert k("no-dead-zone", 10.0) == pytest.approx(k("no-dead-zone", 1.0), rel=0.05)
+    assert k("original", 10.0) > 2 * k("original", 1.0)

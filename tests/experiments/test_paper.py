@@ -1,0 +1,77 @@
+"""The paper's protocol: its cases, the published data, the fits and the tables beside the published values."""
+
+import math
+
+import pytest
+
+from springmesh.experiments import paper, report
+
+
+def test_full_protocol_has_every_grid_load_cube_and_joint():
+    cases = paper.protocol_cases()
+    assert len(cases) == len(paper.GRIDS) * len(paper.LOADS_KG) * len(paper.CUBES_M) * 2 == 120
+    c = next(c for c in cases if c.tags["grid"] == "40x40" and c.tags["cube_m"] == 4.0 and c.tags["joint"] == "CJ")
+    s = c.scene
+    assert s.mesh.cells == (40, 40) and s.mesh.spacing == pytest.approx(0.5) and s.mesh.nodes.radius == pytest.approx(0.5)
+    assert s.links.law == "configurable" and s.bodies[0].size == (4.0, 4.0, 4.0)
+    assert c.tags["grid_meaning"] == "cells"
+    assert len({c.key for c in cases}) == 120
+
+
+def test_quick_cases_are_a_subset_of_the_full_protocol():
+    # so a full run after a quick one reuses the quick cases from the database
+    full = {c.key for c in paper.protocol_cases()}
+    assert {c.key for c in paper.protocol_cases(quick=True)} <= full
+
+
+def test_published_tables_and_the_typo():
+    pub = paper.published_cases()
+    assert len(pub) == 40
+    assert {p.joint for p in pub} == {"SJ", "CJ"}
+    typos = paper.typos()
+    assert len(typos) == 1 and "40x40" in typos[0] and "150.582" in typos[0] and "180.7" in typos[0]
+
+
+def test_power_fit_recovers_known_laws():
+    d = [0.1, 0.2, 0.4, 0.8]
+    cubic = paper.power_fit([5.0 * x**3 for x in d], d)
+    assert cubic["exponent_p"] == pytest.approx(3.0, abs=1e-9) and cubic["coefficient_a"] == pytest.approx(5.0)
+    dead = paper.power_fit([200.0 * (x - 0.05) for x in d], d)  # a linear spring behind a 5 cm dead zone
+    assert dead["affine_K_N_per_m"] == pytest.approx(200.0) and dead["affine_d0_m"] == pytest.approx(0.05)
+    assert dead["exponent_p"] > 1.0  # K_eq = F/d grows with load
+
+
+def test_point_load_variant_puts_the_weight_on_the_footprint_nodes():
+    s = paper.variant_scene("point-load", "SJ", 20, 10.0, 4.0)
+    assert not s.bodies and s.metrics.load is None
+    (f,) = s.forces
+    assert len(f.indices) == 25  # a 4 m cube on a 1 m grid covers 5 x 5 nodes
+    assert f.force[1] * len(f.indices) == pytest.approx(-98.1)
+    assert paper.variant_scene("no-dead-zone", "SJ", 10, 1.0).links.tolerance == 0.0
+    with pytest.raises(ValueError, match="joint"):
+        paper.paper_scene("XJ", 10, 1.0, 1.0)
+
+
+def _rec(joint, cells, load, cube, d, settled=True, variant="original"):
+    return {"key": f"{joint}{cells}{load}{cube}{variant}", "status": "ok", "joint": joint, "cells": cells,
+            "grid": f"{cells}x{cells}", "load_kg": load, "cube_m": cube, "variant": variant, "role": "protocol",
+            "d_mean_m": -d, "k_eq_N_per_m": load * 9.81 / d, "settled": settled}
+
+
+def test_protocol_table_puts_the_published_value_and_difference_beside_ours():
+    recs = [_rec("SJ", 20, 10.0, 1.0, 0.603 / 2), _rec("SJ", 20, 10.0, 2.0, 0.5, settled=False)]
+    table = report.protocol_table(recs, "SJ")
+    line_d = next(l for l in table.splitlines() if l.startswith("| 20x20 | D_mean"))
+    assert "0.301 / 0.603 (-50%)" in line_d  # half the published deflection
+    assert "0.500† / 0.605" in line_d  # not settled is flagged
+    line_k = next(l for l in table.splitlines() if "150.6" in l)
+    assert "‡" in table and "150.6" in line_k  # the typo row is marked
+
+
+def test_load_table_means_and_growth():
+    recs = [_rec("SJ", n, m, e, m * 9.81 / (100.0 * (1 + (m == 10.0)))) for n in (10, 20) for e in paper.CUBES_M
+            for m in paper.LOADS_KG]
+    rows = {s["load_kg"]: s for s in report.load_summary(recs, "SJ")}
+    assert rows[1.0]["k_mean"] == pytest.approx(100.0) and rows[10.0]["k_mean"] == pytest.approx(200.0)
+    assert rows[10.0]["delta_percent"] == pytest.approx(100.0) and rows[10.0]["cases"] == 8
+    assert math.isclose(rows[5.0]["delta_percent"], 0.0, abs_tol=1e-9)

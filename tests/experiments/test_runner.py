@@ -1,0 +1,92 @@
+"""Running cases into the results database: physics of the results, resuming after an interrupt,
+failed cases, and the same rows from a Dask cluster as from a local run."""
+
+import pytest
+
+from springmesh.experiments import runner
+from springmesh.experiments.store import ResultStore
+from springmesh.experiments.sweep import Case, load_sweep
+
+
+def _metrics(store):
+    return {r["key"]: r["metrics"] for r in store.rows()}
+
+
+def test_sweep_results_follow_the_linear_law(sweep_file, tmp_path):
+    # Zero-length springs on point nodes: the static sheet is linear, so D_mean ~ F / k exactly.
+    # 1e-3 relative: the settle test stops once the residual force is 1e-4 of the load.
+    cases = load_sweep(sweep_file).cases()
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        counts = runner.execute(cases, store, progress=False)
+        assert counts == {"ran": 6, "skipped": 0, "failed": 0}
+        by = {(r["scene"]["links"]["stiffness"], r["scene"]["forces"][0]["force"][1]): r["metrics"] for r in store.rows()}
+    assert all(m["settled"] for m in by.values())
+    unit = by[(10.0, -1.0)]["d_mean_m"] * 10.0  # D_mean * k / F
+    assert unit < 0
+    for (k, f), m in by.items():
+        assert m["d_mean_m"] * k / -f == pytest.approx(unit, rel=1e-3)
+
+
+def test_an_interrupt_keeps_finished_cases_and_a_rerun_runs_only_the_rest(sweep_file, tmp_path, monkeypatch):
+    cases = load_sweep(sweep_file).cases()
+    real = runner.run_case
+    calls = []
+
+    def interrupted_on_third(p):
+        calls.append(p["key"])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(p)
+
+    monkeypatch.setattr(runner, "run_case", interrupted_on_third)
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        with pytest.raises(KeyboardInterrupt):
+            runner.execute(cases, store, progress=False)
+    with ResultStore(tmp_path / "r.sqlite") as store:  # reopened, as a new process would
+        assert len(store.rows()) == 2
+        monkeypatch.setattr(runner, "run_case", real)
+        counts = runner.execute(cases, store, progress=False)
+        assert counts == {"ran": 4, "skipped": 2, "failed": 0}
+        resumed = _metrics(store)
+    with ResultStore(tmp_path / "ref.sqlite") as ref:
+        runner.execute(cases, ref, progress=False)
+        reference = _metrics(ref)
+    drop = {"wall_time_s"}
+    assert {k: {n: v for n, v in m.items() if n not in drop} for k, m in resumed.items()} == \
+           {k: {n: v for n, v in m.items() if n not in drop} for k, m in reference.items()}
+
+
+def test_a_failed_case_is_recorded_and_the_sweep_goes_on(sweep_file, tmp_path):
+    cases = load_sweep(sweep_file).cases()[:2]
+    bad = cases[0].scene.with_updates({"forces.0.indices": [9999], "name": "bad-index"})
+    cases.insert(1, Case(scene=bad))
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        counts = runner.execute(cases, store, progress=False)
+        assert counts == {"ran": 3, "skipped": 0, "failed": 1}
+        failed = [r for r in store.rows() if r["status"] == "failed"]
+        assert len(failed) == 1 and "9999" in failed[0]["error"]
+        assert runner.execute(cases, store, progress=False)["ran"] == 0  # failed counts as finished...
+        assert runner.execute(cases, store, progress=False, retry_failed=True)["ran"] == 1  # ...unless retried
+
+
+def test_dask_local_cluster_gives_the_same_rows_as_a_local_run(sweep_file, tmp_path):
+    pytest.importorskip("dask.distributed")
+    cases = load_sweep(sweep_file).cases()[:4]
+    with ResultStore(tmp_path / "local.sqlite") as a, ResultStore(tmp_path / "dask.sqlite") as b:
+        runner.execute(cases, a, progress=False)
+        counts = runner.execute(cases, b, executor="dask", workers=2, progress=False)
+        assert counts["ran"] == 4
+        pids = {r["info"]["pid"] for r in b.rows()}
+        local, remote = _metrics(a), _metrics(b)
+    assert len(pids) >= 1
+    drop = {"wall_time_s"}
+    assert {k: {n: v for n, v in m.items() if n not in drop} for k, m in local.items()} == \
+           {k: {n: v for n, v in m.items() if n not in drop} for k, m in remote.items()}
+
+
+def test_process_pool_gives_the_same_rows(sweep_file, tmp_path):
+    cases = load_sweep(sweep_file).cases()[:2]
+    with ResultStore(tmp_path / "a.sqlite") as a, ResultStore(tmp_path / "b.sqlite") as b:
+        runner.execute(cases, a, progress=False)
+        runner.execute(cases, b, workers=2, progress=False)
+        assert {k: m["d_mean_m"] for k, m in _metrics(a).items()} == {k: m["d_mean_m"] for k, m in _metrics(b).items()}
