@@ -164,7 +164,7 @@ app.add_typer(experiment_app, name="experiment")
 
 
 def _execute_and_report(cases, out: Path, *, title: str, command: str, executor: str, scheduler: Optional[str],
-                        workers: int, retry_failed: bool, paper_tables: bool) -> None:
+                        workers: int, retry_failed: bool, paper_tables: bool, report_only: bool = False) -> None:
     """Run the cases not yet in OUT/results.sqlite, then write the CSV, tables and plots for all of them."""
     from .experiments import report, runner
     from .experiments.store import ResultStore
@@ -180,20 +180,27 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
     with ResultStore(out / "results.sqlite") as store:
         typer.echo(f"{title}: {len(keys)} cases; results go to {out}/results.sqlite as each finishes", err=True)
         try:
-            counts = runner.execute(cases, store, executor=executor, workers=workers, scheduler=scheduler,
-                                    state_dir=out / "states", retry_failed=retry_failed)
+            counts = None if report_only else runner.execute(
+                cases, store, executor=executor, workers=workers, scheduler=scheduler, state_dir=out / "states",
+                retry_failed=retry_failed)
         except KeyboardInterrupt:
             interrupted = True
             counts = None
         except RuntimeError as err:
             _fail(str(err))
         rows = store.rows(keys)
+        if paper_tables:  # the same protocol run earlier with another solver into this folder: side by side
+            solvers = {c.solver for c in cases}
+            rows += [r for r in store.rows() if r["info"].get("solver") not in solvers
+                     and r["tags"].get("role") in ("protocol", "load-growth")]
     files = report.write_report(rows, out, title=title, state_dir=out / "states", paper_tables=paper_tables,
                                 command=command)
     if counts is not None:
         typer.echo(f"ran {counts['ran']} cases ({counts['failed']} failed), skipped {counts['skipped']} already in "
                    f"the database", err=True)
     typer.echo(f"wrote {', '.join(str(p) for p in files.values())}")
+    if report_only:
+        typer.echo(f"report from the {len(rows)} of {len(keys)} cases already in the database; nothing run", err=True)
     if interrupted:
         typer.echo(f"interrupted: {len(rows)} of {len(keys)} cases are saved; rerun the same command to run the rest",
                    err=True)
@@ -212,6 +219,7 @@ def experiment_paper(
     dt: float = typer.Option(0.05, help="Native solver time step [s]; the rest state does not depend on it (0.01: the original's)."),
     load_growth: bool = typer.Option(True, help="Also rerun one grid with each effect switched off (why K_eq grows with load)."),
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
+    report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV, tables and plots from the database."),
 ) -> None:
     """The paper's Section 4 protocol: Tables 2-5 beside the published values, plots, and the load-growth analysis."""
     from .experiments import paper
@@ -232,7 +240,7 @@ def experiment_paper(
     command = "springmesh experiment paper" + (" --quick" if quick else "") + (f" --joint {joint}" if joint != "both" else "")
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,
-                        retry_failed=retry_failed, paper_tables=True)
+                        retry_failed=retry_failed, paper_tables=True, report_only=report_only)
 
 
 @app.command()
@@ -244,6 +252,7 @@ def sweep(
     workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
     dry_run: bool = typer.Option(False, help="List the cases and exit."),
+    report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV and table from the database."),
 ) -> None:
     """Run every case of a parameter sweep; finished cases are kept and skipped on a rerun."""
     from .experiments.sweep import load_sweep
@@ -260,7 +269,7 @@ def sweep(
         return
     _execute_and_report(cases, out or Path("results") / sw.spec.name, title=f"Sweep {sw.spec.name}",
                         command=f"springmesh sweep {file}", executor=executor, scheduler=scheduler,
-                        workers=workers, retry_failed=retry_failed, paper_tables=False)
+                        workers=workers, retry_failed=retry_failed, paper_tables=False, report_only=report_only)
 
 
 def _parse_cells(text: str) -> tuple[int, int]:

@@ -14,4 +14,19 @@ def test_example_quick(path, tmp_path):
     assert f"python examples/{path.name}" in path.read_text(), "the header must end with the command that runs it"
     p = subprocess.run([sys.executable, str(path), "--quick", "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
-    assert "settled at" in p.stdout and (tmp_path / "sheet.png").exists()
+    if path.name.startswith("01_"):
+        assert "settled at" in p.stdout and (tmp_path / "sheet.png").exists()
+    if path.name.startswith("02_"):
+        assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
+
+
+SWEEPS = sorted((Path(__file__).parents[2] / "examples" / "sweeps").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=[p.name for p in SWEEPS])
+def test_example_sweeps_are_valid(path):
+    from springmesh.experiments import load_sweep
+
+    cases = load_sweep(path).cases()
+    assert cases and len({c.key for c in cases}) == len(cases)
+    assert f"springmesh sweep examples/sweeps/{path.name}" in path.read_text()

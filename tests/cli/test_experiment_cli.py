@@ -9,8 +9,6 @@ import time
 
 import pytest
 
-from ..experiments.conftest import sweep_file  # noqa: F401  (fixture)
-
 CLI = [sys.executable, "-m", "springmesh"]
 
 
@@ -28,7 +26,7 @@ def _rows(db):
             return 0
 
 
-def test_sweep_killed_midway_resumes_without_losing_cases(sweep_file, tmp_path):  # noqa: F811
+def test_sweep_killed_midway_resumes_without_losing_cases(sweep_file, tmp_path):
     out = tmp_path / "out"
     db = out / "results.sqlite"
     proc = subprocess.Popen([*CLI, "sweep", str(sweep_file), "--out", str(out)], stdout=subprocess.PIPE,
@@ -40,6 +38,10 @@ def test_sweep_killed_midway_resumes_without_losing_cases(sweep_file, tmp_path):
     proc.wait()
     kept = _rows(db)
     assert 2 <= kept <= 6
+    p = run("sweep", str(sweep_file), "--out", str(out), "--report-only")  # what survived, exported
+    assert p.returncode == 0 and "nothing run" in p.stderr
+    with open(out / "results.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == kept
     p = run("sweep", str(sweep_file), "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert f"skipped {kept} already in the database" in p.stderr
@@ -50,7 +52,7 @@ def test_sweep_killed_midway_resumes_without_losing_cases(sweep_file, tmp_path):
     assert "| links.stiffness |" in (out / "report.md").read_text()
 
 
-def test_sweep_dry_run_and_bad_input(sweep_file, tmp_path):  # noqa: F811
+def test_sweep_dry_run_and_bad_input(sweep_file, tmp_path):
     p = run("sweep", str(sweep_file), "--dry-run")
     assert p.returncode == 0 and p.stdout.strip().endswith("6 cases")
     p = run("sweep", str(tmp_path / "missing.toml"))

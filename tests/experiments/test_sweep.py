@@ -6,7 +6,7 @@ import tomli_w
 from springmesh.errors import SceneError
 from springmesh.experiments.sweep import RangeSpec, load_sweep
 
-from .conftest import SWEEP
+from ..conftest import SWEEP
 
 
 def test_axes_form_a_product_and_keys_in_one_axis_are_zipped(sweep_file, tmp_path):

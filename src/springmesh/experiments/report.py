@@ -115,7 +115,7 @@ def protocol_table(recs: list[dict], joint: str) -> str:
             cells_d.append(f"{d:.3f}{mark} / {p.d_mean_m:.3f} ({_rel(d, p.d_mean_m):+.0%})")
             cells_k.append(f"{k:.1f}{mark} / {p.k_eq:.1f}{t} ({_rel(k, p.k_eq):+.0%})")
         lines.append(f"| {grid} | D_mean [m] | " + " | ".join(cells_d) + " |")
-        lines.append(f"|  | K_eq [N/m] | " + " | ".join(cells_k) + " |")
+        lines.append("|  | K_eq [N/m] | " + " | ".join(cells_k) + " |")
     return "\n".join(lines)
 
 
@@ -482,6 +482,8 @@ def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | N
             rec["_profile"] = (row["metrics"]["profile_x_m"], row["metrics"]["profile_dy_m"])
     files = {"csv": write_csv([{k: v for k, v in r.items() if not k.startswith("_")} for r in recs],
                               out / "results.csv")}
+    # plots and analyses use the first solver's rows; tables show every solver's
+    primary = [r for r in recs if r.get("solver") == recs[0].get("solver")] if recs else recs
     ok = [r for r in recs if r["status"] == "ok"]
     failed = [r for r in recs if r["status"] != "ok"]
     unsettled = [r for r in ok if not r.get("settled")]
@@ -498,28 +500,38 @@ def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | N
       f"Grids are read as {paper.GRID_MEANING} (a 20x20 grid has 21x21 nodes).")
     w()
     if paper_tables and any(r.get("role") in ("protocol", "load-growth") for r in recs):
-        files["resolution"] = plot_resolution(recs, out / "k_eq_vs_resolution.png")
-        files["load"] = plot_load(recs, out / "k_eq_vs_load.png")
-        files["profiles"] = plot_profiles(recs, out / "profiles.png")
+        files["resolution"] = plot_resolution(primary, out / "k_eq_vs_resolution.png")
+        files["load"] = plot_load(primary, out / "k_eq_vs_load.png")
+        files["profiles"] = plot_profiles(primary, out / "profiles.png")
         if state_dir is not None:
             pic = picture(rows, state_dir, out / "sheet.png")
             if pic is not None:
                 files["picture"] = pic
+        solvers = list(dict.fromkeys(r.get("solver") for r in recs))
         for joint in paper.JOINTS:
-            if _protocol(recs, joint):
-                w(protocol_table(recs, joint))
-                w()
-                w(load_table(recs, joint))
-                w()
+            for solver in solvers:
+                mine = [r for r in recs if r.get("solver") == solver]
+                if _protocol(mine, joint):
+                    if len(solvers) > 1:
+                        w(f"### {joint}, solver `{solver}`")
+                        w()
+                    w(protocol_table(mine, joint))
+                    w()
+                    w(load_table(mine, joint))
+                    w()
+        if "physx" not in solvers:
+            w("_No PhysX rows: the PhysX backend (the original's method, the target of the published values) "
+              "is not part of this run. Its rows appear here when `--solver physx` runs into the same folder._")
+            w()
         w("![K_eq against resolution](k_eq_vs_resolution.png)")
         w()
-        w(explanations(recs))
+        w(explanations(primary))
         w()
         w("## Why K_eq grows with load")
         w()
-        w(load_growth_table(recs))
+        w(load_growth_table(primary))
         w()
-        w(growth_findings(recs))
+        w(growth_findings(primary))
         w()
         w("![K_eq against load, and force-deflection](k_eq_vs_load.png)")
         w()
