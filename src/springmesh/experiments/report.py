@@ -324,16 +324,26 @@ def growth_findings(recs: list[dict]) -> str:
             out.append(f"- {joint} membrane contrast (distance law, no pre-tension): F ~ d^{p:.2f} (theory 3) and "
                        f"K_eq grows {gm:+.0%}; a textbook spring sheet stiffens with load for a geometric reason, "
                        "the Unity links mostly do not.")
-    gc, gl = growth(("CJ", "original")), growth(("CJ", "no-limit"))
+    gc, gl = growth(("CJ", "original")), None
+    if ("CJ", "no-limit") in s and ("CJ", "original") in s:
+        lim, orig = s[("CJ", "no-limit")], s[("CJ", "original")]
+        common = [x for x in lim["loads"] if x in orig["loads"]]
+        if len(common) >= 2:
+            ko, kl = dict(zip(orig["loads"], orig["k"])), dict(zip(lim["loads"], lim["k"]))
+            lo, hi = common[0], common[-1]
+            gl = f"; over {lo:g}->{hi:g} kg, {ko[hi] / ko[lo] - 1:+.0%} with the soft linear limit and " \
+                 f"{kl[hi] / kl[lo] - 1:+.0%} without it"
     if gc is not None:
-        out.append(f"- CJ: K_eq grows {gc:+.0%}" + (f"; without the soft linear limit {gl:+.0%}" if gl is not None else "")
+        out.append(f"- CJ: K_eq grows {gc:+.0%}" + (gl or "")
                    + ". The CJ drives have no dead zone; what growth there is comes from the turning nodes "
                    "(angular drives) and, where the stretch reaches the spacing, the limit.")
     s0 = s.get(("SJ", "original"))
     if s0 and all(k is not None for k in s0["k_1mm"]):
         g = _growth(s0["loads"], s0["k_1mm"])[0]
-        out.append(f"- The chart script's 1 mm threshold (nodes that moved less are left out of D_mean) changes "
-                   f"the SJ growth to {g:+.0%}: at light loads it drops the many nodes the dent does not reach.")
+        g0 = _growth(s0["loads"], s0["k"])[0]
+        out.append(f"- The chart script's 1 mm threshold (nodes that moved less are left out of D_mean): SJ growth "
+                   f"{g:+.0%} with it, {g0:+.0%} with the paper's definition; it matters only where part of the "
+                   "sheet stays within 1 mm of flat.")
     return "\n".join(out)
 
 
