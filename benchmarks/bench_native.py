@@ -15,7 +15,6 @@ import argparse
 import csv
 import json
 import platform
-import subprocess
 import time
 from pathlib import Path
 
@@ -23,23 +22,7 @@ import numpy as np
 import scipy
 
 import springmesh as sm
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    except OSError:
-        return "unknown"
+from springmesh.experiments.runner import cpu_model, git_commit
 
 
 def sj_sheet(cells: int) -> sm.Scene:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -21,15 +20,6 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, help="Elastic shee
 def _fail(message: str, code: int = 2) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
-
-
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).parent)
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def _clean(obj):
@@ -85,6 +75,7 @@ def run(
 ) -> None:
     """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
     from . import build, load_scene, metrics, simulator
+    from .experiments.runner import git_commit
     from .simulation import SOLVERS
 
     if solver not in SOLVERS:
@@ -108,7 +99,7 @@ def run(
         "scene_hash": sc.hash(),
         "solver": solver,
         "springmesh": __version__,
-        "git_commit": _git_commit(),
+        "git_commit": git_commit(),
         "status": "failed" if result.error else ("settled" if result.settled else "not settled"),
         "settled": result.settled,
         "settle_time_s": result.settle_time,
