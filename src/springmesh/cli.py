@@ -323,6 +323,125 @@ def scenes(name: Optional[str] = typer.Argument(None, help="Print this preset's 
 
 
 @app.command()
+def calibrate(
+    lattice: str = typer.Option("grid", help="grid, beehive or layers (a pad of stacked grid layers)."),
+    youngs_modulus: float = typer.Option(..., "--E", "--youngs-modulus", help="Young's modulus E [Pa]."),
+    nu: float = typer.Option(..., "--nu", "--poisson-ratio", help="Poisson ratio."),
+    thickness: Optional[float] = typer.Option(None, help="Sheet thickness t [m] (required for grid and beehive)."),
+    density: float = typer.Option(..., help="Density rho [kg/m^3]."),
+    spacing: float = typer.Option(..., help="Node spacing [m] (layers: also the layer gap)."),
+    law: str = typer.Option("distance", help="Link law: distance, anchor or configurable."),
+    layers: int = typer.Option(3, min=2, help="layers: how many layers the pad has."),
+    damping_ratio: float = typer.Option(0.05, help="Damping ratio zeta at --damping-frequency."),
+    damping_frequency: Optional[float] = typer.Option(None, help="[Hz]; default: the lattice's highest frequency."),
+    bending: bool = typer.Option(True, help="Sheets: hinges for the bending stiffness D."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Link constants, node masses and effective moduli of a lattice made of a material."""
+    import numpy as np
+
+    from .materials import Material, calibrate as calibrate_material
+    from .topology import LinkKind, beehive, grid, stack
+
+    if lattice not in ("grid", "beehive", "layers"):
+        _fail(f"--lattice {lattice!r}: choose grid, beehive or layers")
+    if not spacing > 0:
+        _fail(f"--spacing {spacing}: must be positive [m]")
+    try:
+        material = Material(youngs_modulus, nu, thickness, density, damping_ratio, damping_frequency, bending)
+        if lattice == "grid":
+            topo = grid(8, 8, spacing)
+        elif lattice == "beehive":
+            topo = beehive(9, 16, spacing)
+        else:
+            topo = stack(grid(8, 8, spacing), layers, spacing, links="x-brace")
+        cal = calibrate_material(topo, material, law=law)
+    except SpringmeshError as err:
+        _fail(str(err))
+    interior = ~topo.perimeter[topo.edges].any(axis=1)
+    if topo.layer_count > 1:  # in-layer links of the top and bottom faces are boundary links too
+        lay = topo.layer[topo.edges]
+        inner = ((lay > 0) & (lay < topo.layer_count - 1)).all(axis=1)
+        interior &= (lay[:, 0] != lay[:, 1]) | inner
+    per_kind = {}
+    for k in LinkKind:
+        sel = interior & (topo.edge_kind == k)
+        if np.any(sel):
+            per_kind[k.name.lower()] = {"stiffness_N_per_m": float(np.median(cal.link_stiffness[sel])),
+                                        "damping_N_s_per_m": float(np.median(cal.link_damping[sel]))}
+    inner_nodes = ~topo.perimeter & ((topo.layer > 0) & (topo.layer < topo.layer_count - 1) if topo.layer_count > 1 else True)
+    out = {
+        "lattice": lattice, "law": law, "spacing_m": spacing,
+        "material": {"E_Pa": youngs_modulus, "nu": nu, "thickness_m": thickness, "density_kg_per_m3": density,
+                     "damping_ratio": damping_ratio, "damping_frequency_Hz": damping_frequency},
+        "interior_links": per_kind,
+        "boundary_links": "links on the boundary get the share of the cells they belong to (half on a sheet's edge)",
+        "interior_node_mass_kg": float(np.median(cal.node_mass[inner_nodes])),
+        "area_term_per_triangle": bool(cal.area_nodes.size), "volume_term_per_tet": bool(cal.volume_nodes.size),
+        "hinge_stiffness_N_m_per_rad2": float(np.max(cal.hinge_stiffness)) if cal.hinge_stiffness.size else None,
+        "rayleigh_beta_s": cal.rayleigh_beta,
+        "predicted": {k: v for k, v in cal.predicted.items() if k != "tensor_voigt"},
+        "notes": list(cal.notes),
+    }
+    if json_out:
+        typer.echo(json.dumps(_clean(out)))
+        return
+    p = cal.predicted
+    typer.echo(f"{lattice} lattice, {law} links, spacing {spacing:g} m, from E = {youngs_modulus:g} Pa, nu = {nu:g}"
+               + (f", t = {thickness:g} m" if thickness else "") + f", rho = {density:g} kg/m^3")
+    for kind, vals in per_kind.items():
+        typer.echo(f"  {kind:9s} links: k = {vals['stiffness_N_per_m']:.6g} N/m, c = {vals['damping_N_s_per_m']:.4g} N s/m (interior; "
+                   "boundary links get their cells' share)")
+    typer.echo(f"  node mass {out['interior_node_mass_kg']:.6g} kg (interior), Rayleigh beta = {cal.rayleigh_beta:.4g} s")
+    if cal.area_nodes.size or cal.volume_nodes.size:
+        typer.echo("  area/volume term: yes (sets the Poisson ratio)")
+    unit = "N/m" if topo.layer_count == 1 else "Pa"
+    moduli_keys = [k for k in ("E_x", "E_y", "E_z", "E_45") if k in p]
+    typer.echo("  predicted: " + ", ".join(f"{k} = {p[k]:.6g} {unit}" for k in moduli_keys)
+               + ", " + ", ".join(f"{k} = {p[k]:.4f}" for k in ("nu_xz", "nu_xy") if k in p)
+               + f", anisotropy {p['anisotropy']:+.1e}")
+    if "bending" in p:
+        b = p["bending"]
+        typer.echo(f"  bending: D = {b['D']:.6g} N m target, D_x = {b['D_x']:.6g}, D_z = {b['D_z']:.6g}, "
+                   f"anisotropy {b['bending_anisotropy']:+.1e}, hinge k_theta up to {out['hinge_stiffness_N_m_per_rad2']:.4g} N m/rad^2")
+    typer.echo(f"  explicit integration would need dt < {p['critical_dt_explicit_s']:.3g} s (the native solver is implicit)")
+    for note in cal.notes:
+        typer.echo(f"  note: {note}")
+
+
+@app.command()
+def validate(
+    quick: bool = typer.Option(False, "--quick", help="Smaller meshes and fewer loads (about a minute on 2 cores)."),
+    out: Path = typer.Option(Path("results/validation"), help="Output folder."),
+) -> None:
+    """Check calibrated materials against closed-form mechanics; write validation.md, CSV, JSON and figures."""
+    from .experiments.runner import cpu_model, git_commit
+    from .validation import run_all
+    from .validation.report import write_report
+
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("{task.description:40s}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("validation", total=1)
+
+        def progress(label, done, total):
+            bar.update(task, description=label, completed=done, total=total)
+
+        v = run_all(quick=quick, progress=progress)
+    command = "springmesh validate" + (" --quick" if quick else "")
+    machine = f"{cpu_model()} (git {git_commit()})"
+    files = write_report(v, out, command=command, machine=machine)
+    for c in v.checks:
+        mark = "ok  " if c.passed else "FAIL"
+        typer.echo(f"{mark} {c.case:24s} {c.quantity:44s} {c.measured:12.6g} vs {c.reference:12.6g} ({c.error:+.2%}, tol {c.tolerance:.2g})")
+    typer.echo(f"{sum(c.passed for c in v.checks)} of {len(v.checks)} checks pass; wrote {', '.join(str(f) for f in files[:1])} and {len(files) - 1} more in {out}/")
+    if not v.passed:
+        raise typer.Exit(1)
+
+
+@app.command()
 def version() -> None:
     """Print the version."""
     typer.echo(__version__)

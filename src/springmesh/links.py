@@ -58,15 +58,20 @@ def _direction(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return length, unit, has_dir
 
 
-def _radial_spring(unit, length, k, e):
-    """Force and SPD stiffness of |g| = k e along unit, e being the stretch beyond the free length."""
+def _radial_spring(unit, length, k, e, active=None):
+    """Force and SPD stiffness of |g| = k e along unit, e being the stretch beyond the free length.
+
+    `active` marks links whose spring is engaged (default: e != 0); a rest-length spring exactly at
+    rest is engaged (its stiffness k n n^T is there), an anchor inside its dead zone is not.
+    """
     g = (k * e)[:, None] * unit
     nn = unit[:, :, None] * unit[:, None, :]
     eye = np.eye(3)[None]
     # Transverse term k*e/L: the exact Hessian; negative in compression, dropped there.
     trans = np.clip(k * e / np.maximum(length, EPS_LENGTH), 0.0, None)
     H = k[:, None, None] * nn + trans[:, None, None] * (eye - nn)
-    H = np.where((e != 0.0)[:, None, None], H, 0.0)
+    active = (e != 0.0) if active is None else active
+    H = np.where(active[:, None, None], H, 0.0)
     return g, H
 
 
@@ -85,7 +90,7 @@ def distance_law(delta, stiffness, damping, rest_length, axis=None):
     """
     length, unit, has_dir = _direction(delta)
     e = np.where(has_dir, length - rest_length, 0.0)
-    g, H = _radial_spring(unit, length, stiffness, e)
+    g, H = _radial_spring(unit, length, stiffness, e, has_dir)
     D = _damper(damping, unit, axis)
     return g, H, D
 

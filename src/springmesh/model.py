@@ -7,7 +7,7 @@ Nodes and links are structure-of-arrays; nothing here changes during a run. What
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -151,6 +151,31 @@ class Model:
     """[N]"""
     load_index: int
     """Body whose weight defines K_eq, -1 if none."""
+    # --- multi-node elements from a [material] (springmesh.elements): U = c/2 (M - M0)^2 ---
+    hinge_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int64))
+    """(edge start, edge end, apex A, apex B), (hinge_count, 4)."""
+    hinge_stiffness: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """k_theta [N m/rad^2], (hinge_count,)."""
+    hinge_damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """[N m s/rad^2], (hinge_count,)."""
+    hinge_rest: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Rest dihedral angle [rad], (hinge_count,)."""
+    area_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    """Triangles of the area term, (area_count, 3)."""
+    area_stiffness: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """[N/m^3], (area_count,)."""
+    area_damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    area_rest: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Rest area [m^2], (area_count,)."""
+    volume_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int64))
+    """Tetrahedra of the volume term, (volume_count, 4)."""
+    volume_stiffness: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """[N/m^5], (volume_count,)."""
+    volume_damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    volume_rest: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Signed rest volume [m^3], (volume_count,)."""
+    calibration: object = None
+    """The `materials.Calibration` the constants came from, None without a [material]."""
 
     @property
     def node_count(self) -> int:
@@ -189,10 +214,32 @@ def _topology(scene: Scene) -> Topology:
     return stack(base, m.layers, gap, links=m.layer_links) if m.layers > 1 else base
 
 
-def _select(topo: Topology, select: str, indices: list[int], field: str) -> np.ndarray:
+def _rings(topo: Topology, rings: int) -> np.ndarray:
+    """Nodes within rings - 1 links of the perimeter, (node_count,) bool."""
+    sel = topo.perimeter.copy()
+    a, b = topo.edges[topo.layer[topo.edges[:, 0]] == topo.layer[topo.edges[:, 1]]].T  # in-layer links
+    for _ in range(rings - 1):
+        grow = sel.copy()
+        grow[b[sel[a]]] = True
+        grow[a[sel[b]]] = True
+        sel = grow
+    return sel
+
+
+def _side(topo: Topology, select: str) -> np.ndarray:
+    axis = 0 if select.startswith("x") else 2
+    v = topo.vertices[:, axis]
+    tol = 1e-9 * max(topo.spacing, 1e-300)
+    target = v.min() if select.endswith("min") else v.max()
+    return np.abs(v - target) <= tol + 1e-12 * abs(target)
+
+
+def _select(topo: Topology, select: str, indices: list[int], field: str, rings: int = 1) -> np.ndarray:
     n = topo.node_count
     if select == "perimeter":
-        return topo.perimeter.copy()
+        return _rings(topo, rings)
+    if select in ("x-min", "x-max", "z-min", "z-max"):
+        return _side(topo, select)
     if select == "interior":
         return ~topo.perimeter
     if select == "top-layer":
@@ -228,16 +275,18 @@ def build(scene: Scene) -> Model:
     radius = np.full(n, ns.radius if ns.radius is not None else spacing)
     if ns.colliders == "top-layer":
         radius[topo.layer != 0] = 0.0
-    mass = np.full(n, ns.mass)
+    calib = _calibrate(scene, topo)
+    mass = np.full(n, ns.mass) if calib is None else calib.node_mass
     # Unity's automatic inertia from the sphere collider; nodes without one use the half spacing.
     r_inertia = np.where(radius > 0, radius, spacing / 2)
     inertia = 0.4 * mass * r_inertia**2
 
     lock = np.zeros((n, 6), dtype=bool)
     for k, f in enumerate(scene.freeze):
-        sel = _select(topo, f.select, f.indices, f"freeze.{k}")
+        sel = _select(topo, f.select, f.indices, f"freeze.{k}", f.rings)
         if f.lock in ("position", "all"):
-            lock[sel, :3] = True
+            for axis in f.axes:
+                lock[sel, "xyz".index(axis)] = True
         if f.lock in ("rotation", "all"):
             lock[sel, 3:] = True
     if ns.kind == "point":
@@ -274,6 +323,13 @@ def build(scene: Scene) -> Model:
     r_link = np.where(radius[a] > 0, radius[a], spacing)
     ang_k = stiff * r_link**2 if ls.angular_stiffness is None else np.full(e, ls.angular_stiffness)
     ang_c = damp * r_link**2 if ls.angular_damping is None else np.full(e, ls.angular_damping)
+    elements = {}
+    if calib is not None:
+        stiff, damp = calib.link_stiffness, calib.link_damping
+        # the material's bending lives in hinges; CJ angular drives only where asked for
+        ang_k = np.full(e, ls.angular_stiffness or 0.0)
+        ang_c = np.full(e, ls.angular_damping or 0.0)
+        elements = _element_fields(topo.vertices, calib)
     limit = np.full(e, ls.limit if ls.limit is not None else spacing)
 
     # --- bodies ---
@@ -404,9 +460,54 @@ def build(scene: Scene) -> Model:
         contact_stiffness=k_contact,
         reference_force=float(reference),
         settle_speed=float(settle.speed),
-        settle_force=float(settle.force) if settle.force is not None else 1e-4 * float(reference),
+        settle_force=float(settle.force) if settle.force is not None else 1e-4 * _largest_single_load(weights, force, mass, gmag if ns.gravity else 0.0, reference),
         load_index=int(load_index),
+        calibration=calib,
+        **elements,
     )
+
+
+def _largest_single_load(weights, node_force, node_mass, node_g, reference) -> float:
+    """The largest force on one node or body [N]: a body's weight, a node's applied force or its weight.
+
+    The residual test compares the unbalanced force on each node with this, so a load spread over
+    many nodes (a sheet's own weight) is held to the same relative accuracy as one on a single body.
+    """
+    per_node = float(np.linalg.norm(node_force, axis=1).max()) if node_force.size else 0.0
+    own = float(node_mass.max() * node_g) if node_mass.size else 0.0
+    single = max(weights + [per_node, own])
+    return single if single > 0 else float(reference)
+
+
+def _calibrate(scene: Scene, topo: Topology):
+    if scene.material is None:
+        return None
+    from .materials import Material, calibrate
+
+    ms = scene.material
+    material = Material(
+        youngs_modulus=ms.youngs_modulus, poisson_ratio=ms.poisson_ratio, thickness=ms.thickness,
+        density=ms.density, damping_ratio=ms.damping_ratio, damping_frequency=ms.damping_frequency,
+        bending=ms.bending,
+    )
+    return calibrate(topo, material, law=scene.links.law)
+
+
+def _element_fields(X: np.ndarray, calib) -> dict:
+    """Calibration elements -> the Model's element arrays, rest measures taken at the initial positions."""
+    from .elements import measure
+
+    out = {}
+    beta = calib.rayleigh_beta
+    for kind, nodes, c in (("hinge", calib.hinge_nodes, calib.hinge_stiffness),
+                           ("area", calib.area_nodes, calib.area_stiffness),
+                           ("volume", calib.volume_nodes, calib.volume_stiffness)):
+        rest = measure(kind, X, nodes)[0] if len(nodes) else np.zeros(0)
+        out[f"{kind}_nodes"] = nodes
+        out[f"{kind}_stiffness"] = c
+        out[f"{kind}_damping"] = beta * c
+        out[f"{kind}_rest"] = rest
+    return out
 
 
 def combine(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:

@@ -24,7 +24,7 @@ Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 Vec3 = tuple[float, float, float]
 Bool3 = tuple[bool, bool, bool]
 Combine = Literal["average", "minimum", "multiply", "maximum"]
-Selector = Literal["perimeter", "interior", "top-layer", "bottom-layer", "all", "indices"]
+Selector = Literal["perimeter", "interior", "top-layer", "bottom-layer", "all", "indices", "x-min", "x-max", "z-min", "z-max"]
 
 
 class _Spec(BaseModel):
@@ -38,7 +38,7 @@ class SettleSpec(_Spec):
     """Largest node or body speed allowed at rest [m/s]."""
     force: PositiveFloat | None = None
     """Largest residual (unbalanced static) force on any node or body at rest [N];
-    default 1e-4 x the scene's reference force (total load weight and applied forces)."""
+    default 1e-4 x the largest single load (a body's weight, one node's applied force or weight)."""
     hold: NonNegFloat = 0.5
     """How long both conditions must hold without a break [s]."""
 
@@ -170,11 +170,24 @@ class FreezeSpec(_Spec):
     """Lock nodes, like Unity's RigidbodyConstraints (entries add up)."""
 
     select: Selector
-    """Which nodes: perimeter, interior, top-layer, bottom-layer, all, or the listed indices."""
+    """Which nodes: perimeter, interior, top-layer, bottom-layer, all, the listed indices, or the nodes
+    on one side of the mesh (x-min, x-max, z-min, z-max: smallest or largest x or z in their layer)."""
     indices: list[Annotated[int, Field(ge=0)]] = []
     """Node indices for select = "indices" (i = z*(x_cells+1) + x in a grid layer)."""
     lock: Literal["position", "rotation", "all"]
     """position: Unity FreezePosition; rotation: FreezeRotation; all: FreezeAll."""
+    rings: Annotated[int, Field(ge=1)] = 1
+    """perimeter: how many rings of nodes from the edge inwards (2 clamps a plate: the edge and its slope)."""
+    axes: str = "xyz"
+    """Which translations `position` locks: any of x, y, z ("x" makes a roller that slides along y and z)."""
+
+    @model_validator(mode="after")
+    def _axes(self):
+        if not self.axes or set(self.axes) - set("xyz") or len(set(self.axes)) != len(self.axes):
+            raise ValueError(f'axes = "{self.axes}": give a non-empty subset of "xyz", e.g. "y"')
+        if self.rings > 1 and self.select != "perimeter":
+            raise ValueError('rings applies to select = "perimeter" only')
+        return self
 
 
 class Waypoint(_Spec):
@@ -255,7 +268,7 @@ class ForceSpec(_Spec):
     """A constant external force on every selected node [N each]."""
 
     select: Selector
-    """Which nodes (as in [[freeze]])."""
+    """Which nodes (as in [[freeze]]; the force acts on each)."""
     indices: list[Annotated[int, Field(ge=0)]] = []
     """Node indices for select = "indices"."""
     force: Vec3
@@ -294,6 +307,26 @@ class SolverSpec(_Spec):
     default 0.1 x the settle force threshold, so that a state called at rest is solved to 10x finer."""
 
 
+class MaterialSpec(_Spec):
+    """An isotropic elastic material; the links' k and c, the node masses and the area, volume and
+    bending elements are computed from it (springmesh.materials; docs/materials.md)."""
+
+    youngs_modulus: PositiveFloat
+    """E [Pa] (soft silicone ~1e5-1e6, rubber ~1e6-1e7, cotton fabric ~1e8 in-plane)."""
+    poisson_ratio: Annotated[float, Field(gt=-1, lt=0.5, allow_inf_nan=False)]
+    """nu [-]; sheets and pads reach the values springmesh.materials says (an error names the limit)."""
+    thickness: PositiveFloat | None = None
+    """Sheet thickness t [m]; required for single-layer meshes, ignored by pads (their layers are their thickness)."""
+    density: PositiveFloat
+    """rho [kg/m^3]: node masses are rho x cell area x t (pads: rho x cell volume), shared by the cell's nodes."""
+    damping_ratio: NonNegFloat = 0.05
+    """zeta [-] of the stiffness-proportional damping at `damping_frequency`."""
+    damping_frequency: PositiveFloat | None = None
+    """[Hz] at which `damping_ratio` holds; default: the lattice's highest frequency."""
+    bending: bool = True
+    """Sheets: hinges with D = E t^3 / (12 (1 - nu^2)); false: a membrane with no bending stiffness."""
+
+
 class Scene(_Spec):
     name: str = "scene"
     """Names the output folder and the results."""
@@ -305,6 +338,8 @@ class Scene(_Spec):
     """The lattice and its nodes."""
     links: LinkSpec = LinkSpec()
     """The link law and its constants."""
+    material: MaterialSpec | None = None
+    """Optional: compute k, c and the node masses from material properties instead of links.stiffness etc."""
     freeze: list[FreezeSpec] = []
     """Node locks; entries add up."""
     bodies: list[BodySpec] = []
@@ -330,11 +365,43 @@ class Scene(_Spec):
                 'links.law = "configurable" turns nodes (angular drives, turning anchors): '
                 'set mesh.nodes.kind = "rigid"'
             )
+        if self.material is not None:
+            self._material_fits()
         return self
 
+    def _material_fits(self):
+        raw = LinkSpec()
+        replaced = [f"links.{f}" for f in ("stiffness", "damping", "diagonal_factor", "vertical_stiffness",
+                                           "vertical_damping", "vertical_stiffness_increment",
+                                           "vertical_damping_increment", "brace_factor")
+                    if getattr(self.links, f) != getattr(raw, f)]
+        if self.mesh.nodes.mass != NodeSpec().mass:
+            replaced.append("mesh.nodes.mass")
+        if replaced:
+            raise ValueError(f"[material] computes {', '.join(replaced)}: remove them, or remove [material]")
+        if self.mesh.layers == 1 and self.material.thickness is None:
+            raise ValueError("material.thickness [m] is required for a single-layer sheet")
+        if self.links.law == "anchor" and self.links.tolerance > 0:
+            raise ValueError(
+                f"links.tolerance = {self.links.tolerance} m: a dead zone has no small-strain stiffness to "
+                "calibrate; set links.tolerance = 0 with [material], or use links.law = \"distance\""
+            )
+
     def hash(self) -> str:
-        """Content hash of the fully resolved scene (every default filled in)."""
-        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        """Content hash of the fully resolved scene (every default filled in).
+
+        Optional features a scene does not use (no [material], single-ring freezes on every axis)
+        leave no trace, so adding such a feature to the format keeps earlier scenes' hashes.
+        """
+        data = self.model_dump(mode="json")
+        if data.get("material") is None:
+            data.pop("material", None)
+        for f in data.get("freeze", []):
+            if f.get("rings") == 1:
+                f.pop("rings")
+            if f.get("axes") == "xyz":
+                f.pop("axes")
+        blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def with_updates(self, updates: dict) -> "Scene":
@@ -415,7 +482,8 @@ def reference_markdown() -> str:
     """The scene format's reference, one table per section, from the field docstrings (docs/scene-format.md)."""
     sections = [
         ("(top level)", Scene), ("[simulation]", SimulationSpec), ("[simulation.settle]", SettleSpec),
-        ("[mesh]", MeshSpec), ("[mesh.nodes]", NodeSpec), ("[links]", LinkSpec), ("[[freeze]]", FreezeSpec),
+        ("[mesh]", MeshSpec), ("[mesh.nodes]", NodeSpec), ("[links]", LinkSpec), ("[material]", MaterialSpec),
+        ("[[freeze]]", FreezeSpec),
         ("[[bodies]]", BodySpec), ("[[bodies]].path (list of tables)", Waypoint), ("[[forces]]", ForceSpec),
         ("[contact]", ContactSpec), ("[metrics]", MetricsSpec), ("[solver]", SolverSpec),
     ]

@@ -16,6 +16,8 @@ def test_example_quick(path, tmp_path):
     assert p.returncode == 0, p.stderr
     if path.name.startswith("01_"):
         assert "settled at" in p.stdout and (tmp_path / "sheet.png").exists()
+    if path.name.startswith("03_"):
+        assert "nu = 0.4500 (target 0.45)" in p.stdout and (tmp_path / "sheet.png").exists()
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 

@@ -25,6 +25,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .. import rotations as rot
+from ..elements import measure
 from ..errors import SimulationError
 from ..links import LinkLaw, anchor_law, angular_drive_law, configurable_law, distance_law
 from ..model import Model, Motion, combine
@@ -37,6 +38,7 @@ REFACTOR_RATIO = 0.5
 # test asks 10x less again); otherwise it is split in two, at most MAX_HALVINGS times.
 ACCEPT_FACTOR = 10.0
 MAX_HALVINGS = 5
+MAX_VELOCITY_WEIGHT = 10.0  # largest tightening of a light node's force tolerance (see _advance)
 DIVERGED = 1e4  # a Newton residual this many times the first one means the step is diverging
 
 
@@ -62,8 +64,9 @@ def _scatter(out, idx, vals):
 class _Assembly:
     """Accumulates generalized forces (M, 6) and the COO triplets of dt C + dt^2 K."""
 
-    def __init__(self, body_count, dof, dt, matrix):
+    def __init__(self, body_count, dof, dt, matrix, damping=True):
         self.force = np.zeros((body_count, 6))
+        self.damping = damping  # False: the matrix holds the stiffness K alone (linearize)
         self.dof = dof
         self.dt = dt
         self.matrix = matrix
@@ -77,7 +80,7 @@ class _Assembly:
             view = self.force[:, c : c + 3]
             _scatter(view, body, -_apply_t(J, f))
         if self.matrix:
-            S = self.dt * D + self.dt * self.dt * H
+            S = self.dt * D + self.dt * self.dt * H if self.damping else self.dt * self.dt * H
             for bp, cp, Jp in groups:
                 rp = self.dof[bp, cp : cp + 3]
                 if not np.any(rp >= 0):
@@ -188,14 +191,14 @@ class NativeSolver:
         return U[:, :3], U[:, 3:]
 
     # ------------------------------------------------------------------ forces
-    def forces(self, X, Q, V, W, *, matrix: bool, static: bool = False):
+    def forces(self, X, Q, V, W, *, matrix: bool, static: bool = False, stiffness_only: bool = False):
         """(positions, rotations, velocities) -> (_Assembly with forces and matrix triplets, contact forces).
 
         With static=True only the position-dependent forces (springs, contacts, loads): the
         residual that must vanish at rest.
         """
         m = self.model
-        asm = _Assembly(X.shape[0], self.dof, self._dt, matrix)
+        asm = _Assembly(X.shape[0], self.dof, self._dt, matrix, damping=not stiffness_only)
         vel = np.concatenate([V, W], axis=1)
         if static:
             vel = np.zeros_like(vel)
@@ -250,8 +253,50 @@ class NativeSolver:
             phi = rot.to_rotation_vector(rot.multiply(Q[a], rot.conjugate(Q[b])))
             g, H, D = angular_drive_law(phi, m.link_angular_stiffness[sel], m.link_angular_damping[sel])
             asm.element([(a, 3, 1.0), (b, 3, -1.0)], g, H, D, vel)
+        for kind in ("hinge", "area", "volume"):
+            nodes = getattr(m, f"{kind}_nodes")
+            if nodes.shape[0]:
+                self._measure_element(asm, kind, nodes, X, vel)
         body_f, node_f = self._contacts(asm, X, Q, vel)
         return asm, body_f, node_f
+
+    def _measure_element(self, asm, kind, nodes, X, vel):
+        """Hinge, area or volume elements U = c/2 (M - M0)^2 as 3-vector elements whose Delta is (M - M0, 0, 0)."""
+        m = self.model
+        M, grad = measure(kind, X, nodes)
+        e = M - getattr(m, f"{kind}_rest")
+        if kind == "hinge":
+            e = np.mod(e + np.pi, 2 * np.pi) - np.pi  # the shorter way round
+        c = getattr(m, f"{kind}_stiffness")
+        d = getattr(m, f"{kind}_damping")
+        E = nodes.shape[0]
+        groups = []
+        for j in range(nodes.shape[1]):
+            J = np.zeros((E, 3, 3))
+            J[:, 0, :] = grad[:, j]
+            groups.append((nodes[:, j], 0, J))
+        g = np.zeros((E, 3))
+        g[:, 0] = c * e
+        H = np.zeros((E, 3, 3))
+        H[:, 0, 0] = c
+        D = np.zeros((E, 3, 3))
+        D[:, 0, 0] = d
+        asm.element(groups, g, H, D, vel)
+
+    def linearize(self, s: State):
+        """(state at rest) -> (K, M): stiffness and mass matrices on the free DOFs (scipy sparse), for modes.
+
+        K is the matrix the implicit step assembles, without damping: exact at a rest state of
+        links and elements, where the Gauss-Newton terms it leaves out vanish.
+        """
+        X, Q, V, W = self._unpack(s)
+        self._dt = 1.0
+        asm, _, _ = self.forces(X, Q, V, W, matrix=True, static=True, stiffness_only=True)
+        self._dt = self.model.dt
+        N = self.dof_count
+        K = sp.coo_matrix((np.concatenate(asm.vals), (np.concatenate(asm.rows), np.concatenate(asm.cols))), shape=(N, N)).tocsr()
+        mass = np.concatenate([np.repeat(self.mass[:, None], 3, 1), self.inertia], axis=1)[self.free]
+        return K, sp.diags(mass).tocsr()
 
     def _contacts(self, asm, X, Q, vel):
         m = self.model
@@ -519,9 +564,24 @@ class NativeSolver:
             return r, asm, (Xn, Qn, Vn, Wn, body_f, node_f)
 
         tol = m.scene.solver.newton_tolerance or 0.1 * m.settle_force
+        # A residual r leaves a velocity error of about r / m on a DOF of mass m. The settle test asks
+        # for speeds under settle_speed, so a light node's residual is held to 0.1 settle_speed m / dt
+        # where that is stricter than the force tolerance: otherwise a step "converged" in force could
+        # leave a node moving faster than the settle speed and the run would never be called at rest.
+        # The factor is capped (MAX_VELOCITY_WEIGHT = 10): a tiny node at a large dt is not asked for a
+        # residual below round-off, and a step that meets the plain force tolerance is still accepted.
+        # 10 took a material sheet under a cube from 31 s to 11 s of simulated settling; 100 left the
+        # paper's SJ 10x10, 8 m cube case drifting inside its dead zones past 90 s (the anchor's damper
+        # acts along the link only, so a node sagging inside all its dead zones drifts sideways freely).
+        weight = np.ones(self.dof_count)
+        weight[tdof[tfree]] = np.clip(tol * dt / (0.1 * m.settle_speed * m_t), 1.0, MAX_VELOCITY_WEIGHT)
+
+        def size(r_):
+            return float(np.max(np.abs(r_) * weight)) / dt if r_.size else 0.0
+
         max_it = m.scene.solver.newton_iterations
         r, asm, out = residual(u, True)
-        err = np.max(np.abs(r)) / dt if r.size else 0.0  # unbalanced force [N] (torque for rotations)
+        err = size(r)  # unbalanced force [N] (torque for rotations), weighted as above
         err0 = err
         self.newton_iterations = 0
         # A factorization carries over from a step that converged at once (free flight, rest): the
@@ -557,7 +617,7 @@ class NativeSolver:
             while True:
                 u_try = u + alpha * du
                 r_try, asm_try, out_try = residual(u_try, False)
-                err_try = np.max(np.abs(r_try)) / dt
+                err_try = size(r_try)
                 if best is None or err_try < best[0]:
                     best = (err_try, alpha, u_try, r_try, asm_try, out_try)
                 if it < 4 or err_try < err or alpha < 1.0 / 32:
@@ -578,7 +638,9 @@ class NativeSolver:
                 break
         self.newton_residual = float(err)
         Xn, Qn, Vn, Wn, body_f, node_f = out
-        if not (err <= ACCEPT_FACTOR * tol) or not np.all(np.isfinite(Xn)) or not np.all(np.isfinite(Vn)):
+        # a step that meets the force tolerance is accepted even where the velocity weighting asked for more
+        unweighted = float(np.max(np.abs(r))) / dt if r.size else 0.0
+        if not (min(err, unweighted) <= ACCEPT_FACTOR * tol) or not np.all(np.isfinite(Xn)) or not np.all(np.isfinite(Vn)):
             self._lu = None
             return None
         self._lu = lu if self.newton_iterations <= 2 else None
