@@ -536,9 +536,11 @@ def calibrate(topo: Topology, material: Material, *, law: str = "distance") -> C
         notes.append(f"poisson_ratio {nu} < 1/3: negative area term kappa = {kappa:.4g} N/m, checked stable on a free patch")
     if law in ZERO_LENGTH:
         notes.append(
-            f"{law} links are zero-length springs on the whole offset: with nodes that cannot turn "
-            "(nodes.kind = point) they also resist an in-plane rotation of the sheet, so calibrate the "
-            "response to stretch and shear, not to large rotations; the area term gives the Poisson ratio"
+            f"{law} links are zero-length springs on the whole offset, and the area term gives all of the "
+            "Poisson ratio's lambda: with nodes that cannot turn (nodes.kind = point) they also resist an "
+            "in-plane rotation of the sheet; with turning nodes (rigid) the attachment points turn too, "
+            "which changes the response within a few cells of a free edge (40x40 cells, uniaxial: E +0.2%, "
+            "nu +0.9%)"
         )
     k = scale * share
 

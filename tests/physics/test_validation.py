@@ -24,6 +24,7 @@ def _assert(checks):
     ("grid", 0.45, "distance"),    # positive area term
     ("beehive", 0.2, "distance"),  # negative area term, accepted after the stability check
     ("grid", 0.3, "anchor"),       # zero-length links: the area term gives all of lambda
+    ("grid", 0.3, "configurable"), # zero-length links on turning (rigid) nodes, angular drives off
 ])
 def test_uniaxial_stretch_of_a_40x40_sheet_gives_E_and_nu(topology, nu, law):
     _assert(cases.uniaxial(topology, 40, nu=nu, law=law))
