@@ -67,7 +67,7 @@ class _LazyProgress:
 @app.command()
 def run(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
-    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference)."),
+    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference) or physx (PhysX via SAPIEN, the original's method)."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="Longest simulated time [s]; default: the scene's."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout, no progress bar."),
@@ -202,12 +202,12 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
 def experiment_paper(
     quick: bool = typer.Option(False, help="A representative subset (about a minute on 2 cores); CI runs it."),
     joint: str = typer.Option("both", help="SJ, CJ or both."),
-    solver: str = typer.Option("native", help="Solver: native."),
+    solver: str = typer.Option("native", help="Solver: native, or physx (PhysX via SAPIEN: the published values' engine)."),
     out: Path = typer.Option(Path("results/paper"), help="Output folder (the database in it makes reruns resume)."),
     executor: str = typer.Option("local", help="local (this machine) or dask (a dask.distributed cluster)."),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
     workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
-    dt: float = typer.Option(0.05, help="Native solver time step [s]; the rest state does not depend on it (0.01: the original's)."),
+    dt: Optional[float] = typer.Option(None, help="Time step [s]; default 0.05 on native (its rest state does not depend on it), the original's 0.01 on physx."),
     load_growth: bool = typer.Option(True, help="Also rerun one grid with each effect switched off (why K_eq grows with load)."),
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
     report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV, tables and plots from the database."),
@@ -221,6 +221,8 @@ def experiment_paper(
     joints = {"both": ["SJ", "CJ"], "sj": ["SJ"], "cj": ["CJ"]}.get(joint.lower())
     if joints is None:
         _fail(f"--joint {joint!r}: choose SJ, CJ or both")
+    if dt is None:
+        dt = paper.DEFAULT_DT_S if solver == "native" else None  # None: the presets' 0.01 s
     try:
         cases = paper.protocol_cases(joints, quick=quick, dt=dt)
         if load_growth:
@@ -228,7 +230,8 @@ def experiment_paper(
     except SpringmeshError as err:
         _fail(str(err))
     cases = [c.with_solver(solver) for c in cases]
-    command = "springmesh experiment paper" + (" --quick" if quick else "") + (f" --joint {joint}" if joint != "both" else "")
+    command = ("springmesh experiment paper" + (" --quick" if quick else "") + (f" --joint {joint}" if joint != "both" else "")
+               + (f" --solver {solver}" if solver != "native" else ""))
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,
                         retry_failed=retry_failed, paper_tables=True, report_only=report_only)
@@ -439,6 +442,50 @@ def validate(
     typer.echo(f"{sum(c.passed for c in v.checks)} of {len(v.checks)} checks pass; wrote {', '.join(str(f) for f in files[:1])} and {len(files) - 1} more in {out}/")
     if not v.passed:
         raise typer.Exit(1)
+
+
+@app.command()
+def agreement(
+    out: Path = typer.Option(Path("results/agreement"), help="Output folder for agreement.md."),
+    physx_iterations: str = typer.Option("6,30", help="PGS position iterations to run PhysX at, comma-separated."),
+) -> None:
+    """The same small scene per link law on native and every installed engine: static D_mean side by side."""
+    from .experiments.runner import cpu_model, git_commit
+    from .validation import agreement as ag
+
+    try:
+        its = tuple(int(v) for v in physx_iterations.split(","))
+    except ValueError:
+        _fail(f"--physx-iterations {physx_iterations!r}: write counts separated by commas, e.g. 6,30")
+    solvers = ag.installed_solvers()
+    rows = ag.run(solvers, physx_iterations=its)
+    table = ag.markdown(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    head = (f"`springmesh agreement` on {cpu_model()} (git {git_commit()}); engines installed: "
+            f"{', '.join(solvers) or 'none'}. Agreement means within {ag.TOLERANCE:.0%} of native.\n\n")
+    (out / "agreement.md").write_text(head + table)
+    typer.echo(table, nl=False)
+    typer.echo(f"wrote {out / 'agreement.md'}")
+
+
+@app.command("export-mjcf")
+def export_mjcf(
+    scene: str = typer.Argument(..., help="A scene TOML file, or a preset name."),
+    out: Path = typer.Argument(..., help="The MJCF file to write (.xml)."),
+) -> None:
+    """Compile a scene to a MuJoCo MJCF file: nodes as bodies, links as spatial tendons."""
+    from . import build, load_scene
+    from .solvers.mujoco import to_mjcf
+
+    try:
+        model = build(load_scene(scene))
+        xml = to_mjcf(model)
+    except SpringmeshError as err:
+        _fail(str(err))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(xml)
+    typer.echo(f"wrote {out}: {model.node_count} node bodies, {model.link_count} links as tendons, "
+               f"{model.body_count} bodies")
 
 
 @app.command()

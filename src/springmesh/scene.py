@@ -307,6 +307,31 @@ class SolverSpec(_Spec):
     default 0.1 x the settle force threshold, so that a state called at rest is solved to 10x finer."""
 
 
+class PhysxSpec(_Spec):
+    """Settings of the physx solver (PhysX through SAPIEN); ignored by the others."""
+
+    position_iterations: Annotated[int, Field(ge=1, le=255)] = 6
+    """PGS position iterations (the original Unity project: 6)."""
+    velocity_iterations: Annotated[int, Field(ge=0, le=255)] = 1
+    """PGS velocity iterations (the original: 1)."""
+    sleep_threshold: NonNegFloat = 1e-6
+    """Mass-normalised kinetic energy below which PhysX puts a body to sleep [m^2/s^2]."""
+    frozen_nodes: Literal["unity", "kinematic"] = "unity"
+    """unity: a position freeze is a lock flag and the node keeps its mass in the PGS solve, softening
+    the sheet as in the original; kinematic: nodes with all translations frozen are truly fixed
+    (kinematic bodies), as on the native solver (for cross-engine comparisons)."""
+
+
+class MujocoSpec(_Spec):
+    """Settings of the mujoco solver; ignored by the others."""
+
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 4
+    """MuJoCo steps per simulation.dt: its implicitfast integrator treats springs explicitly, and a heavy
+    load on gram-scale nodes needs dt / 4 at the paper's settings (MuJoCo reports the instability otherwise)."""
+    integrator: Literal["implicitfast", "implicit", "Euler"] = "implicitfast"
+    """MuJoCo's integrator."""
+
+
 class MaterialSpec(_Spec):
     """An isotropic elastic material; the links' k and c, the node masses and the area, volume and
     bending elements are computed from it (springmesh.materials; docs/materials.md)."""
@@ -352,6 +377,10 @@ class Scene(_Spec):
     """How D_mean and K_eq are measured."""
     solver: SolverSpec = SolverSpec()
     """Native solver settings."""
+    physx: PhysxSpec | None = None
+    """Optional: PhysX solver settings (defaults: PGS 6/1, as the original)."""
+    mujoco: MujocoSpec | None = None
+    """Optional: MuJoCo solver settings."""
 
     @model_validator(mode="after")
     def _cross(self):
@@ -394,8 +423,9 @@ class Scene(_Spec):
         leave no trace, so adding such a feature to the format keeps earlier scenes' hashes.
         """
         data = self.model_dump(mode="json")
-        if data.get("material") is None:
-            data.pop("material", None)
+        for optional in ("material", "physx", "mujoco"):
+            if data.get(optional) is None:
+                data.pop(optional, None)
         for f in data.get("freeze", []):
             if f.get("rings") == 1:
                 f.pop("rings")
@@ -485,7 +515,8 @@ def reference_markdown() -> str:
         ("[mesh]", MeshSpec), ("[mesh.nodes]", NodeSpec), ("[links]", LinkSpec), ("[material]", MaterialSpec),
         ("[[freeze]]", FreezeSpec),
         ("[[bodies]]", BodySpec), ("[[bodies]].path (list of tables)", Waypoint), ("[[forces]]", ForceSpec),
-        ("[contact]", ContactSpec), ("[metrics]", MetricsSpec), ("[solver]", SolverSpec),
+        ("[contact]", ContactSpec), ("[metrics]", MetricsSpec), ("[solver]", SolverSpec), ("[physx]", PhysxSpec),
+        ("[mujoco]", MujocoSpec),
     ]
     out = [
         "# Scene file reference",

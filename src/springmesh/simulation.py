@@ -12,7 +12,9 @@ from .errors import SimulationError
 from .model import Model
 from .state import State
 
-SOLVERS = ("native",)
+SOLVERS = ("native", "physx", "mujoco")
+"""native: the float64 implicit reference; physx: PhysX rigid bodies and joints through SAPIEN (extra);
+mujoco: bodies and tendons in MuJoCo (extra)."""
 
 
 def _make_solver(model: Model, name: str):
@@ -20,6 +22,14 @@ def _make_solver(model: Model, name: str):
         from .solvers.native import NativeSolver
 
         return NativeSolver(model)
+    if name == "physx":
+        from .solvers.physx import PhysxSolver
+
+        return PhysxSolver(model)
+    if name == "mujoco":
+        from .solvers.mujoco import MujocoSolver
+
+        return MujocoSolver(model)
     raise ValueError(f"unknown solver '{name}'; available: {', '.join(SOLVERS)}")
 
 
@@ -74,12 +84,19 @@ class Simulator:
         return self._state
 
     def at_rest(self) -> tuple[bool, float, float]:
-        """(is this instant quiet?, max speed [m/s], residual force [N])."""
+        """(is this instant quiet?, max speed [m/s], residual force [N]).
+
+        A solver without a static residual (an engine whose solve is not converged, such as PhysX PGS)
+        is judged on speeds alone; its residual force is NaN.
+        """
         m = self.model
         speed = self.solver.max_speed(self._state)
         if speed > m.settle_speed:
             return False, speed, float("nan")
-        f_lin, f_rot = self.solver.static_residual(self._state)
+        residual = self.solver.static_residual(self._state)
+        if residual is None:
+            return True, speed, float("nan")
+        f_lin, f_rot = residual
         force = max(f_lin, f_rot)
         return force <= m.settle_force, speed, force
 
@@ -110,11 +127,17 @@ class Simulator:
         interrupted = False
         speed = force = float("nan")
         hist = {"time_s": [], "d_mean_m": [], "load_y_m": [], "contact_force_N": []}
+        drift = None if getattr(self.solver, "has_residual", True) else _DriftWatch(hold, m.settle_speed)
         try:
             while self._state.time < t_end - 1e-9:
                 self.step()
-                quiet, speed, force = self.at_rest()
                 t = self._state.time
+                if drift is None:
+                    quiet, speed, force = self.at_rest()
+                else:
+                    speed = self.solver.max_speed(self._state)
+                    load_y = float(self._state.body_positions[m.load_index, 1]) if m.load_index >= 0 else 0.0
+                    quiet = drift.update(t, metrics.d_mean(m, self._state), load_y)
                 if quiet:
                     if self._quiet_since is None:
                         self._quiet_since = t
@@ -138,8 +161,8 @@ class Simulator:
             error = f"interrupted at t = {self._state.time:.4g} s"
             interrupted = True
         if error is None and not np.isfinite(force):
-            f_lin, f_rot = self.solver.static_residual(self._state)
-            force = max(f_lin, f_rot)
+            residual = self.solver.static_residual(self._state)
+            force = max(residual) if residual is not None else float("nan")
         return RunResult(
             state=self.state(),
             settled=settled and error is None,
@@ -152,6 +175,33 @@ class Simulator:
             history={k: v for k, v in hist.items() if v},
             interrupted=interrupted,
         )
+
+
+class _DriftWatch:
+    """Settle test for a solver without a static residual (an engine's unconverged solve jitters its
+    lightest nodes forever): quiet once the window-averaged D_mean and load height move less than
+    settle_speed x hold from one window of `hold` seconds to the next."""
+
+    def __init__(self, hold: float, speed: float):
+        self.hold = max(hold, 1e-9)
+        self.limit = speed * self.hold
+        self.start = None
+        self.sums = np.zeros(2)
+        self.count = 0
+        self.previous = None
+        self.quiet = False
+
+    def update(self, t: float, d_mean: float, load_y: float) -> bool:
+        if self.start is None:
+            self.start = t
+        self.sums += (d_mean, load_y)
+        self.count += 1
+        if t - self.start >= self.hold - 1e-9:
+            mean = self.sums / self.count
+            if self.previous is not None:
+                self.quiet = bool(np.all(np.abs(mean - self.previous) <= self.limit))
+            self.previous, self.start, self.sums, self.count = mean, None, np.zeros(2), 0
+        return self.quiet
 
 
 def simulator(model: Model, solver: str = "native") -> Simulator:

@@ -34,15 +34,25 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def versions() -> dict[str, str]:
+def versions(solver: str = "native") -> dict[str, str]:
+    """Package versions behind a result: springmesh, NumPy, SciPy, Python, and the engine a solver uses."""
     import scipy
 
     from .. import __version__
 
-    return {
+    out = {
         "springmesh": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
         "python": platform.python_version(),
     }
+    engine = {"physx": "sapien", "mujoco": "mujoco"}.get(solver)
+    if engine:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            out[engine] = version(engine)
+        except PackageNotFoundError:
+            out[engine] = "not installed"
+    return out
 
 
 def git_commit() -> str | None:
@@ -90,7 +100,7 @@ def run_case(p: dict[str, Any]) -> dict[str, Any]:
     from ..simulation import Simulator
 
     row: dict[str, Any] = {k: p[k] for k in ("key", "label", "params", "tags", "scene")}
-    info = {"solver": p["solver"], **versions(), "machine": cpu_model(), "host": platform.node(), "pid": os.getpid()}
+    info = {"solver": p["solver"], **versions(p["solver"]), "machine": cpu_model(), "host": platform.node(), "pid": os.getpid()}
     row["info"] = info
     t0 = time.perf_counter()
     try:

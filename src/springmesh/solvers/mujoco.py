@@ -1,0 +1,265 @@
+r"""MuJoCo backend: a springmesh model compiled to MJCF, nodes as bodies and links as tendons.
+
+`to_mjcf(model)` writes a self-contained MJCF file (`springmesh export-mjcf`); `MujocoSolver` runs it.
+
+nodes         a body per node with a sphere geom (nodes never collide with each other), one slide
+              joint per free translation and a ball joint when the node turns; a node frozen in every
+              DOF is a fixed body; `gravcomp` cancels gravity where the mesh has none
+anchor        a spatial tendon from a site at a's centre to a site on b at a's rest offset (so it turns
+              with b), spring k and damper c, its spring length a dead band [min - tol, max + tol]
+distance      a spatial tendon between the two centres, spring length = the rest length
+configurable  the linear drive as a zero-length tendon (k |Delta|^2 / 2 is the drive's energy) and the
+              soft spherical limit as a second tendon with a dead band up to the limit (10 k, 10 c);
+              angular drives have no MuJoCo counterpart between two bodies and are refused
+bodies        boxes and spheres with slide/ball joints as their locks allow, planes as world geoms,
+              kinematic bodies as mocap bodies following their paths
+
+MuJoCo resets the state silently when the accelerations blow up; this backend watches the
+`mjWARN_BADQACC` counter and reports that as an instability with the step and a smaller dt.
+The tendon damper acts along the tendon, so a CJ link's damping is along Delta rather than
+isotropic: transients differ from the native model's, rest states do not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SceneError, SimulationError
+from ..links import LinkLaw
+from ..model import Model, Motion, Shape
+from ..state import State
+
+
+def _import():
+    try:
+        import mujoco
+    except ImportError as err:  # pragma: no cover - exercised where the extra is absent
+        raise SceneError("the mujoco solver needs MuJoCo: pip install 'springmesh[mujoco]' (or pip install mujoco)") from err
+    return mujoco
+
+
+def _v(x) -> str:
+    return " ".join(f"{float(c):.10g}" for c in np.ravel(x))
+
+
+def _quat(q) -> str:
+    return _v(q)  # both use (w, x, y, z)
+
+
+def _joints(prefix: str, lock: np.ndarray, *, mass: float, inertia: float, drag: float, angular_drag: float) -> list[str]:
+    out = []
+    for k, axis in enumerate(("1 0 0", "0 1 0", "0 0 1")):
+        if not lock[k]:
+            out.append(f'<joint name="{prefix}t{k}" type="slide" axis="{axis}" damping="{mass * drag:.10g}"/>')
+    if not lock[3:].any():
+        out.append(f'<joint name="{prefix}r" type="ball" damping="{inertia * angular_drag:.10g}"/>')
+    elif not lock[3:].all():
+        raise SceneError(f"{prefix}: MuJoCo export needs a body's rotations all free or all locked, got {lock[3:].tolist()}")
+    return out
+
+
+def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None = None) -> str:
+    """(Model) -> MJCF text: a complete model a MuJoCo user can load or include."""
+    m = model
+    if m.hinge_nodes.shape[0] or m.area_nodes.shape[0] or m.volume_nodes.shape[0]:
+        raise SceneError(
+            "MuJoCo export has no hinge, area or volume elements: a [material] scene exports only with "
+            "material.bending = false and poisson_ratio = 1/3 (distance law), or use solver native"
+        )
+    ang = (m.link_law == LinkLaw.CONFIGURABLE) & (m.link_angular_stiffness > 0)
+    turning = ~m.node_lock[:, 3:].all(axis=1)
+    a_all, b_all = m.link_ends.T
+    if np.any(ang & (turning[a_all] | turning[b_all])):
+        raise SceneError(
+            "links.law = \"configurable\" with angular drives on turning nodes: MuJoCo has no spring on the relative "
+            "orientation of two bodies; set links.angular_stiffness = 0, freeze the nodes' rotation, or use solver "
+            "native or physx"
+        )
+    if m.scene.contact.self_collision:
+        raise SceneError("contact.self_collision is not supported on the mujoco solver yet; use solver native")
+    cfg = m.scene.mujoco
+    substeps = substeps or (cfg.substeps if cfg else 4)
+    integrator = integrator or (cfg.integrator if cfg else "implicitfast")
+    dt = m.dt / substeps
+    lines = [
+        f'<mujoco model="{m.scene.name}">',
+        f"  <!-- springmesh {m.scene.name}: {m.node_count} nodes, {m.link_count} links; one simulation step of "
+        f"{m.dt:g} s is {substeps} MuJoCo steps -->",
+        f'  <option timestep="{dt:.10g}" gravity="{_v(m.gravity)}" integrator="{integrator}"/>',
+        '  <size memory="2000M"/>' if m.node_count > 5000 else "",
+        "  <worldbody>",
+    ]
+    # the friction MuJoCo uses for a pair is the larger of the two geoms'; give nodes the combined value
+    mu_body = float(np.mean(m.body_friction_dynamic)) if m.body_count else 0.0
+    mu_node = 0.5 * (m.node_friction_dynamic + mu_body) if m.body_count else m.node_friction_dynamic
+    for i in range(m.node_count):
+        lock = m.node_lock[i]
+        mass = float(m.node_mass[i])
+        inertia = float(m.node_inertia[i])
+        attrs = f'name="n{i}" pos="{_v(m.node_position[i])}"' + ("" if m.node_gravity[i] else ' gravcomp="1"')
+        lines.append(f"    <body {attrs}>")
+        if not lock.all():
+            lines.append(f'      <inertial pos="0 0 0" mass="{mass:.10g}" diaginertia="{_v([max(inertia, 1e-12)] * 3)}"/>')
+            for j in _joints(f"n{i}", lock, mass=mass, inertia=inertia, drag=float(m.node_drag[i]),
+                             angular_drag=float(m.node_angular_drag[i])):
+                lines.append("      " + j)
+        if m.node_radius[i] > 0:
+            lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" conaffinity="0" '
+                         f'friction="{mu_node[i]:.10g} 0.005 0.0001" mass="0"/>')
+        lines.append(f'      <site name="s{i}" pos="0 0 0" size="{0.1 * m.topology.spacing:.6g}"/>')
+        for k in np.flatnonzero((b_all == i) & (m.link_law != LinkLaw.DISTANCE)):
+            lines.append(f'      <site name="a{k}" pos="{_v(m.link_rest_offset[k])}"/>')
+        lines.append("    </body>")
+    for i in range(m.body_count):
+        lines += _body(m, i)
+    lines.append("  </worldbody>")
+    lines.append("  <tendon>")
+    for k in range(m.link_count):
+        a, b = m.link_ends[k]
+        law = LinkLaw(m.link_law[k])
+        stiff, damp = float(m.link_stiffness[k]), float(m.link_damping[k])
+        if law == LinkLaw.DISTANCE:
+            pair, length = f'<site site="s{a}"/><site site="s{b}"/>', f"{m.link_rest_length[k]:.10g}"
+        elif law == LinkLaw.ANCHOR:
+            lo = max(0.0, float(m.link_min_distance[k] - m.link_tolerance[k]))
+            hi = float(m.link_max_distance[k] + m.link_tolerance[k])
+            pair, length = f'<site site="s{a}"/><site site="a{k}"/>', f"{lo:.10g} {hi:.10g}"
+        else:
+            pair, length = f'<site site="s{a}"/><site site="a{k}"/>', "0"
+        lines.append(f'    <spatial name="l{k}" stiffness="{stiff:.10g}" damping="{damp:.10g}" springlength="{length}">{pair}</spatial>')
+        if law == LinkLaw.CONFIGURABLE and m.link_limit_stiffness[k] > 0:
+            lines.append(
+                f'    <spatial name="limit{k}" stiffness="{m.link_limit_stiffness[k]:.10g}" '
+                f'damping="{m.link_limit_damping[k]:.10g}" springlength="0 {m.link_limit[k]:.10g}">{pair}</spatial>'
+            )
+    lines.append("  </tendon>")
+    lines.append("</mujoco>")
+    return "\n".join(line for line in lines if line) + "\n"
+
+
+def _body(m: Model, i: int) -> list[str]:
+    shape = Shape(m.body_shape[i])
+    motion = Motion(m.body_motion[i])
+    he = m.body_half_extents[i]
+    fr = f'friction="{m.body_friction_dynamic[i]:.10g} 0.005 0.0001"'
+    if shape == Shape.PLANE:
+        return [f'    <geom name="{m.body_name[i]}" type="plane" size="0 0 1" pos="{_v(m.body_position[i])}" '
+                f'zaxis="{_v(m.body_normal[i])}" contype="1" conaffinity="2" {fr}/>']
+    geom = (f'<geom name="{m.body_name[i]}" type="box" size="{_v(he)}"' if shape == Shape.BOX
+            else f'<geom name="{m.body_name[i]}" type="sphere" size="{he[0]:.10g}"')
+    geom += f' contype="1" conaffinity="2" {fr}/>'
+    if motion == Motion.STATIC:
+        return [f'    <body name="b_{m.body_name[i]}" pos="{_v(m.body_position[i])}" quat="{_quat(m.body_rotation[i])}">',
+                "      " + geom, "    </body>"]
+    if motion == Motion.KINEMATIC:
+        return [f'    <body name="b_{m.body_name[i]}" mocap="true" pos="{_v(m.body_position[i])}" quat="{_quat(m.body_rotation[i])}">',
+                "      " + geom, "    </body>"]
+    mass = float(m.body_mass[i])
+    out = [f'    <body name="b_{m.body_name[i]}" pos="{_v(m.body_position[i])}" quat="{_quat(m.body_rotation[i])}"'
+           + ("" if m.body_gravity[i] else ' gravcomp="1"') + ">",
+           f'      <inertial pos="0 0 0" mass="{mass:.10g}" diaginertia="{_v(m.body_inertia[i])}"/>']
+    out += ["      " + j for j in _joints(f"b{i}", m.body_lock[i], mass=mass, inertia=float(np.mean(m.body_inertia[i])),
+                                          drag=float(m.body_drag[i]), angular_drag=float(m.body_angular_drag[i]))]
+    out += ["      " + geom, "    </body>"]
+    return out
+
+
+class MujocoSolver:
+    """Runs a Model on MuJoCo; `step(state)` advances MuJoCo's own data and returns a copy."""
+
+    name = "mujoco"
+    has_residual = False
+
+    def __init__(self, model: Model):
+        mujoco = _import()
+        self._mj = mujoco
+        self.model = m = model
+        cfg = m.scene.mujoco
+        self.substeps = cfg.substeps if cfg else 4
+        self.xml = to_mjcf(m, substeps=self.substeps)
+        try:
+            self.mjm = mujoco.MjModel.from_xml_string(self.xml)
+        except ValueError as err:
+            raise SceneError(f"MuJoCo refused the compiled model: {err}") from None
+        self.data = mujoco.MjData(self.mjm)
+        mujoco.mj_forward(self.mjm, self.data)
+        self._node_ids = np.array([self.mjm.body(f"n{i}").id for i in range(m.node_count)], dtype=int)
+        self._body_ids = np.array([self.mjm.body(f"b_{name}").id if Shape(m.body_shape[i]) != Shape.PLANE else -1
+                                   for i, name in enumerate(m.body_name)], dtype=int)
+        self._geom_body = {self.mjm.geom(name).id: i for i, name in enumerate(m.body_name)}
+        self._mocap = {i: int(self.mjm.body_mocapid[self._body_ids[i]]) for i in range(m.body_count)
+                       if self._body_ids[i] >= 0 and self.mjm.body_mocapid[self._body_ids[i]] >= 0}
+        self._pushed = np.flatnonzero(np.any(m.node_force != 0, axis=1))
+        self._bad = 0
+        self._last = self._positions()
+
+    def _positions(self):
+        return self.data.xpos[self._node_ids].copy(), self.data.xpos[np.maximum(self._body_ids, 0)].copy()
+
+    def step(self, s: State) -> State:
+        mj, m, d = self._mj, self.model, self.data
+        t1 = s.time + m.dt
+        for i, path in enumerate(m.body_path):
+            if path is not None and i in self._mocap:
+                p, q = path.pose(t1)
+                d.mocap_pos[self._mocap[i]] = p
+                d.mocap_quat[self._mocap[i]] = q
+        d.xfrc_applied[:] = 0.0
+        if self._pushed.size:
+            d.xfrc_applied[self._node_ids[self._pushed], :3] = m.node_force[self._pushed]
+        for _ in range(self.substeps):
+            mj.mj_step(self.mjm, d)
+        bad = int(d.warning[mj.mjtWarning.mjWARN_BADQACC].number)
+        if bad > self._bad or not np.all(np.isfinite(d.qpos)):
+            raise SimulationError(
+                f"MuJoCo's accelerations became invalid at step {s.step + 1} (t = {t1:.4g} s) and it reset the state: "
+                f"the model is unstable at a MuJoCo step of {m.dt / self.substeps:g} s; raise [mujoco] substeps "
+                f"(now {self.substeps}) to {4 * self.substeps}, or lower simulation.dt",
+                step=s.step + 1, time=t1,
+            )
+        return self._read(s, t1)
+
+    def _read(self, s: State, t1: float) -> State:
+        m, d = self.model, self.data
+        X, B = self._positions()
+        X0, B0 = self._last
+        self._last = (X, B)
+        Q = d.xquat[self._node_ids].copy()
+        BQ = d.xquat[np.maximum(self._body_ids, 0)].copy()
+        no_body = self._body_ids < 0
+        B[no_body] = m.body_position[no_body]
+        BQ[no_body] = m.body_rotation[no_body]
+        body_f = np.zeros((m.body_count, 3))
+        node_f = np.zeros((m.node_count, 3))
+        f6 = np.zeros(6)
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            if g1 not in self._geom_body and g2 not in self._geom_body:
+                continue
+            self._mj.mj_contactForce(self.mjm, d, c, f6)
+            frame = con.frame.reshape(3, 3)
+            f_world = frame.T @ f6[:3]  # the force geom1 exerts on geom2, in world axes
+            if g2 in self._geom_body:
+                body_f[self._geom_body[g2]] += f_world
+            if g1 in self._geom_body:
+                body_f[self._geom_body[g1]] -= f_world
+        return State(
+            time=t1, step=s.step + 1, positions=X, velocities=(X - X0) / m.dt, rotations=Q,
+            angular_velocities=np.zeros((m.node_count, 3)), body_positions=B, body_rotations=BQ,
+            body_velocities=(B - B0) / m.dt, body_angular_velocities=np.zeros((m.body_count, 3)),
+            body_contact_force=body_f, node_contact_force=node_f,
+        )
+
+    def static_residual(self, s: State):
+        return None
+
+    def max_speed(self, s: State) -> float:
+        m = self.model
+        free_nodes = ~m.node_lock[:, :3].all(axis=1)
+        v = np.linalg.norm(s.velocities, axis=1)[free_nodes]
+        bv = np.linalg.norm(s.body_velocities, axis=1)[m.body_motion == Motion.DYNAMIC]
+        return float(np.concatenate([v, bv]).max(initial=0.0))
+
+
+__all__ = ["MujocoSolver", "to_mjcf"]
