@@ -26,7 +26,7 @@ def records(rows: list[dict]) -> list[dict[str, Any]]:
             rec[f"param:{k}"] = json.dumps(v) if isinstance(v, (list, dict)) else v
         rec.update({k: v for k, v in r["metrics"].items() if isinstance(v, SCALAR)})
         info = r["info"]
-        for k in ("solver", "dt_s", "springmesh", "numpy", "scipy", "python", "machine", "git_commit"):
+        for k in ("solver", "dt_s", "springmesh", "numpy", "scipy", "python", "sapien", "mujoco", "machine", "git_commit"):
             rec[k] = info.get(k)
         rec["scene_name"] = r["scene"].get("name")
         rec["finished_at"] = r["finished_at"]

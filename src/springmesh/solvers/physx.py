@@ -232,25 +232,30 @@ class PhysxSolver:
                 f"or raise [physx] position_iterations (now {self.position_iterations})", step=s.step + 1, time=t1)
         return out
 
+    def _index(self):
+        """Rows of each node and body in the system's packed state (dynamic components in creation order)."""
+        if getattr(self, "_rows", None) is None:
+            order = {id(c): k for k, c in enumerate(self.scene.physx_system.get_rigid_dynamic_components())}
+            self._rows = np.array([order[id(b)] for b in self.nodes], dtype=int)
+            self._body_rows = np.array([order.get(id(b), -1) for b in self.bodies], dtype=int)
+        return self._rows, self._body_rows
+
     def _read(self, t: float, step: int) -> State:
+        """The engine's state as a State, from one packed copy: per dynamic body q (w, x, y, z), p, v, w."""
         m = self.model
-        P = np.array([b.entity.pose.p for b in self.nodes], dtype=float).reshape(m.node_count, 3)
-        Q = np.array([b.entity.pose.q for b in self.nodes], dtype=float).reshape(m.node_count, 4)
-        V = np.array([b.get_linear_velocity() for b in self.nodes], dtype=float).reshape(m.node_count, 3)
-        W = np.array([b.get_angular_velocity() for b in self.nodes], dtype=float).reshape(m.node_count, 3)
-        nb = m.body_count
-        BP = np.array([b.entity.pose.p for b in self.bodies], dtype=float).reshape(nb, 3)
-        BQ = np.array([b.entity.pose.q for b in self.bodies], dtype=float).reshape(nb, 4)
-        BV = np.zeros((nb, 3))
-        BW = np.zeros((nb, 3))
-        for i, b in enumerate(self.bodies):
-            if hasattr(b, "get_linear_velocity"):
-                BV[i] = b.get_linear_velocity()
-                BW[i] = b.get_angular_velocity()
+        rows, body_rows = self._index()
+        packed = np.frombuffer(self.scene.physx_system.pack(), dtype=np.float32).reshape(-1, 13).astype(float)
+        nodes = packed[rows]
+        bodies = packed[np.maximum(body_rows, 0)] if m.body_count else np.zeros((0, 13))
+        static = body_rows < 0
+        BP, BQ = bodies[:, 4:7].copy(), bodies[:, 0:4].copy()
+        BV, BW = bodies[:, 7:10].copy(), bodies[:, 10:13].copy()
+        BP[static], BQ[static] = m.body_position[static], m.body_rotation[static]
+        BV[static], BW[static] = 0.0, 0.0
         body_f, node_f = self._contact_forces()
-        return State(time=t, step=step, positions=P, velocities=V, rotations=Q, angular_velocities=W,
-                     body_positions=BP, body_rotations=BQ, body_velocities=BV, body_angular_velocities=BW,
-                     body_contact_force=body_f, node_contact_force=node_f)
+        return State(time=t, step=step, positions=nodes[:, 4:7], velocities=nodes[:, 7:10], rotations=nodes[:, 0:4],
+                     angular_velocities=nodes[:, 10:13], body_positions=BP, body_rotations=BQ, body_velocities=BV,
+                     body_angular_velocities=BW, body_contact_force=body_f, node_contact_force=node_f)
 
     def _contact_forces(self):
         """Force the nodes exert on each body, and on each node, from the last step's contact impulses [N]."""
