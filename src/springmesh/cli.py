@@ -72,6 +72,8 @@ def run(
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout, no progress bar."),
     picture: bool = typer.Option(True, help="Write a height-coloured picture of the final state (sheet.png)."),
+    record: bool = typer.Option(False, help="Also write recording.npz: the topology once, positions every --record-every steps."),
+    record_every: int = typer.Option(5, min=1, help="Steps between recorded frames."),
 ) -> None:
     """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
     from . import build, load_scene, metrics, simulator
@@ -89,11 +91,22 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
     sim = simulator(model, solver=solver)
     bar = _LazyProgress(f"{sc.name} [{solver}]", enabled=not json_out)
+    rec = None
+    if record:
+        from .viewer.recording import Recording
+
+        rec = Recording.for_model(model)
+        rec.add(model, sim.state())
     try:
-        result = sim.run(duration, progress=bar)
+        result = sim.run(duration, progress=bar, record_every=record_every,
+                         on_record=(lambda st: rec.add(model, st)) if rec is not None else None)
     finally:
         bar.close()
     state_path = result.state.save(out / "state.npz", frozen=model.node_frozen)
+    if rec is not None:
+        if rec.times[-1] < result.state.time:
+            rec.add(model, result.state)
+        rec.save(out / "recording.npz")
     summary = {
         "scene": sc.name,
         "scene_hash": sc.hash(),
@@ -115,6 +128,7 @@ def run(
         "links": model.link_count,
         "metrics": metrics.summary(model, result.state),
         "state": str(state_path),
+        **({"recording": str(out / "recording.npz")} if rec is not None else {}),
     }
     if picture and not result.error:
         summary["picture"] = str(sheet_picture_path := out / "sheet.png")
@@ -466,6 +480,101 @@ def agreement(
     (out / "agreement.md").write_text(head + table)
     typer.echo(table, nl=False)
     typer.echo(f"wrote {out / 'agreement.md'}")
+
+
+def _recording(source: str, duration: Optional[float], every: int):
+    """A recording file, or a scene / preset run now and recorded."""
+    from .viewer.recording import Recording
+
+    if source.endswith(".npz"):
+        return Recording.load(source)
+    from . import build, load_scene, simulator
+
+    model = build(load_scene(source))
+    rec = Recording.for_model(model)
+    sim = simulator(model)
+    rec.add(model, sim.state())
+    bar = _LazyProgress(f"{model.scene.name} (recording)", enabled=True)
+    try:
+        result = sim.run(duration, progress=bar, record_every=every, on_record=lambda st: rec.add(model, st))
+    finally:
+        bar.close()
+    if result.error:
+        typer.echo(f"warning: the run stopped early: {result.error}", err=True)
+    return rec
+
+
+@app.command()
+def render(
+    source: str = typer.Argument(..., help="A recording (.npz from `run --record`), or a scene/preset to run and record."),
+    out: Path = typer.Option(..., help="FILE.png (last frame), FILE.gif or FILE.mp4 (animation)."),
+    fps: int = typer.Option(20, min=1, help="Animation frames per second."),
+    duration: Optional[float] = typer.Option(None, min=0.0, help="For a scene: the longest simulated time [s]."),
+    record_every: int = typer.Option(5, min=1, help="For a scene: steps between frames."),
+) -> None:
+    """Pictures and animations, headless, height-coloured like the viewer."""
+    from .viewer.render import render as render_recording
+
+    try:
+        rec = _recording(source, duration, record_every)
+        path = render_recording(rec, out, fps=fps)
+    except SpringmeshError as err:
+        _fail(str(err))
+    typer.echo(f"wrote {path} ({rec.frame_count} frames recorded, t = {rec.times[0]:.3g}..{rec.times[-1]:.3g} s)")
+
+
+@app.command("export-mesh")
+def export_mesh(
+    source: str = typer.Argument(..., help="A recording (.npz), or a scene/preset to run and record."),
+    out: Path = typer.Argument(..., help="FILE.obj, FILE.ply or FILE.vtk."),
+    frame: int = typer.Option(-1, help="Frame index (-1: the last)."),
+    all_frames: bool = typer.Option(False, "--all-frames", help="Every frame, as FILE_0000.ext, FILE_0001.ext, ..."),
+    duration: Optional[float] = typer.Option(None, min=0.0, help="For a scene: the longest simulated time [s]."),
+) -> None:
+    """The sheet's triangle mesh at one frame or every frame (OBJ, PLY, VTK with the height as point data)."""
+    from .viewer.export import export
+
+    try:
+        rec = _recording(source, duration, 5)
+        files = export(rec, out, frame=None if all_frames else frame)
+    except SpringmeshError as err:
+        _fail(str(err))
+    typer.echo(f"wrote {len(files)} file(s): {files[0]}" + (f" .. {files[-1]}" if len(files) > 1 else ""))
+
+
+@app.command()
+def view(
+    scene: str = typer.Argument(..., help="A scene TOML file, or a preset name."),
+    host: str = typer.Option("127.0.0.1", help="Address to listen on (127.0.0.1: this machine only)."),
+    port: int = typer.Option(8080, help="Port of the web viewer."),
+) -> None:
+    """A live 3D view in the browser: play, pause, step, reset, the original's parameters, a D_mean chart."""
+    from .viewer.web import Viewer
+
+    try:
+        viewer = Viewer.for_scene(scene, host=host, port=port)
+    except SpringmeshError as err:
+        _fail(str(err))
+    typer.echo(f"springmesh viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")
+    viewer.serve_forever()
+
+
+@app.command()
+def replay(
+    recording: Path = typer.Argument(..., help="A recording (.npz from `run --record`)."),
+    host: str = typer.Option("127.0.0.1", help="Address to listen on."),
+    port: int = typer.Option(8080, help="Port of the web viewer."),
+) -> None:
+    """Play a saved run in the web viewer."""
+    from .viewer.recording import Recording
+    from .viewer.web import Viewer
+
+    try:
+        viewer = Viewer.for_recording(Recording.load(recording), host=host, port=port)
+    except SpringmeshError as err:
+        _fail(str(err))
+    typer.echo(f"springmesh replay on http://{host}:{viewer.port} (Ctrl-C to stop)")
+    viewer.serve_forever()
 
 
 @app.command("export-mjcf")

@@ -210,8 +210,32 @@ def _topology(scene: Scene) -> Topology:
         base = grid(*cells, m.spacing, connectivity=m.connectivity, origin=m.origin)
     else:
         base = beehive(*cells, m.spacing, origin=m.origin)
+    if m.remove:
+        from .topology.edit import remove_nodes
+
+        slots = base.grid_index
+        cut = np.zeros(base.node_count, dtype=bool)
+        for x0, z0, x1, z1 in m.remove:
+            cut |= (slots[:, 0] >= x0) & (slots[:, 0] <= x1) & (slots[:, 1] >= z0) & (slots[:, 1] <= z1)
+        try:
+            base = remove_nodes(base, cut)
+        except ValueError as err:
+            raise SceneError(f"field `mesh.remove`: {err}") from None
     gap = m.layer_gap if m.layer_gap is not None else m.spacing
-    return stack(base, m.layers, gap, links=m.layer_links) if m.layers > 1 else base
+    topo = stack(base, m.layers, gap, links=m.layer_links) if m.layers > 1 else base
+    if m.rest_shape is not None:
+        from .topology.edit import with_vertices
+
+        path = m.rest_shape
+        try:
+            positions = np.load(path)["positions"]
+        except (OSError, KeyError, ValueError) as err:
+            raise SceneError(f"field `mesh.rest_shape` = '{path}': cannot read positions from it ({err})") from None
+        try:
+            topo = with_vertices(topo, positions)
+        except ValueError as err:
+            raise SceneError(f"field `mesh.rest_shape` = '{path}': {err}; it must come from the same lattice") from None
+    return topo
 
 
 def _rings(topo: Topology, rings: int) -> np.ndarray:

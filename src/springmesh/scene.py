@@ -111,9 +111,21 @@ class MeshSpec(_Spec):
     """Layers: vertical (1 link per node, V1/V2) or x-brace (vertical + 4 to the next layer's axial neighbours, V3)."""
     nodes: NodeSpec = NodeSpec()
     """Mass, collider and material of every node."""
+    remove: list[tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)],
+                       Annotated[int, Field(ge=0)]]] = []
+    """Single layer: cut out the nodes whose (x, z) slot lies in each box [x0, z0, x1, z1] (inclusive), e.g. the
+    notch between a pair of trousers' legs; nodes that lose a neighbour join the perimeter."""
+    rest_shape: str | None = None
+    """A saved shape as the rest shape (a template): an .npz with `positions` (node_count, 3) [m], such as a
+    run's state.npz or the viewer's Save shape; a relative path is taken from the scene file's folder."""
 
     @model_validator(mode="after")
     def _one_size(self):
+        if self.remove and self.layers > 1:
+            raise ValueError("mesh.remove cuts a single layer: use it with layers = 1")
+        for box in self.remove:
+            if box[0] > box[2] or box[1] > box[3]:
+                raise ValueError(f"mesh.remove box {list(box)}: give [x0, z0, x1, z1] with x0 <= x1 and z0 <= z1")
         if (self.cells is None) == (self.size is None):
             raise ValueError("give exactly one of `cells` (e.g. [20, 20]) or `size` [m] (e.g. [20.0, 20.0])")
         if self.topology == "beehive" and self.cells is not None and self.cells[1] < 2:
@@ -426,6 +438,11 @@ class Scene(_Spec):
         for optional in ("material", "physx", "mujoco"):
             if data.get(optional) is None:
                 data.pop(optional, None)
+        mesh = data.get("mesh", {})
+        if mesh.get("remove") == []:
+            mesh.pop("remove")
+        if mesh.get("rest_shape") is None:
+            mesh.pop("rest_shape", None)
         for f in data.get("freeze", []):
             if f.get("rings") == 1:
                 f.pop("rings")
@@ -580,4 +597,7 @@ def load_scene(path_or_preset: str | Path) -> Scene:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{source}: not valid TOML: {err}") from None
+    shape = data.get("mesh", {}).get("rest_shape") if isinstance(data.get("mesh"), dict) else None
+    if isinstance(shape, str) and not Path(shape).is_absolute() and (p.suffix == ".toml" or p.exists()):
+        data["mesh"]["rest_shape"] = str((p.parent / shape).resolve())  # relative to the scene file
     return scene_from_dict(data, source=source)

@@ -107,11 +107,13 @@ class Simulator:
         until_settled: bool | None = None,
         progress: Callable[[float, float], None] | None = None,
         record_every: int = 10,
+        on_record: Callable[[State], None] | None = None,
     ) -> RunResult:
         """(duration [s]) -> RunResult; stops early when settled unless until_settled=False.
 
         Errors mid-run (NaN, a diverging solve) are caught: the result carries the message and
-        the last good state, so nothing computed is lost.
+        the last good state, so nothing computed is lost. `on_record(state)` is called every
+        `record_every` steps (a recording, a live view).
         """
         from . import metrics
 
@@ -146,6 +148,8 @@ class Simulator:
                     self._quiet_since = None
                     settled = False
                 if (self._state.step - steps0) % record_every == 0:
+                    if on_record is not None:
+                        on_record(self._state)
                     hist["time_s"].append(t)
                     hist["d_mean_m"].append(metrics.d_mean(m, self._state))
                     if m.load_index >= 0:

@@ -21,42 +21,44 @@ def _box_faces(center, quat, half):
     return [[corners[k] for k in f] for f in faces]
 
 
-def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | None = None) -> Path:
-    """(model, state, PNG path) -> the path: the mesh's triangles coloured by height, loads in grey."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _cmap():
     from matplotlib.colors import LinearSegmentedColormap
+
+    return LinearSegmentedColormap.from_list("springmesh-height", HEIGHT_COLORS)
+
+
+def draw_frame(ax, triangles, pos, body_shapes, body_half, body_pos, body_quat, *, limits=None, heights=None):
+    """Draw one frame on a 3D axis: the triangles coloured by height, boxes and spheres in grey.
+
+    `limits` ((x, z, y) lows, highs) fixes the view for an animation; `heights` (lo, hi) its colour scale.
+    """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    cmap = LinearSegmentedColormap.from_list("springmesh-height", HEIGHT_COLORS)
-    pos = state.positions
-    tris = model.topology.triangles
-    fig = plt.figure(figsize=(7, 5.5), dpi=110)
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)
-    # world y is up; matplotlib's z is up
-    verts = pos[:, [0, 2, 1]]
-    heights = pos[tris, 1].mean(axis=1)
-    lo, hi = float(pos[:, 1].min()), float(pos[:, 1].max())
-    norm = (heights - lo) / (hi - lo) if hi > lo else np.full(heights.shape, 0.5)
-    mesh = Poly3DCollection(verts[tris], facecolors=cmap(norm), edgecolors=(0, 0, 0, 0.15), linewidths=0.3)
-    ax.add_collection3d(mesh)
-    for b in range(model.body_count):
-        if model.body_shape[b] == Shape.BOX:
-            faces = _box_faces(state.body_positions[b], state.body_rotations[b], model.body_half_extents[b])
+    cmap = _cmap()
+    verts = pos[:, [0, 2, 1]]  # world y is up; matplotlib's z is up
+    tri_h = pos[triangles, 1].mean(axis=1)
+    lo, hi = heights if heights is not None else (float(pos[:, 1].min()), float(pos[:, 1].max()))
+    norm = np.clip((tri_h - lo) / (hi - lo), 0, 1) if hi > lo else np.full(tri_h.shape, 0.5)
+    ax.add_collection3d(Poly3DCollection(verts[triangles], facecolors=cmap(norm), edgecolors=(0, 0, 0, 0.15),
+                                         linewidths=0.3))
+    for b in range(len(body_shapes)):
+        if body_shapes[b] == Shape.BOX:
+            faces = _box_faces(body_pos[b], body_quat[b], body_half[b])
             faces = [[p[[0, 2, 1]] for p in f] for f in faces]
-            ax.add_collection3d(Poly3DCollection(faces, facecolors=(0.55, 0.55, 0.6, 0.9), edgecolors="k", linewidths=0.5, zorder=10))
-        elif model.body_shape[b] == Shape.SPHERE:
+            ax.add_collection3d(Poly3DCollection(faces, facecolors=(0.55, 0.55, 0.6, 0.9), edgecolors="k",
+                                                 linewidths=0.5, zorder=10))
+        elif body_shapes[b] == Shape.SPHERE:
             u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
-            r = model.body_half_extents[b, 0]
-            c = state.body_positions[b]
+            r = body_half[b, 0]
+            c = body_pos[b]
             ax.plot_surface(c[0] + r * np.cos(u) * np.sin(v), c[2] + r * np.sin(u) * np.sin(v), c[1] + r * np.cos(v),
                             color=(0.55, 0.55, 0.6, 0.9), linewidth=0, zorder=10)
-    lo_xyz = verts.min(axis=0)
-    hi_xyz = verts.max(axis=0)
+    if limits is None:
+        lo_xyz, hi_xyz = verts.min(axis=0), verts.max(axis=0)
+    else:
+        lo_xyz, hi_xyz = limits
     span = float(max(hi_xyz[0] - lo_xyz[0], hi_xyz[1] - lo_xyz[1]))
-    mid = (lo_xyz + hi_xyz) / 2
+    mid = (np.asarray(lo_xyz) + np.asarray(hi_xyz)) / 2
     ax.set_xlim(mid[0] - span / 2, mid[0] + span / 2)
     ax.set_ylim(mid[1] - span / 2, mid[1] + span / 2)
     ax.set_zlim(mid[2] - span / 4, mid[2] + span / 4)
@@ -65,7 +67,21 @@ def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | 
     ax.set_ylabel("z [m]")
     ax.set_zlabel("y [m]", labelpad=2)
     ax.view_init(elev=28, azim=-60)
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(lo, hi))
+    return lo, hi
+
+
+def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | None = None) -> Path:
+    """(model, state, PNG path) -> the path: the mesh's triangles coloured by height, loads in grey."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(7, 5.5), dpi=110)
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    lo, hi = draw_frame(ax, model.topology.triangles, state.positions, model.body_shape, model.body_half_extents,
+                        state.body_positions, state.body_rotations)
+    sm = plt.cm.ScalarMappable(cmap=_cmap(), norm=plt.Normalize(lo, hi))
     fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.14, label="height y [m]")
     ax.set_title(title or model.scene.name, fontsize=10)
     path = Path(path)

@@ -1,0 +1,70 @@
+"""The web viewer in a real browser: Debian's headless Chromium driven by Playwright.
+
+The test starts the viewer on a free local port, opens it, waits for the scene, takes a screenshot
+and checks that the canvas shows the sheet (pixels in the height gradient's colours where the sheet
+is), that the control panel is there, and that one control works (Step advances the run).
+Skipped only where Chromium or Playwright is absent; .ci/run installs both.
+"""
+
+import shutil
+import socket
+
+import numpy as np
+import pytest
+
+playwright_api = pytest.importorskip("playwright.sync_api")
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+
+
+def _free_port() -> int:
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture
+def viewer():
+    import springmesh as sm
+    from springmesh.viewer.web import Viewer
+
+    scene = sm.load_scene("paper-cube-sj").with_updates(
+        {"mesh.cells": [8, 8], "mesh.spacing": 2.5, "mesh.nodes.radius": 2.5, "bodies.cube.position": [10, 0, 10]})
+    v = Viewer.for_scene(scene, port=_free_port()).start()
+    v.step(30)  # a dented sheet: several height bands on screen
+    yield v
+    v.stop()
+
+
+def _gradient_pixels(png: bytes) -> float:
+    """Share of the 3D view's pixels (left of the control panel, below the notices) that are strongly
+    coloured: the sheet's height gradient, not the white background, the grey ground or the grey cube."""
+    import io
+
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)[200:, :840]
+    chroma = img.max(axis=2) - img.min(axis=2)
+    return float(np.mean(chroma > 80))
+
+
+def test_viewer_renders_the_sheet_and_its_controls_work(viewer, tmp_path):
+    with playwright_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                    args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        page.goto(f"http://127.0.0.1:{viewer.port}")
+        page.wait_for_selector("canvas", timeout=30_000)
+        page.get_by_text("Regenerate").wait_for(timeout=30_000)
+        page.wait_for_timeout(3000)  # the scene's meshes arrive over the websocket
+        shot = page.screenshot(path=str(tmp_path / "viewer.png"))
+        assert _gradient_pixels(shot) > 0.05, "no height-coloured sheet on the canvas"
+        assert page.get_by_text("Play").count() >= 1 and page.get_by_text("Link law").count() >= 1
+        step_before = viewer.sim._state.step
+        page.get_by_role("button", name="Step").click()
+        page.wait_for_timeout(1500)
+        assert viewer.sim._state.step == step_before + 1
+        assert page.get_by_text(f"step {step_before + 1}").count() >= 1
+        browser.close()
