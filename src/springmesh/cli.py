@@ -67,7 +67,7 @@ class _LazyProgress:
 @app.command()
 def run(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
-    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference) or physx (PhysX via SAPIEN, the original's method)."),
+    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference), physx (PhysX via SAPIEN, the original's method) or mujoco."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="Longest simulated time [s]; default: the scene's."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout, no progress bar."),
@@ -216,7 +216,7 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
 def experiment_paper(
     quick: bool = typer.Option(False, help="A representative subset (about a minute on 2 cores); CI runs it."),
     joint: str = typer.Option("both", help="SJ, CJ or both."),
-    solver: str = typer.Option("native", help="Solver: native, or physx (PhysX via SAPIEN: the published values' engine)."),
+    solver: str = typer.Option("native", help="Solver: native, physx (PhysX via SAPIEN: the published values' engine) or mujoco."),
     out: Path = typer.Option(Path("results/paper"), help="Output folder (the database in it makes reruns resume)."),
     executor: str = typer.Option("local", help="local (this machine) or dask (a dask.distributed cluster)."),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),

@@ -55,6 +55,17 @@ def test_render_writes_a_picture_or_an_animation(recorded, ext):
     assert np.mean(rgb.max(axis=2) - rgb.min(axis=2) > 80) > 0.02  # height colours, not a blank figure
 
 
+def test_render_writes_an_mp4(recorded):
+    import imageio_ffmpeg
+
+    out = recorded / "sheet.mp4"
+    p = run("render", str(recorded / "recording.npz"), "--out", str(out), "--fps", "10")
+    assert p.returncode == 0, p.stderr
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    rec = Recording.load(recorded / "recording.npz")
+    assert frames == min(rec.frame_count, 120) and seconds == pytest.approx(frames / 10, abs=0.2)
+
+
 @pytest.mark.parametrize("ext", ["obj", "ply", "vtk"])
 def test_export_mesh_round_trips_through_meshio(recorded, ext):
     import meshio

@@ -58,9 +58,15 @@ def test_viewer_renders_the_sheet_and_its_controls_work(viewer, tmp_path):
         page.goto(f"http://127.0.0.1:{viewer.port}")
         page.wait_for_selector("canvas", timeout=30_000)
         page.get_by_text("Regenerate").wait_for(timeout=30_000)
-        page.wait_for_timeout(3000)  # the scene's meshes arrive over the websocket
-        shot = page.screenshot(path=str(tmp_path / "viewer.png"))
-        assert _gradient_pixels(shot) > 0.05, "no height-coloured sheet on the canvas"
+        # the meshes arrive over the websocket and software WebGL draws them: look until they are there
+        coloured = 0.0
+        for _ in range(30):
+            page.wait_for_timeout(1000)
+            shot = page.screenshot(path=str(tmp_path / "viewer.png"))
+            coloured = _gradient_pixels(shot)
+            if coloured > 0.05:
+                break
+        assert coloured > 0.05, f"no height-coloured sheet on the canvas ({coloured:.1%} of the view)"
         assert page.get_by_text("Play").count() >= 1 and page.get_by_text("Link law").count() >= 1
         step_before = viewer.sim._state.step
         page.get_by_role("button", name="Step").click()
