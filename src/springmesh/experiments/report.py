@@ -360,9 +360,15 @@ def _plt():
     return plt
 
 
+def _solver(recs) -> str:
+    names = sorted({r.get("solver") or "native" for r in recs})
+    return "+".join(names) if names else "native"
+
+
 def plot_resolution(recs, path: Path) -> Path:
     """K_eq against grid resolution per cube size, SJ and CJ, ours (solid) beside published (dashed)."""
     plt = _plt()
+    solver = _solver(recs)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=False)
     for ax, joint in zip(axes, paper.JOINTS):
         pub = [p for p in paper.published_cases() if p.joint == joint]
@@ -372,10 +378,11 @@ def plot_resolution(recs, path: Path) -> Path:
                    if r["load_kg"] == 10.0 and r["cube_m"] == e and _ok(r)]
             pts.sort()
             if pts:
-                ax.plot(*zip(*pts), "o-", color=color, label=f"cube {e:g} m, native")
+                ax.plot(*zip(*pts), "o-", color=color, label=f"cube {e:g} m, {solver}")
             pp = sorted((int(p.grid.split("x")[0]), p.k_eq) for p in pub if p.cube_m == e)
             ax.plot(*zip(*pp), "s--", color=color, alpha=0.5, mfc="none", label=f"cube {e:g} m, published")
         ax.set_xscale("log")
+        ax.minorticks_off()
         ax.set_xticks(paper.GRIDS, [f"{n}x{n}" for n in paper.GRIDS])
         ax.set_xlabel("grid (cells over 20 m)")
         ax.set_ylabel("K_eq [N/m]")
@@ -394,12 +401,13 @@ def plot_load(recs, path: Path) -> Path:
     import numpy as np
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    solver = _solver(recs)
     pub = paper.published_load_summary()
     for i, joint in enumerate(paper.JOINTS):
         s = [x for x in load_summary(recs, joint) if x["cases"]]
         if s:
             ax.plot([x["load_kg"] for x in s], [x["k_mean"] for x in s], "o-", color=f"C{i}",
-                    label=f"{joint} native (mean of {min(x['cases'] for x in s)}+ cases)")
+                    label=f"{joint} {solver} (mean of {min(x['cases'] for x in s)}+ cases)")
         p = [x for x in pub if x["joint"] == joint]
         ax.plot([x["load_kg"] for x in p], [x["k_mean"] for x in p], "s--", color=f"C{i}", mfc="none", alpha=0.6,
                 label=f"{joint} published")
