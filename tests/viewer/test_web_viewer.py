@@ -73,4 +73,7 @@ def test_viewer_renders_the_sheet_and_its_controls_work(viewer, tmp_path):
         page.wait_for_timeout(1500)
         assert viewer.sim._state.step == step_before + 1
         assert page.get_by_text(f"step {step_before + 1}").count() >= 1
+        page.get_by_text("Show nodes").click()  # its checkbox: the node spheres appear in the scene
+        page.wait_for_timeout(1500)
+        assert viewer.show_nodes.value and "nodes" in viewer.__dict__.get("_handles", {})
         browser.close()

@@ -39,6 +39,33 @@ def _band_colors() -> np.ndarray:
     return (np.array([cmap(k / (BANDS - 1))[:3] for k in range(BANDS)]) * 255).astype(np.uint8)
 
 
+def _unit_sphere(level: int = 1):
+    """An icosphere of radius 1: (vertices (V, 3) float32, faces (F, 3) uint32)."""
+    t = (1 + 5 ** 0.5) / 2
+    v = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+         [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
+    f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6],
+         [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
+         [8, 6, 7], [9, 8, 1]]
+    v = [np.array(p, float) / np.linalg.norm(p) for p in v]
+    for _ in range(level):
+        cache, nf = {}, []
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                p = v[a] + v[b]
+                v.append(p / np.linalg.norm(p))
+                cache[key] = len(v) - 1
+            return cache[key]
+
+        for a, b, c in f:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        f = nf
+    return np.array(v, dtype=np.float32), np.array(f, dtype=np.uint32)
+
+
 class Viewer:
     """One viser server showing one simulation (or one recording)."""
 
@@ -298,8 +325,7 @@ class Viewer:
             st = self.sim._state
             pos = st.positions.astype(np.float32)
             self._sheet(pos)
-            self._optional("nodes", self.show_nodes.value, lambda: self.server.scene.add_point_cloud(
-                "/nodes", points=pos, colors=(40, 40, 40), point_size=float(0.2 * m.topology.spacing)))
+            self._optional("nodes", self.show_nodes.value, lambda: self._node_spheres(pos))
             self._optional("links", self.show_links.value, lambda: self.server.scene.add_line_segments(
                 "/links", points=pos[m.link_ends], colors=(30, 30, 30), line_width=1.0))
             for b in range(m.body_count):
@@ -308,6 +334,18 @@ class Viewer:
             self.status.content = (f"t = {st.time:.2f} s, step {st.step}, D_mean = {metrics.d_mean(m, st):.4g} m"
                                    + (", playing" if self.playing else ", paused"))
             self._update_chart()
+
+    def _node_spheres(self, pos):
+        """Every node's collider sphere (or a small marker where it has none), as one instanced mesh."""
+        m = self.model
+        if not hasattr(self, "_sphere"):
+            self._sphere = _unit_sphere()
+        radius = np.where(m.node_radius > 0, m.node_radius, 0.1 * m.topology.spacing).astype(np.float32)
+        v, f = self._sphere
+        n = pos.shape[0]
+        return self.server.scene.add_batched_meshes_simple(
+            "/nodes", vertices=v, faces=f, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)).astype(np.float32),
+            batched_positions=pos, batched_scales=radius, batched_colors=(70, 70, 80), opacity=0.35)
 
     def _optional(self, key, shown, add):
         handles = self.__dict__.setdefault("_handles", {})
