@@ -74,8 +74,11 @@ def run(
     picture: bool = typer.Option(True, help="Write a height-coloured picture of the final state (sheet.png)."),
     record: bool = typer.Option(False, help="Also write recording.npz: the topology once, positions every --record-every steps."),
     record_every: int = typer.Option(5, min=1, help="Steps between recorded frames."),
+    contact_log: bool = typer.Option(False, help="Write contacts.csv: every step, each body's normal and friction force from the mesh [N]."),
 ) -> None:
     """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
+    import numpy as np
+
     from . import build, load_scene, metrics, simulator
     from .experiments.runner import git_commit
     from .simulation import SOLVERS
@@ -97,11 +100,28 @@ def run(
 
         rec = Recording.for_model(model)
         rec.add(model, sim.state())
+    log_rows = [] if contact_log else None
+
+    def log(st):
+        fr = st.body_friction_force
+        for b, name in enumerate(model.body_name):
+            normal = st.body_contact_force[b] - fr[b]
+            log_rows.append([st.time, name, *normal, *fr[b], float(np.linalg.norm(normal)), float(np.linalg.norm(fr[b]))])
+
     try:
         result = sim.run(duration, progress=bar, record_every=record_every,
-                         on_record=(lambda st: rec.add(model, st)) if rec is not None else None)
+                         on_record=(lambda st: rec.add(model, st)) if rec is not None else None,
+                         on_step=log if contact_log else None)
     finally:
         bar.close()
+        if log_rows is not None:  # what was computed is kept, even after an error or Ctrl-C
+            import csv
+
+            with open(out / "contacts.csv", "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["t_s", "body", "normal_x_N", "normal_y_N", "normal_z_N", "friction_x_N", "friction_y_N",
+                            "friction_z_N", "normal_N", "friction_N"])
+                w.writerows([[f"{v:.10g}" if isinstance(v, float) else v for v in r] for r in log_rows])
     state_path = result.state.save(out / "state.npz", frozen=model.node_frozen)
     if rec is not None:
         if rec.times[-1] < result.state.time:
@@ -129,6 +149,7 @@ def run(
         "metrics": metrics.summary(model, result.state),
         "state": str(state_path),
         **({"recording": str(out / "recording.npz")} if rec is not None else {}),
+        **({"contact_log": str(out / "contacts.csv")} if contact_log else {}),
     }
     if picture and not result.error:
         summary["picture"] = str(sheet_picture_path := out / "sheet.png")

@@ -108,12 +108,13 @@ class Simulator:
         progress: Callable[[float, float], None] | None = None,
         record_every: int = 10,
         on_record: Callable[[State], None] | None = None,
+        on_step: Callable[[State], None] | None = None,
     ) -> RunResult:
         """(duration [s]) -> RunResult; stops early when settled unless until_settled=False.
 
         Errors mid-run (NaN, a diverging solve) are caught: the result carries the message and
         the last good state, so nothing computed is lost. `on_record(state)` is called every
-        `record_every` steps (a recording, a live view).
+        `record_every` steps (a recording, a live view), `on_step(state)` after every step (force logs).
         """
         from . import metrics
 
@@ -133,6 +134,8 @@ class Simulator:
         try:
             while self._state.time < t_end - 1e-9:
                 self.step()
+                if on_step is not None:
+                    on_step(self._state)
                 t = self._state.time
                 if drift is None:
                     quiet, speed, force = self.at_rest()

@@ -37,6 +37,8 @@ class State:
     body_contact_force: np.ndarray = field(default=None)  # type: ignore[assignment]
     """Total contact force the nodes exert on each body during the last step [N], (body_count, 3)."""
     node_contact_force: np.ndarray = field(default=None)  # type: ignore[assignment]
+    body_friction_force: np.ndarray = field(default=None)  # type: ignore[assignment]
+    """The friction part of body_contact_force [N], (body_count, 3); the rest is normal force."""
     """Total contact force on each node from bodies and other nodes [N], (node_count, 3)."""
 
     def __post_init__(self):
@@ -44,6 +46,8 @@ class State:
             self.body_contact_force = np.zeros_like(self.body_positions)
         if self.node_contact_force is None:
             self.node_contact_force = np.zeros_like(self.positions)
+        if self.body_friction_force is None:
+            self.body_friction_force = np.zeros_like(self.body_positions)
 
     @classmethod
     def initial(cls, model) -> "State":

@@ -112,3 +112,25 @@ def test_console_script_installed():
     exe = shutil.which("springmesh")
     assert exe, "the console script `springmesh` is not on PATH: install the package (pip install -e .)"
     assert subprocess.run([exe, "version"], capture_output=True, text=True).stdout.strip()
+
+
+def test_contact_log_splits_normal_and_friction_every_step(tmp_path):
+    """`run --contact-log` writes each body's normal and friction force from the mesh, every step: at rest
+    the two add up to the cube's weight (on this coarse sheet the cube sits on the node spheres' tilted
+    flanks, so friction carries a share of it)."""
+    import csv
+
+    scene = tmp_path / "small.toml"
+    p = run("scenes", "paper-cube-sj")
+    scene.write_text(p.stdout.replace("cells = [20, 20]", "cells = [6, 6]")
+                     .replace("spacing = 1.0            # 20 m / 20 cells", "spacing = 3.0").replace("radius = 1.0", "radius = 3.0"))
+    out = tmp_path / "out"
+    p = run("run", str(scene), "--contact-log", "--out", str(out), "--no-picture", "--json")
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    rows = list(csv.DictReader(open(out / "contacts.csv")))
+    assert len(rows) == summary["steps"]  # one body, one row per step
+    last = rows[-1]
+    assert last["body"] == "cube" and float(last["t_s"]) == pytest.approx(summary["metrics"]["time_s"])
+    assert float(last["normal_y_N"]) + float(last["friction_y_N"]) == pytest.approx(98.1, rel=1e-3)
+    assert float(last["normal_y_N"]) > 0.5 * 98.1 and float(last["friction_N"]) > 0

@@ -303,6 +303,7 @@ class NativeSolver:
         n = self.n
         body_f = np.zeros((m.body_count, 3))
         node_f = np.zeros((n, 3))
+        asm.body_friction = np.zeros((m.body_count, 3))
         if self._bodies_collide:
             i, j, normal, depth, point = contacts.node_body(
                 X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
@@ -407,6 +408,7 @@ class NativeSolver:
         H = np.where(sliding[:, None, None], 0.0, kt[:, None, None] * tang)
         f = asm.element(groups, g, H, np.zeros_like(H), vel)
         _scatter(body_f, j, f)
+        _scatter(asm.body_friction, j, f)
         _scatter(node_f, i, -f)
         rel = sum(_apply(J, vel[bb, c : c + 3]) for bb, c, J in groups)
         vt = rel - np.sum(rel * normal, axis=1)[:, None] * normal
@@ -659,6 +661,7 @@ class NativeSolver:
             body_angular_velocities=Wn[n:],
             body_contact_force=body_f,
             node_contact_force=node_f,
+            body_friction_force=asm.body_friction,
         )
         return ns
 
