@@ -7,6 +7,7 @@ wall seconds per simulated second and node-steps per second, with the machine, v
 commit in every row. Scenes: the original's Scene 3 (50x50 CJ, 8 m cube dropped onto it) and the
 paper's SJ protocol sheet (20 m, r = spacing, 10 kg 1 m cube) at each size in --sizes.
 All cases run one after another in the same process, so their ratios are comparable.
+`springmesh bench --peers` measures the same sheets on native, PhysX and MuJoCo side by side.
 """
 
 from __future__ import annotations
@@ -22,15 +23,8 @@ import numpy as np
 import scipy
 
 import springmesh as sm
+from springmesh.experiments.bench import sj_sheet
 from springmesh.experiments.runner import cpu_model, git_commit
-
-
-def sj_sheet(cells: int) -> sm.Scene:
-    s = 20.0 / cells
-    return sm.load_scene("paper-cube-sj").with_updates(
-        {"name": f"paper-cube-sj-{cells}x{cells}", "mesh.cells": [cells, cells], "mesh.spacing": s,
-         "mesh.nodes.radius": s, "bodies.0.position": [10.0, 0.0, 10.0]}
-    )
 
 
 def measure(scene: sm.Scene, steps: int, warmup: int) -> dict:

@@ -598,6 +598,36 @@ def replay(
     viewer.serve_forever()
 
 
+@app.command()
+def bench(
+    peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way) and MuJoCo (bodies + tendons), alternating case by case."),
+    sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
+    device: str = typer.Option("cpu", help="cpu (the native solver has no GPU path yet)."),
+    steps: int = typer.Option(50, min=1, help="Timed steps per run."),
+    warmup: int = typer.Option(100, min=0, help="Steps before timing (the cube lands)."),
+    out: Path = typer.Option(Path("results/bench"), help="Output folder: bench.csv, bench.png, bench.md."),
+) -> None:
+    """Wall time per simulated second and node-steps per second of the paper's SJ sheet, solver beside solver."""
+    from .experiments import bench as b
+
+    try:
+        n = [int(v) for v in sizes.split(",")]
+    except ValueError:
+        _fail(f"--sizes {sizes!r}: write cell counts separated by commas, e.g. 10,20,50")
+    if any(v < 1 for v in n):
+        _fail(f"--sizes {sizes!r}: every size must be at least 1")
+    try:
+        rows = b.run(n, peers=peers, steps=steps, warmup=warmup, device=device, out=out,
+                     progress=lambda label: typer.echo(f"  {label} ...", err=True))
+    except SpringmeshError as err:
+        _fail(str(err))
+    b.plot(rows, out / "bench.png")
+    table = b.markdown(rows)
+    (out / "bench.md").write_text(f"`springmesh bench` on {rows[0]['machine']} (git {rows[0]['git_commit']})\n\n" + table)
+    typer.echo(table, nl=False)
+    typer.echo(f"wrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.md'}")
+
+
 @app.command("export-mjcf")
 def export_mjcf(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name."),

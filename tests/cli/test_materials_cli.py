@@ -79,3 +79,18 @@ def test_validate_writes_the_report_and_fails_on_a_failed_check(tmp_path, monkey
     md = (tmp_path / "validation.md").read_text()
     assert "**FAIL**" in md and "refinement.png" in md
     assert (tmp_path / "refinement.png").stat().st_size > 10_000
+
+
+def test_bench_with_peers_writes_rows_side_by_side(tmp_path):
+    pytest.importorskip("sapien")
+    pytest.importorskip("mujoco")
+    p = run("bench", "--peers", "--sizes", "4,6", "--steps", "5", "--warmup", "5", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader(open(tmp_path / "bench.csv")))
+    assert [(r["scene"], r["solver"]) for r in rows] == [
+        (f"paper-cube-sj-{n}x{n}", s) for n in (4, 6) for s in ("native", "physx", "mujoco")]
+    assert all(float(r["wall_s_per_sim_s"]) > 0 and r["machine"] and r["device"] == "cpu" for r in rows)
+    assert rows[1]["sapien"] and rows[2]["mujoco"]
+    assert (tmp_path / "bench.png").stat().st_size > 10_000
+    bad = run("bench", "--device", "cuda", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "no GPU path" in bad.stderr
