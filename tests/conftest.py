@@ -75,3 +75,22 @@ def sweep_file(tmp_path):
     path = tmp_path / "sweep.toml"
     path.write_bytes(tomli_w.dumps(SWEEP).encode())
     return path
+
+
+def small_paper_toml(cells: int = 6, duration: float | None = None) -> str:
+    """The paper-cube-sj preset's TOML on a coarse sheet (20 m over `cells` cells, r = spacing)."""
+    from springmesh.scene import preset_text
+
+    s = 20.0 / cells
+    text = (preset_text("paper-cube-sj").replace("cells = [20, 20]", f"cells = [{cells}, {cells}]")
+            .replace("spacing = 1.0            # 20 m / 20 cells", f"spacing = {s}").replace("radius = 1.0", f"radius = {s}"))
+    return text.replace("duration = 60.0", f"duration = {duration}") if duration is not None else text
+
+
+def free_port() -> int:
+    """A local TCP port nobody listens on now (for a viewer under test)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

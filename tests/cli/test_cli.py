@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import tomli_w
 
-from ..conftest import sheet
+from ..conftest import sheet, small_paper_toml
 
 CLI = [sys.executable, "-m", "springmesh"]
 
@@ -121,9 +121,7 @@ def test_contact_log_splits_normal_and_friction_every_step(tmp_path):
     import csv
 
     scene = tmp_path / "small.toml"
-    p = run("scenes", "paper-cube-sj")
-    scene.write_text(p.stdout.replace("cells = [20, 20]", "cells = [6, 6]")
-                     .replace("spacing = 1.0            # 20 m / 20 cells", "spacing = 3.0").replace("radius = 1.0", "radius = 3.0"))
+    scene.write_text(small_paper_toml(6))
     out = tmp_path / "out"
     p = run("run", str(scene), "--contact-log", "--out", str(out), "--no-picture", "--json")
     assert p.returncode == 0, p.stderr

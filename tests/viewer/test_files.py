@@ -8,6 +8,8 @@ import pytest
 
 from springmesh.viewer.recording import Recording
 
+from ..conftest import free_port, small_paper_toml
+
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "springmesh", *args], capture_output=True, text=True, timeout=600)
@@ -18,10 +20,7 @@ def recorded(tmp_path_factory):
     """The paper's cube on a coarse sheet, run with --record."""
     out = tmp_path_factory.mktemp("rec")
     scene = out / "small.toml"
-    p = run("scenes", "paper-cube-sj")
-    text = p.stdout.replace("cells = [20, 20]", "cells = [6, 6]").replace("spacing = 1.0            # 20 m / 20 cells",
-                                                                            "spacing = 3.0").replace("radius = 1.0", "radius = 3.0")
-    scene.write_text(text.replace("duration = 60.0", "duration = 3.0"))
+    scene.write_text(small_paper_toml(6, duration=3.0))
     p = run("run", str(scene), "--record", "--record-every", "10", "--out", str(out), "--no-picture")
     assert p.returncode == 0, p.stderr
     return out
@@ -92,15 +91,11 @@ def test_export_every_frame_and_bad_input(recorded):
 
 def test_replay_viewer_plays_a_recording(recorded):
     """The viewer's replay mode walks through the recorded frames (the browser side is in test_web_viewer)."""
-    import socket
     import time
 
     from springmesh.viewer.web import Viewer
 
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+    port = free_port()
     rec = Recording.load(recorded / "recording.npz")
     v = Viewer.for_recording(rec, port=port).start()
     try:

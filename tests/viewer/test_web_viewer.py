@@ -7,22 +7,15 @@ Skipped only where Chromium or Playwright is absent; .ci/run installs both.
 """
 
 import shutil
-import socket
 
 import numpy as np
 import pytest
 
 playwright_api = pytest.importorskip("playwright.sync_api")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+from ..conftest import free_port  # noqa: E402
+
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
-
-
-def _free_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @pytest.fixture
@@ -32,7 +25,7 @@ def viewer():
 
     scene = sm.load_scene("paper-cube-sj").with_updates(
         {"mesh.cells": [8, 8], "mesh.spacing": 2.5, "mesh.nodes.radius": 2.5, "bodies.cube.position": [10, 0, 10]})
-    v = Viewer.for_scene(scene, port=_free_port()).start()
+    v = Viewer.for_scene(scene, port=free_port()).start()
     v.step(30)  # a dented sheet: several height bands on screen
     yield v
     v.stop()

@@ -9,7 +9,6 @@ node-steps per second; every row carries the versions, the CPU, the device and t
 
 from __future__ import annotations
 
-import csv
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 from .. import build, load_scene, simulator
 from ..errors import SpringmeshError
 from ..scene import Scene
+from .report import write_csv
 from .runner import cpu_model, git_commit, versions
 
 PEERS = ("physx", "mujoco")
@@ -75,19 +75,8 @@ def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int
             row = {**measure(scene, solver, steps=steps, warmup=warmup), **versions(solver), **info}
             rows.append(row)
             if path is not None:
-                _write(rows, path)
+                write_csv(rows, path)
     return rows
-
-
-def _write(rows: list[dict], path: Path):
-    cols: list[str] = []
-    for r in rows:
-        cols += [k for k in r if k not in cols]
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def plot(rows: list[dict], path: Path) -> Path:

@@ -28,6 +28,7 @@ from ..errors import SceneError, SimulationError
 from ..links import LinkLaw
 from ..model import Model, Motion, Shape
 from ..state import State
+from .engine import EngineSolver
 
 
 def _import():
@@ -164,11 +165,10 @@ def _body(m: Model, i: int) -> list[str]:
     return out
 
 
-class MujocoSolver:
+class MujocoSolver(EngineSolver):
     """Runs a Model on MuJoCo; `step(state)` advances MuJoCo's own data and returns a copy."""
 
     name = "mujoco"
-    has_residual = False
 
     def __init__(self, model: Model):
         mujoco = _import()
@@ -250,16 +250,6 @@ class MujocoSolver:
             body_velocities=(B - B0) / m.dt, body_angular_velocities=np.zeros((m.body_count, 3)),
             body_contact_force=body_f, node_contact_force=node_f,
         )
-
-    def static_residual(self, s: State):
-        return None
-
-    def max_speed(self, s: State) -> float:
-        m = self.model
-        free_nodes = ~m.node_lock[:, :3].all(axis=1)
-        v = np.linalg.norm(s.velocities, axis=1)[free_nodes]
-        bv = np.linalg.norm(s.body_velocities, axis=1)[m.body_motion == Motion.DYNAMIC]
-        return float(np.concatenate([v, bv]).max(initial=0.0))
 
 
 __all__ = ["MujocoSolver", "to_mjcf"]

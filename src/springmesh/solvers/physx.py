@@ -30,6 +30,7 @@ from ..errors import SceneError
 from ..links import LinkLaw
 from ..model import Model, Motion, Shape
 from ..state import State
+from .engine import EngineSolver
 
 
 def _import():
@@ -63,11 +64,10 @@ def _plane_pose(sapien, point, normal):
     return sapien.Pose(_f32(point), _f32(q))
 
 
-class PhysxSolver:
+class PhysxSolver(EngineSolver):
     """Runs a Model on PhysX; `step(state)` advances the engine's own state and returns a copy."""
 
     name = "physx"
-    has_residual = False
 
     def __init__(self, model: Model):
         sapien, physx = _import()
@@ -87,6 +87,9 @@ class PhysxSolver:
         self.scene.set_timestep(m.dt)
         self.nodes = [self._node(physx, i) for i in range(m.node_count)]
         self.bodies = [self._body(physx, i) for i in range(m.body_count)]
+        # component -> ("n" node | "b" body, index), to attribute contact impulses
+        self._owner = {id(b): ("n", i) for i, b in enumerate(self.nodes)}
+        self._owner.update({id(b): ("b", i) for i, b in enumerate(self.bodies)})
         for k in range(m.link_count):
             self._link(physx, k)
         self._time = 0.0
@@ -264,8 +267,7 @@ class PhysxSolver:
         node_f = np.zeros((m.node_count, 3))
         if not m.body_count:
             return body_f, node_f
-        index = {id(b): ("n", i) for i, b in enumerate(self.nodes)}
-        index.update({id(b): ("b", i) for i, b in enumerate(self.bodies)})
+        index = self._owner
         for c in self.scene.get_contacts():
             a, b = (index.get(id(x)) for x in c.bodies)
             if a is None or b is None:
@@ -275,17 +277,6 @@ class PhysxSolver:
             for (kind, i), sign in ((a, 1.0), (b, -1.0)):
                 (body_f if kind == "b" else node_f)[i] += sign * f
         return body_f, node_f
-
-    def static_residual(self, s: State):
-        return None
-
-    def max_speed(self, s: State) -> float:
-        m = self.model
-        free_nodes = ~m.node_lock[:, :3].all(axis=1)
-        v = np.linalg.norm(s.velocities, axis=1)[free_nodes]
-        dyn = m.body_motion == Motion.DYNAMIC
-        bv = np.linalg.norm(s.body_velocities, axis=1)[dyn]
-        return float(np.concatenate([v, bv]).max(initial=0.0))
 
 
 __all__ = ["PhysxSolver"]

@@ -81,7 +81,7 @@ def _material(E=E_REF, nu=1 / 3, t=THICKNESS, rho=LIGHT, zeta=1.0, freq=None, be
 def sheet_scene(*, name: str, topology: str = "grid", cells: tuple[int, int], spacing: float, material: dict,
                 law: str = "distance", freeze: list | None = None, forces: list | None = None,
                 gravity=(0.0, 0.0, 0.0), node_gravity: bool = False, dt: float = 0.05, duration: float = 20.0,
-                origin=(0.0, 0.0, 0.0), extra: dict | None = None, hold: float = 0.5) -> Scene:
+                origin=(0.0, 0.0, 0.0), hold: float = 0.5) -> Scene:
     """A flat sheet in the xz plane built from a material, for the validation cases."""
     data = {
         "name": name,
@@ -94,9 +94,6 @@ def sheet_scene(*, name: str, topology: str = "grid", cells: tuple[int, int], sp
         "freeze": freeze or [],
         "forces": forces or [],
     }
-    if extra:
-        for k, v in extra.items():
-            data.setdefault(k, {}).update(v) if isinstance(v, dict) else data.__setitem__(k, v)
     return scene_from_dict(data, source=name)
 
 

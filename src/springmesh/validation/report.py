@@ -68,6 +68,18 @@ def markdown(v: Validation, *, command: str, machine: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _save(fig, ax, out: Path, name: str, written: list[str], *, which: str = "major") -> None:
+    """The figures' common ending: grid, legend, layout, write, close."""
+    import matplotlib.pyplot as plt
+
+    ax.grid(True, which=which, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=120)
+    plt.close(fig)
+    written.append(name)
+
+
 def _plots(v: Validation, out: Path) -> list[str]:
     import matplotlib
 
@@ -84,12 +96,7 @@ def _plots(v: Validation, out: Path) -> list[str]:
         ax.set_xlabel("spacing / side")
         ax.set_ylabel("|relative error| against the closed form")
         ax.set_title("Mesh refinement")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "refinement.png", dpi=120)
-        plt.close(fig)
-        written.append("refinement.png")
+        _save(fig, ax, out, "refinement.png", written, which="both")
     if v.membrane_fit:
         f = v.membrane_fit
         E2 = cases.E_REF * cases.THICKNESS
@@ -104,12 +111,7 @@ def _plots(v: Validation, out: Path) -> list[str]:
         ax.set_xlabel("centre deflection d [m] (side 1 m)")
         ax.set_ylabel("point load F [N]")
         ax.set_title("Membrane without pre-tension: F = a E t d^3 / L^2")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "membrane.png", dpi=120)
-        plt.close(fig)
-        written.append("membrane.png")
+        _save(fig, ax, out, "membrane.png", written, which="both")
         pts = [c for c in v.checks if c.case == "paper-k-eq"]
         if pts:
             fig, ax = plt.subplots(figsize=(6, 4.2))
@@ -120,12 +122,7 @@ def _plots(v: Validation, out: Path) -> list[str]:
             ax.set_xlabel("cube mass [kg]")
             ax.set_ylabel("K_eq = m g / |D_mean| [N/m]")
             ax.set_title("The paper's sheet as a material (E t = 13.3 N/m, 20x20 cells)")
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=8)
-            fig.tight_layout()
-            fig.savefig(out / "k-eq-prediction.png", dpi=120)
-            plt.close(fig)
-            written.append("k-eq-prediction.png")
+            _save(fig, ax, out, "k-eq-prediction.png", written)
     return written
 
 
