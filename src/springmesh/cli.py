@@ -67,7 +67,8 @@ class _LazyProgress:
 @app.command()
 def run(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
-    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference), physx (PhysX via SAPIEN, the original's method) or mujoco."),
+    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference), fast (Warp kernels, float32, CPU or GPU), physx (PhysX via SAPIEN, the original's method) or mujoco."),
+    device: Optional[str] = typer.Option(None, help="fast solver only: cpu, cuda or auto (default: the scene's [fast] device, cpu)."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="Longest simulated time [s]; default: the scene's."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout, no progress bar."),
@@ -85,8 +86,12 @@ def run(
 
     if solver not in SOLVERS:
         _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
+    if device is not None and solver != "fast":
+        _fail(f"--device {device}: only the fast solver has a device; add --solver fast")
     try:
         sc = load_scene(scene)
+        if device is not None:
+            sc = sc.with_updates({"fast": {**(sc.fast.model_dump() if sc.fast else {}), "device": device}})
         model = build(sc)
     except SpringmeshError as err:
         _fail(str(err))
@@ -602,12 +607,15 @@ def replay(
 def bench(
     peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way) and MuJoCo (bodies + tendons), alternating case by case."),
     sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
-    device: str = typer.Option("cpu", help="cpu (the native solver has no GPU path yet)."),
+    device: str = typer.Option("cpu", help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a warning)."),
+    laws: str = typer.Option("SJ", help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ (configurable, Table 4)."),
+    solvers: str = typer.Option("native,fast", help="Solvers, comma-separated (--peers adds the installed engines)."),
+    batch: int = typer.Option(0, min=0, help="Also run this many copies of each scene in one fast-solver launch (--device)."),
     steps: int = typer.Option(50, min=1, help="Timed steps per run."),
     warmup: int = typer.Option(100, min=0, help="Steps before timing (the cube lands)."),
     out: Path = typer.Option(Path("results/bench"), help="Output folder: bench.csv, bench.png, bench.md."),
 ) -> None:
-    """Wall time per simulated second and node-steps per second of the paper's SJ sheet, solver beside solver."""
+    """Wall time per simulated second and node-steps per second of the paper's sheets: native, fast and (--peers) the engines."""
     from .experiments import bench as b
 
     try:
@@ -617,7 +625,19 @@ def bench(
     if any(v < 1 for v in n):
         _fail(f"--sizes {sizes!r}: every size must be at least 1")
     try:
-        rows = b.run(n, peers=peers, steps=steps, warmup=warmup, device=device, out=out,
+        law_list = [v.strip().upper() for v in laws.split(",") if v.strip()]
+        from .simulation import SOLVERS
+
+        chosen = [v.strip() for v in solvers.split(",") if v.strip()]
+        bad = [v for v in chosen if v not in SOLVERS]
+        if bad:
+            _fail(f"--solvers {solvers!r}: {', '.join(bad)} unknown; choose from {', '.join(SOLVERS)}")
+        if peers:
+            from .validation.agreement import installed_solvers
+
+            chosen += [v for v in b.PEERS if v in installed_solvers() and v not in chosen]
+        rows = b.run(n, peers=peers, steps=steps, warmup=warmup, device=device, out=out, laws=law_list, solvers=chosen,
+                     batch=batch,
                      progress=lambda label: typer.echo(f"  {label} ...", err=True))
     except SpringmeshError as err:
         _fail(str(err))

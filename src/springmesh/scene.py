@@ -344,6 +344,16 @@ class MujocoSpec(_Spec):
     """MuJoCo's integrator."""
 
 
+class FastSpec(_Spec):
+    """Settings of the fast solver (Warp kernels); ignored by the others."""
+
+    device: Literal["cpu", "cuda", "auto"] = "cpu"
+    """cpu, cuda (falls back to the CPU with a warning where there is no GPU) or auto (CUDA when present)."""
+    substeps: Annotated[int, Field(ge=1, le=10000)] | None = None
+    """Block-Jacobi substeps per simulation.dt; default: the fewest that keep every node inside the
+    scheme's stability bound (springmesh.solvers.fast.auto_substeps)."""
+
+
 class MaterialSpec(_Spec):
     """An isotropic elastic material; the links' k and c, the node masses and the area, volume and
     bending elements are computed from it (springmesh.materials; docs/materials.md)."""
@@ -393,6 +403,8 @@ class Scene(_Spec):
     """Optional: PhysX solver settings (defaults: PGS 6/1, as the original)."""
     mujoco: MujocoSpec | None = None
     """Optional: MuJoCo solver settings."""
+    fast: FastSpec | None = None
+    """Optional: fast solver settings (device, substeps)."""
 
     @model_validator(mode="after")
     def _cross(self):
@@ -435,7 +447,7 @@ class Scene(_Spec):
         leave no trace, so adding such a feature to the format keeps earlier scenes' hashes.
         """
         data = self.model_dump(mode="json")
-        for optional in ("material", "physx", "mujoco"):
+        for optional in ("material", "physx", "mujoco", "fast"):
             if data.get(optional) is None:
                 data.pop(optional, None)
         mesh = data.get("mesh", {})
@@ -533,7 +545,7 @@ def reference_markdown() -> str:
         ("[[freeze]]", FreezeSpec),
         ("[[bodies]]", BodySpec), ("[[bodies]].path (list of tables)", Waypoint), ("[[forces]]", ForceSpec),
         ("[contact]", ContactSpec), ("[metrics]", MetricsSpec), ("[solver]", SolverSpec), ("[physx]", PhysxSpec),
-        ("[mujoco]", MujocoSpec),
+        ("[mujoco]", MujocoSpec), ("[fast]", FastSpec),
     ]
     out = [
         "# Scene file reference",

@@ -12,8 +12,9 @@ from .errors import SimulationError
 from .model import Model
 from .state import State
 
-SOLVERS = ("native", "physx", "mujoco")
-"""native: the float64 implicit reference; physx: PhysX rigid bodies and joints through SAPIEN (extra);
+SOLVERS = ("native", "fast", "physx", "mujoco")
+"""native: the float64 implicit reference; fast: the same model on Warp kernels, float32, CPU or CUDA
+(extra); physx: PhysX rigid bodies and joints through SAPIEN (extra);
 mujoco: bodies and tendons in MuJoCo (extra)."""
 
 
@@ -22,6 +23,10 @@ def _make_solver(model: Model, name: str):
         from .solvers.native import NativeSolver
 
         return NativeSolver(model)
+    if name == "fast":
+        from .solvers.fast import FastSolver
+
+        return FastSolver(model)
     if name == "physx":
         from .solvers.physx import PhysxSolver
 
@@ -91,7 +96,8 @@ class Simulator:
         """
         m = self.model
         speed = self.solver.max_speed(self._state)
-        if speed > m.settle_speed:
+        # a float32 solver (fast) cannot hold a node stiller than its position round-off per step
+        if speed > max(m.settle_speed, getattr(self.solver, "speed_floor", 0.0)):
             return False, speed, float("nan")
         residual = self.solver.static_residual(self._state)
         if residual is None:

@@ -88,9 +88,10 @@ def test_bench_with_peers_writes_rows_side_by_side(tmp_path):
     assert p.returncode == 0, p.stderr
     rows = list(csv.DictReader(open(tmp_path / "bench.csv")))
     assert [(r["scene"], r["solver"]) for r in rows] == [
-        (f"paper-cube-sj-{n}x{n}", s) for n in (4, 6) for s in ("native", "physx", "mujoco")]
+        (f"paper-cube-sj-{n}x{n}", s) for n in (4, 6) for s in ("native", "fast", "physx", "mujoco")]
     assert all(float(r["wall_s_per_sim_s"]) > 0 and r["machine"] and r["device"] == "cpu" for r in rows)
-    assert rows[1]["sapien"] and rows[2]["mujoco"]
+    assert rows[1]["warp-lang"] and rows[2]["sapien"] and rows[3]["mujoco"]
+    assert int(rows[1]["substeps"]) >= 1
     assert (tmp_path / "bench.png").stat().st_size > 10_000
-    bad = run("bench", "--device", "cuda", "--out", str(tmp_path))
-    assert bad.returncode == 2 and "no GPU path" in bad.stderr
+    bad = run("bench", "--laws", "XJ", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "SJ or CJ" in bad.stderr

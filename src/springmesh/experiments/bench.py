@@ -21,6 +21,7 @@ from .report import write_csv
 from .runner import cpu_model, git_commit, versions
 
 PEERS = ("physx", "mujoco")
+LAWS = ("SJ", "CJ")
 
 
 def sj_sheet(cells: int, *, dt: float = 0.01) -> Scene:
@@ -32,51 +33,159 @@ def sj_sheet(cells: int, *, dt: float = 0.01) -> Scene:
     )
 
 
-def measure(scene: Scene, solver: str, *, steps: int, warmup: int) -> dict:
-    """(scene, solver) -> one benchmark row."""
+def cj_sheet(cells: int, *, dt: float = 0.01) -> Scene:
+    """The paper's CJ sheet (Table 4: perimeter frozen, interior free to turn, angular drives) at `cells` x `cells`."""
+    s = 20.0 / cells
+    return load_scene("paper-cube-cj").with_updates(
+        {"name": f"paper-cube-cj-{cells}x{cells}", "mesh.cells": [cells, cells], "mesh.spacing": s,
+         "mesh.nodes.radius": s, "links.limit": s, "bodies.0.position": [10.0, 0.0, 10.0], "simulation.dt": dt}
+    )
+
+
+def sheet(law: str, cells: int, *, dt: float = 0.01) -> Scene:
+    """law 'SJ' or 'CJ' -> the paper's sheet of that law at `cells` x `cells`."""
+    if law not in LAWS:
+        raise SpringmeshError(f"link law {law!r}: choose SJ or CJ")
+    return sj_sheet(cells, dt=dt) if law == "SJ" else cj_sheet(cells, dt=dt)
+
+
+CHUNKS = 10
+"""Timed steps are run in this many chunks: a row keeps the median chunk's cost per step and the best one's."""
+
+
+def _timed(advance, steps: int) -> tuple[float, float]:
+    """(advance(k) runs k steps, steps) -> (median, best) wall seconds per step over CHUNKS chunks.
+
+    The best chunk is the figure least disturbed by other work on the machine (as timeit advises); the
+    median says how typical it is.
+    """
+    chunk = max(1, steps // CHUNKS)
+    times = []
+    for _ in range(max(1, steps // chunk)):
+        t0 = time.perf_counter()
+        advance(chunk)
+        times.append((time.perf_counter() - t0) / chunk)
+    return float(np.median(times)), float(min(times))
+
+
+def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
+    """(scene, solver) -> one benchmark row.
+
+    The fast solver is timed with its state kept on the device (FastSolver.advance), as batches and
+    GPU runs use it; `springmesh run` copies the state back every step on top of that.
+    """
     t0 = time.perf_counter()
     model = build(scene)
-    sim = simulator(model, solver)
-    t_build = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    sim.step()
-    t_first = time.perf_counter() - t0
-    sim.step(warmup)
-    t0 = time.perf_counter()
-    sim.step(steps)
-    per_step = (time.perf_counter() - t0) / steps
+    if solver == "fast":
+        from ..solvers.fast import FastSolver
+
+        fs = FastSolver(model, device=device)
+        t_build = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fs.advance(1)
+        fs.metrics()
+        t_first = time.perf_counter() - t0
+        fs.advance(warmup)
+        fs.metrics()  # waits for the device
+        per_step, best = _timed(lambda k: (fs.advance(k), fs.metrics()), steps)
+        device_name, substeps = fs.device, fs.substeps
+    else:
+        sim = simulator(model, solver)
+        t_build = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sim.step()
+        t_first = time.perf_counter() - t0
+        sim.step(warmup)
+        per_step, best = _timed(sim.step, steps)
+        device_name, substeps = "cpu", ""
     return {
-        "scene": scene.name, "solver": solver, "device": "cpu", "nodes": model.node_count, "links": model.link_count,
-        "dt_s": model.dt, "build_s": t_build, "first_step_s": t_first, "step_s": per_step,
-        "wall_s_per_sim_s": per_step / model.dt, "node_steps_per_s": model.node_count / per_step,
+        "scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps,
+        "nodes": model.node_count, "links": model.link_count,
+        "dt_s": model.dt, "build_s": t_build, "first_step_s": t_first, "step_s": per_step, "step_best_s": best,
+        "wall_s_per_sim_s": per_step / model.dt, "best_wall_s_per_sim_s": best / model.dt,
+        "node_steps_per_s": model.node_count / per_step,
         "steps": steps, "warmup": warmup,
     }
 
 
+def measure_batch(scene: Scene, count: int, *, steps: int, warmup: int, device: str = "cpu") -> dict:
+    """`count` copies of a scene (each with its own load mass, so they differ) in one FastSolver launch -> one row.
+
+    scene_steps_per_s is the batch's throughput; compare it with one scene's 1 / step_s on the CPU.
+    """
+    from ..solvers.fast import FastSolver
+
+    t0 = time.perf_counter()
+    base = build(scene)
+    masses = np.linspace(1.0, 10.0, count)
+    models = [build(scene.with_updates({"bodies.0.mass": float(mk), "contact.stiffness": base.contact_stiffness}))
+              for mk in masses]
+    fs = FastSolver(models, device=device)
+    t_build = time.perf_counter() - t0
+    fs.advance(warmup + 1)
+    fs.metrics()
+    per_step, best = _timed(lambda k: (fs.advance(k), fs.metrics()), steps)
+    return {
+        "scene": f"{scene.name} x{count}", "solver": "fast-batch", "device": fs.device, "substeps": fs.substeps,
+        "nodes": base.node_count * count, "links": base.link_count * count, "batch": count,
+        "dt_s": base.dt, "build_s": t_build, "first_step_s": float("nan"), "step_s": per_step, "step_best_s": best,
+        "wall_s_per_sim_s": per_step / base.dt, "best_wall_s_per_sim_s": best / base.dt, "node_steps_per_s": base.node_count * count / per_step,
+        "scene_steps_per_s": count / per_step, "steps": steps, "warmup": warmup,
+    }
+
+
 def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int = 100, device: str = "cpu",
-        out: Path | None = None, progress=None) -> list[dict]:
-    """Every size on native (and, with peers, on each installed engine); rows written to out/bench.csv as they finish."""
-    if device != "cpu":
-        raise SpringmeshError(f"--device {device}: the native solver has no GPU path yet (issue: fast native solver); use cpu")
+        out: Path | None = None, progress=None, laws=("SJ",), solvers=None, batch: int = 0) -> list[dict]:
+    """Every law and size on native and fast (and, with peers, on each installed engine), alternating solver by
+    solver within a case; with batch > 0 also `batch` copies in one fast launch. Rows go to out/bench.csv as they finish."""
     from ..validation.agreement import installed_solvers
 
-    solvers = ["native"] + ([s for s in PEERS if s in installed_solvers()] if peers else [])
+    if solvers is None:
+        solvers = ["native", "fast"] + ([s for s in PEERS if s in installed_solvers()] if peers else [])
     info = {"machine": cpu_model(), "git_commit": git_commit()}
     rows: list[dict] = []
     path = None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         path = out / "bench.csv"
-    for n in sizes:
-        scene = sj_sheet(n)
-        for solver in solvers:
-            if progress is not None:
-                progress(f"{scene.name} on {solver}")
-            row = {**measure(scene, solver, steps=steps, warmup=warmup), **versions(solver), **info}
-            rows.append(row)
-            if path is not None:
-                write_csv(rows, path)
+    for law in laws:
+        for n in sizes:
+            scene = sheet(law, n)
+            for solver in solvers:
+                if progress is not None:
+                    progress(f"{scene.name} on {solver}")
+                try:
+                    row = {**measure(scene, solver, steps=steps, warmup=warmup, device=device), **versions(solver), **info}
+                except SpringmeshError as err:  # an engine that cannot express the scene (MuJoCo and CJ drives)
+                    if progress is not None:
+                        progress(f"  skipped: {err}")
+                    continue
+                rows.append(row)
+                if path is not None:
+                    write_csv(rows, path)
+            if batch:
+                if not any(r["solver"] == "fast" and r["device"] == "cpu" and r["scene"] == scene.name for r in rows):
+                    # the batch speed-up is against one scene after another on the CPU: measure that too
+                    if progress is not None:
+                        progress(f"{scene.name} on fast (cpu), the batch's reference")
+                    rows.append({**measure(scene, "fast", steps=steps, warmup=warmup, device="cpu"), **versions("fast"), **info})
+                if progress is not None:
+                    progress(f"{scene.name} x{batch} batched on fast ({device})")
+                rows.append({**measure_batch(scene, batch, steps=steps, warmup=warmup, device=device),
+                             **versions("fast"), **info})
+                if path is not None:
+                    write_csv(rows, path)
     return rows
+
+
+def scaling_slope(rows: list[dict], solver: str = "fast") -> float:
+    """Least-squares slope of log(step time) against log(nodes) for one solver (1 = linear in the node count)."""
+    rs = [r for r in rows if r["solver"] == solver]
+    if len(rs) < 2:
+        return float("nan")
+    n = np.log([r["nodes"] for r in rs])
+    t = np.log([r["step_s"] for r in rs])
+    return float(np.polyfit(n, t, 1)[0])
 
 
 def plot(rows: list[dict], path: Path) -> Path:
@@ -87,7 +196,7 @@ def plot(rows: list[dict], path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for i, solver in enumerate(dict.fromkeys(r["solver"] for r in rows)):
+    for i, solver in enumerate(dict.fromkeys(r["solver"] for r in rows if r["solver"] != "fast-batch")):
         rs = sorted((r for r in rows if r["solver"] == solver), key=lambda r: r["nodes"])
         n = np.array([r["nodes"] for r in rs])
         ax.loglog(n, [r["wall_s_per_sim_s"] for r in rs], "o-", color=f"C{i}", label=solver)
@@ -113,12 +222,37 @@ def plot(rows: list[dict], path: Path) -> Path:
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| scene | nodes | solver | build [s] | step [ms] | wall s per simulated s | node-steps/s |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| scene | nodes | solver | device | step [ms], median | wall s per simulated s, median | best | node-steps/s |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['nodes']} | {r['solver']} | {r['build_s']:.3f} | {1e3 * r['step_s']:.2f} | "
-                     f"{r['wall_s_per_sim_s']:.3g} | {r['node_steps_per_s']:.3g} |")
-    return "\n".join(lines) + "\n"
+        best = r.get("best_wall_s_per_sim_s", float("nan"))
+        lines.append(f"| {r['scene']} | {r['nodes']} | {r['solver']} | {r['device']} | {1e3 * r['step_s']:.2f} | "
+                     f"{r['wall_s_per_sim_s']:.3g} | {best:.3g} | {r['node_steps_per_s']:.3g} |")
+    out = "\n".join(lines) + "\n"
+    ratios = []
+    for r in rows:
+        if r["solver"] != "fast":
+            continue
+        for q in rows:
+            if q["scene"] == r["scene"] and q["solver"] not in ("fast", "fast-batch"):
+                ratios.append(f"{r['scene']}: fast {q['step_s'] / r['step_s']:.3g}x faster than {q['solver']} "
+                              f"(best chunks {q['step_best_s'] / r['step_best_s']:.3g}x)")
+    if ratios:
+        out += "\n" + "\n".join(f"- {x}" for x in ratios) + "\n"
+    solvers = dict.fromkeys(r["solver"] for r in rows)
+    slopes = [f"{s_} {scaling_slope(rows, s_):.2f}" for s_ in solvers if s_ != "fast-batch"
+              and len({r["nodes"] for r in rows if r["solver"] == s_}) > 2]
+    if slopes:
+        out += "\nLog-log slope of step time against node count (1 = linear): " + ", ".join(slopes) + "\n"
+    for r in rows:
+        if r["solver"] == "fast-batch":
+            one = [q for q in rows if q["solver"] == "fast" and q["device"] == "cpu" and q["scene"] == r["scene"].split(" x")[0]]
+            if one:
+                ratio = r["scene_steps_per_s"] * one[0]["step_s"]
+                out += (f"\n{r['scene']} on {r['device']}: {r['scene_steps_per_s']:.3g} scene-steps/s, "
+                        f"{ratio:.3g}x one scene after another on the CPU fast solver\n")
+    return out
 
 
-__all__ = ["PEERS", "markdown", "measure", "plot", "run", "sj_sheet"]
+__all__ = ["LAWS", "PEERS", "cj_sheet", "markdown", "measure", "measure_batch", "plot", "run", "scaling_slope", "sheet",
+           "sj_sheet"]

@@ -44,7 +44,7 @@ def versions(solver: str = "native") -> dict[str, str]:
         "springmesh": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
         "python": platform.python_version(),
     }
-    engine = {"physx": "sapien", "mujoco": "mujoco"}.get(solver)
+    engine = {"physx": "sapien", "mujoco": "mujoco", "fast": "warp-lang"}.get(solver)
     if engine:
         from importlib.metadata import PackageNotFoundError, version
 

@@ -1,0 +1,428 @@
+r"""Warp kernels of the fast solver: one source for the CPU and CUDA devices, float32.
+
+Bodies are indexed as in the native solver: the nodes first, then the rigid bodies (loads, jaws,
+planes). Each substep of length h is one block-Jacobi iteration of backward Euler started from the
+current velocities:
+
+    (m I + h C_ii + h^2 K_ii) dv_i = h f_i(x + h v, v)
+
+for every node or body i, with C_ii and K_ii the 3x3 blocks of the damping and stiffness that act
+on i alone (its diagonal blocks), for translations and rotations separately. Link damping, contact
+stiffness and friction springs are therefore implicit on each body; the coupling between bodies
+is explicit. At rest f(x) = 0 is solved exactly whatever h, so the static answer does not depend
+on the scheme; docs/fast-solver.md derives its stability bound.
+
+Kernels write forces with atomic adds: on the CPU device they run in order (deterministic); on
+CUDA the order of the float32 sums varies from run to run by a few ulp.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: halves the compile time
+
+DISTANCE = wp.constant(0)
+ANCHOR = wp.constant(1)
+CONFIGURABLE = wp.constant(2)
+
+BOX = wp.constant(0)
+SPHERE = wp.constant(1)
+PLANE = wp.constant(2)
+
+DYNAMIC = wp.constant(0)
+KINEMATIC = wp.constant(1)
+
+EPS_LENGTH = wp.constant(1.0e-9)
+
+
+@wp.func
+def turn(q: wp.quat, w: wp.vec3, h: float):
+    """q advanced by the rotation h * w (world frame), renormalised."""
+    angle = wp.length(w) * h
+    if angle < 1.0e-12:
+        return q
+    dq = wp.quat_from_axis_angle(w / wp.length(w), angle)
+    return wp.normalize(dq * q)
+
+
+@wp.func
+def log_map(q: wp.quat):
+    """Rotation vector [rad] of the shorter rotation q (components x, y, z, w)."""
+    s = wp.sign(q[3])
+    if q[3] == 0.0:
+        s = 1.0
+    v = wp.vec3(q[0], q[1], q[2]) * s
+    n = wp.length(v)
+    if n < 1.0e-12:
+        return v * 2.0
+    return v * (2.0 * wp.atan2(n, q[3] * s) / n)
+
+
+@wp.func
+def masked(A: wp.mat33, free: wp.vec3):
+    """A restricted to the free axes (locked rows and columns replaced by the identity)."""
+    return wp.cw_mul(A, wp.outer(free, free)) + wp.identity(n=3, dtype=float) - wp.diag(free)
+
+
+@wp.kernel
+def predict(x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
+            w: wp.array(dtype=wp.vec3), h: float,
+            xp: wp.array(dtype=wp.vec3), qp: wp.array(dtype=wp.quat)):
+    """Where each body would be after h at its current velocity: the point the forces are taken at."""
+    i = wp.tid()
+    xp[i] = x[i] + v[i] * h
+    qp[i] = turn(q[i], w[i], h)
+
+
+@wp.kernel
+def clear(F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
+          Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), contact: wp.array(dtype=wp.vec3),
+          friction: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    F[i] = wp.vec3(0.0)
+    T[i] = wp.vec3(0.0)
+    Dt[i] = wp.mat33(0.0)
+    Dr[i] = wp.mat33(0.0)
+    contact[i] = wp.vec3(0.0)
+    friction[i] = wp.vec3(0.0)
+
+
+@wp.kernel
+def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=int),
+          k: wp.array(dtype=float), c: wp.array(dtype=float), rest_length: wp.array(dtype=float),
+          rest_offset: wp.array(dtype=wp.vec3), base: wp.array(dtype=wp.vec3), lower: wp.array(dtype=float), upper: wp.array(dtype=float),
+          limit: wp.array(dtype=float), k_lim: wp.array(dtype=float), c_lim: wp.array(dtype=float),
+          k_ang: wp.array(dtype=float), c_ang: wp.array(dtype=float), spin: wp.array(dtype=int),
+          tfree: wp.array(dtype=int), x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat),
+          v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float, moving: float,
+          F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
+          Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33)):
+    """Every link law (springmesh.links), with Delta = x_a - x_b - R_b r0 (distance: x_a - x_b); x are displacements.
+
+    moving = 0 leaves out the velocity terms: the static residual.
+    """
+    e = wp.tid()
+    i = a[e]
+    j = b[e]
+    lw = law[e]
+    turning = lw != DISTANCE and spin[j] != 0
+    arm = wp.vec3(0.0)
+    if lw != DISTANCE:
+        arm = rest_offset[e]
+        if turning:
+            arm = wp.quat_rotate(q[j], rest_offset[e])
+    # positions are displacements from the initial ones; base = X0_a - X0_b is exact per link, so
+    # Delta carries the round-off of the displacements only (1e-7 m near 1 m, not of 10 m coordinates)
+    delta = base[e] - arm + (x[i] - x[j])
+    ddot = (v[i] - v[j] - wp.cross(w[j], arm)) * moving
+    length = wp.length(delta)
+    u = wp.vec3(0.0)
+    if length > EPS_LENGTH:
+        u = delta / length
+    # every law's stiffness and damping are of the form a u u^T + b I: keep the four scalars
+    # (H = kh_u u u^T + kh_i I, D = c_u u u^T + c_i I) rather than 3x3 matrices
+    g = wp.vec3(0.0)
+    kh_u = float(0.0)
+    kh_i = float(0.0)
+    c_u = c[e]
+    c_i = float(0.0)
+    ext = float(0.0)
+    kr = k[e]  # the radial spring's stiffness
+    if lw == DISTANCE:
+        if length > EPS_LENGTH:
+            ext = length - rest_length[e]
+    elif lw == ANCHOR:
+        if length > upper[e]:
+            ext = length - upper[e]
+        elif length < lower[e]:
+            ext = length - lower[e]
+    else:
+        g = k[e] * delta
+        kh_i = k[e]
+        c_u = float(0.0)
+        c_i = c[e]
+        kr = k_lim[e]
+        if length > limit[e]:
+            ext = length - limit[e]
+            c_u = c_lim[e]
+    if ext != 0.0 and length > EPS_LENGTH:
+        # the radial spring k e along u: k u u^T, plus the tension part k e / L across (dropped in compression)
+        trans = wp.max(kr * ext / length, 0.0)
+        g = g + kr * ext * u
+        kh_u = kh_u + kr - trans
+        kh_i = kh_i + trans
+    elif lw == DISTANCE and length > EPS_LENGTH:
+        kh_u = kr  # a rest-length spring exactly at rest keeps its stiffness
+    f = g + c_u * wp.dot(u, ddot) * u + c_i * ddot
+    wp.atomic_sub(F, i, f)
+    wp.atomic_add(F, j, f)
+    # the element's blocks count once per free group it couples (the majorant of kernels' docstring)
+    groups = tfree[i] + tfree[j]
+    if turning:
+        groups = groups + 1
+    gm = float(wp.max(groups, 1))
+    S = gm * (h * c_u + h * h * kh_u) * wp.outer(u, u) + gm * (h * c_i + h * h * kh_i) * wp.identity(n=3, dtype=float)
+    wp.atomic_add(Dt, i, S)
+    wp.atomic_add(Dt, j, S)
+    if turning:
+        wp.atomic_add(T, j, wp.cross(arm, f))
+        A = wp.skew(arm)
+        wp.atomic_add(Dr, j, wp.transpose(A) * S * A)
+    if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
+        phi = log_map(q[i] * wp.quat_inverse(q[j]))
+        tau = k_ang[e] * phi + c_ang[e] * (w[i] - w[j]) * moving
+        wp.atomic_sub(T, i, tau)
+        wp.atomic_add(T, j, tau)
+        S2 = float(wp.max(spin[i] + spin[j], 1)) * (h * c_ang[e] + h * h * k_ang[e]) * wp.identity(n=3, dtype=float)
+        wp.atomic_add(Dr, i, S2)
+        wp.atomic_add(Dr, j, S2)
+
+
+@wp.func
+def closest(shape: int, c: wp.vec3, qb: wp.quat, half: wp.vec3, normal: wp.vec3, p: wp.vec3, r: float):
+    """Sphere (p, r) against a body -> (depth, normal from body to node, contact point on the body)."""
+    depth = float(-1.0)
+    n = wp.vec3(0.0, 1.0, 0.0)
+    point = p
+    if shape == PLANE:
+        dist = wp.dot(p - c, normal)
+        depth = r - dist
+        n = normal
+        point = p - dist * normal
+    elif shape == SPHERE:
+        d = p - c
+        dist = wp.length(d)
+        depth = r + half[0] - dist
+        if dist > 1.0e-12:
+            n = d / dist
+        point = c + half[0] * n
+    else:
+        loc = wp.quat_rotate_inv(qb, p - c)
+        if wp.abs(loc[0]) < half[0] + r and wp.abs(loc[1]) < half[1] + r and wp.abs(loc[2]) < half[2] + r:
+            cl = wp.vec3(wp.clamp(loc[0], -half[0], half[0]), wp.clamp(loc[1], -half[1], half[1]),
+                         wp.clamp(loc[2], -half[2], half[2]))
+            d = loc - cl
+            dist = wp.length(d)
+            nl = wp.vec3(0.0)
+            pl = cl
+            if dist > 1.0e-12:
+                nl = d / dist
+                depth = r - dist
+            else:
+                # inside: out through the nearest face
+                gx = half[0] - wp.abs(loc[0])
+                gy = half[1] - wp.abs(loc[1])
+                gz = half[2] - wp.abs(loc[2])
+                if gx <= gy and gx <= gz:
+                    s = wp.sign(loc[0])
+                    nl = wp.vec3(s, 0.0, 0.0)
+                    pl = wp.vec3(s * half[0], loc[1], loc[2])
+                    depth = r + gx
+                elif gy <= gz:
+                    s = wp.sign(loc[1])
+                    nl = wp.vec3(0.0, s, 0.0)
+                    pl = wp.vec3(loc[0], s * half[1], loc[2])
+                    depth = r + gy
+                else:
+                    s = wp.sign(loc[2])
+                    nl = wp.vec3(0.0, 0.0, s)
+                    pl = wp.vec3(loc[0], loc[1], s * half[2])
+                    depth = r + gz
+            n = wp.quat_rotate(qb, nl)
+            point = c + wp.quat_rotate(qb, pl)
+    return depth, n, point
+
+
+@wp.kernel
+def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
+             node_mass: wp.array(dtype=float), spin: wp.array(dtype=int),
+             shape: wp.array(dtype=int), half: wp.array(dtype=wp.vec3),
+             plane_normal: wp.array(dtype=wp.vec3), mu_hold: wp.array2d(dtype=float),
+             mu_slide: wp.array2d(dtype=float), k_contact: float, damping_ratio: float, skin: float,
+             slip_speed: float, x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3), qn: wp.array(dtype=wp.quat),
+             xb: wp.array(dtype=wp.vec3), qb: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
+             w: wp.array(dtype=wp.vec3), h: float, moving: float, side: int, spring: wp.array2d(dtype=wp.vec3),
+             pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
+             pair_point: wp.array2d(dtype=wp.vec3),
+             F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
+             Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
+             contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3)):
+    """Node sphere i against body j of its own scene: the native solver's C1 penalty and a friction spring.
+
+    Normal: fn = k d^2 / (2 s) over the first skin s of depth, k (d - s/2) beyond; damping
+    2 zeta sqrt(k m) along the normal, faded in over the skin. Friction: a tangential spring
+    (Cundall & Strack 1979) of the contact stiffness, faded in the same way, holding up to
+    mu_hold fn and sliding at mu_slide fn beyond, with the sliding drag in the diagonal block.
+
+    side 0: the force on the node, with the contact's stiffness in the node's diagonal block
+    (the body counts as moving at its current velocity); side 1: the force on the body, taken
+    after the nodes have moved (a Gauss-Seidel sweep, nodes first: a light node pressed by a
+    heavy body follows it, and the body feels what the material transmits); side 2: both, for
+    the static residual.
+    """
+    i, jl = wp.tid()
+    r = radius[i]
+    if side != 1:
+        pair_force[i, jl] = 0.0
+    if r <= 0.0:
+        return
+    j = nodes + (i // nodes_per) * bodies_per + jl
+    # the node's centre relative to the body's: initial offset plus the displacements (see links)
+    d = (x0[i] - x0[j]) + (xn[i] - xb[j])
+    depth, n, arm_j = closest(shape[j], wp.vec3(0.0), qb[j], half[j], plane_normal[j], d, r)
+    if depth <= 0.0:
+        return
+    s = skin * r
+    fn = float(0.0)
+    kn = k_contact
+    fade = float(1.0)
+    if depth < s:
+        fn = 0.5 * k_contact * depth * depth / s
+        kn = k_contact * depth / s
+        fade = depth / s
+    else:
+        fn = k_contact * (depth - 0.5 * s)
+    cn = 2.0 * damping_ratio * wp.sqrt(k_contact * node_mass[i]) * fade
+    arm_i = -r * n
+    rel = (v[i] + wp.cross(w[i], arm_i) - v[j] - wp.cross(w[j], arm_j)) * moving
+    vn = wp.dot(rel, n)
+    vt = rel - vn * n
+    eye = wp.identity(n=3, dtype=float)
+    nn = wp.outer(n, n)
+    tang = eye - nn
+    # the friction spring, carried from the last substep onto the current tangent plane
+    st = tang * spring[i, jl] + vt * h
+    kt = k_contact * fade
+    ft = -kt * st
+    held = wp.length(ft)
+    limit = mu_hold[i, jl] * fn
+    S = (h * cn + h * h * kn) * nn
+    if held > limit:
+        if held > 0.0:
+            ft = ft * (mu_slide[i, jl] * fn / held)
+        # sliding friction is implicit too: its drag mu fn / |v_t| can stop the slip within the
+        # substep but never reverse it (explicit, it would flip a gram-scale node back and forth)
+        S = S + h * (mu_slide[i, jl] * fn / wp.max(wp.length(vt), slip_speed)) * tang
+    else:
+        S = S + h * h * kt * tang
+    f_node = (fn - cn * vn) * n + ft
+    if side != 1:
+        wp.atomic_add(F, i, f_node)
+        wp.atomic_add(T, i, wp.cross(arm_i, f_node))
+        groups = float(1 + spin[i])
+        wp.atomic_add(Dt, i, groups * S)
+        Ai = wp.skew(arm_i)
+        wp.atomic_add(Dr, i, groups * wp.transpose(Ai) * S * Ai)
+        wp.atomic_add(contact, i, f_node)
+        pair_normal[i, jl] = n
+        pair_force[i, jl] = fn
+        pair_point[i, jl] = arm_j
+    if side != 0:
+        wp.atomic_sub(F, j, f_node)
+        wp.atomic_sub(T, j, wp.cross(arm_j, f_node))
+        wp.atomic_sub(contact, j, f_node)
+        wp.atomic_sub(friction, j, ft)
+
+
+@wp.kernel
+def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
+                    mu_hold: wp.array2d(dtype=float), mu_slide: wp.array2d(dtype=float), k_contact: float,
+                    skin: float, v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float,
+                    pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
+                    pair_point: wp.array2d(dtype=wp.vec3), spring: wp.array2d(dtype=wp.vec3)):
+    """After the velocity update: stretch each friction spring by the substep's slip, capped at the cone."""
+    i, jl = wp.tid()
+    fn = pair_force[i, jl]
+    if fn <= 0.0:
+        spring[i, jl] = wp.vec3(0.0)
+        return
+    j = nodes + (i // nodes_per) * bodies_per + jl
+    n = pair_normal[i, jl]
+    r = radius[i]
+    rel = v[i] + wp.cross(w[i], -r * n) - v[j] - wp.cross(w[j], pair_point[i, jl])
+    tang = wp.identity(n=3, dtype=float) - wp.outer(n, n)
+    st = tang * spring[i, jl] + tang * rel * h
+    # the spring's stiffness at this depth: invert the C1 normal law for the fade
+    s = skin * r
+    depth = 0.5 * s + fn / k_contact
+    if fn < 0.5 * k_contact * s:
+        depth = wp.sqrt(2.0 * fn * s / k_contact)
+    kt = k_contact * wp.min(depth / s, 1.0)
+    held = kt * wp.length(st)
+    if held > mu_hold[i, jl] * fn and held > 0.0:
+        st = st * (mu_slide[i, jl] * fn / held)
+    spring[i, jl] = st
+
+
+@wp.kernel
+def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
+           free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
+           angular_drag: wp.array(dtype=float), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
+           F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
+           Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), h: float, offset: int,
+           x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
+           w: wp.array(dtype=wp.vec3)):
+    """The block-Jacobi velocity update and the position update of the nodes (offset 0) or the bodies."""
+    i = wp.tid() + offset
+    if motion[i] == KINEMATIC:
+        x[i] = x[i] + v[i] * h
+        q[i] = turn(q[i], w[i], h)
+        return
+    if motion[i] != DYNAMIC:
+        return
+    eye = wp.identity(n=3, dtype=float)
+    ft = free_t[i]
+    if ft[0] + ft[1] + ft[2] > 0.0:
+        m = mass[i]
+        force = F[i] + weight[i] - m * drag[i] * v[i]
+        A = masked(m * (1.0 + h * drag[i]) * eye + Dt[i], ft)
+        dv = wp.inverse(A) * wp.cw_mul(force * h, ft)
+        v[i] = v[i] + dv
+        x[i] = x[i] + v[i] * h
+    if spin[i] != 0:
+        fr = free_r[i]
+        R = wp.quat_to_matrix(q[i])
+        Iw = R * wp.diag(inertia[i]) * wp.transpose(R)
+        wi = w[i]
+        torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
+        B = masked(Iw * (1.0 + h * angular_drag[i]) + Dr[i], fr)
+        dw = wp.inverse(B) * wp.cw_mul(torque * h, fr)
+        w[i] = wi + dw
+        q[i] = turn(q[i], w[i], h)
+
+
+@wp.kernel
+def static_norms(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3),
+                 motion: wp.array(dtype=int), lever: wp.array(dtype=float), F: wp.array(dtype=wp.vec3),
+                 T: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
+    """Largest unbalanced force on a free translation [N] and torque / lever [N] (atomic max)."""
+    i = wp.tid()
+    if motion[i] != DYNAMIC:
+        return
+    f = wp.cw_mul(F[i] + weight[i], free_t[i])
+    t = wp.cw_mul(T[i], free_r[i])
+    wp.atomic_max(out, 0, wp.length(f))
+    wp.atomic_max(out, 1, wp.length(t) / lever[i])
+
+
+@wp.kernel
+def node_metrics(x: wp.array(dtype=wp.vec3), measured: wp.array(dtype=int),
+                 nodes_per: int, threshold: float, out: wp.array2d(dtype=float)):
+    """Per scene of a batch: sum and count of vertical displacements (D_mean) and the largest |dy| (D_max)."""
+    i = wp.tid()
+    if measured[i] == 0:
+        return
+    dy = x[i][1]  # displacements
+    s = i // nodes_per
+    if wp.abs(dy) >= threshold:
+        wp.atomic_add(out, s, 0, dy)
+        wp.atomic_add(out, s, 1, 1.0)
+    wp.atomic_max(out, s, 2, wp.abs(dy))
+
+
+@wp.kernel
+def speeds(v: wp.array(dtype=wp.vec3), moves: wp.array(dtype=int), out: wp.array(dtype=float)):
+    i = wp.tid()
+    if moves[i] != 0:
+        wp.atomic_max(out, 0, wp.length(v[i]))

@@ -1,0 +1,472 @@
+"""The fast solver: the native solver's model on Warp kernels (CPU or CUDA), float32, batched.
+
+    sim = springmesh.simulator(model, "fast")                     # CPU, or the scene's [fast] device
+    solver = FastSolver([model_a, model_b, ...], device="cuda")   # a batch: one launch for all scenes
+
+What it models, and how it differs from the float64 reference (springmesh.solvers.native):
+
+* every link law (distance, anchor with its dead zone, configurable with its soft limit and angular
+  drive), attachment points that turn with their node, node drag and angular drag, gravity and
+  constant node forces, dynamic bodies with axis locks, kinematic bodies on their paths, planes;
+* contacts: the same C1 penalty normal law, contact stiffness and damping as the reference;
+  friction is a tangential spring capped at the Coulomb cone (Cundall & Strack 1979) rather than
+  the reference's per-step stick/slip anchors: the same static law, a different path;
+* time stepping: `substeps` block-Jacobi iterations of backward Euler per dt (kernels.py), not a
+  converged Newton solve. The rest state is exact (F(x) = 0 does not depend on the scheme); the
+  path in between is more damped than the reference's;
+* not here (refused with an error): hinge, area and volume elements (materials), node-node
+  self-collision; restitution impulses are not applied (contacts are damped penalties).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from ...errors import SceneError, SimulationError
+from ...links import LinkLaw
+from ...model import Model, Motion, combine
+from ...state import State
+
+SAFETY = 0.5
+"""Substeps are chosen so that h^2 k_ii / m_i <= SAFETY for every node (docs/fast-solver.md: the
+scheme is stable below 2); 0.5 leaves room for the couplings the bound leaves out."""
+
+
+def _wp():
+    try:
+        import warp as wp
+    except ImportError as err:  # pragma: no cover - the extra is part of the test install
+        raise SceneError("the fast solver needs NVIDIA Warp: pip install 'springmesh[fast]'") from err
+    wp.config.quiet = True
+    wp.init()
+    return wp
+
+
+def pick_device(device: str | None) -> str:
+    """'cpu' | 'cuda' | 'cuda:N' | None (auto: CUDA when present) -> the Warp device that will run.
+
+    Asking for CUDA where there is none falls back to the CPU with a warning (the kernels are the same).
+    """
+    wp = _wp()
+    cuda = wp.get_cuda_device_count() > 0
+    if device in (None, "auto"):
+        return "cuda:0" if cuda else "cpu"
+    if device == "cpu":
+        return "cpu"
+    if device.startswith("cuda"):
+        if not cuda:
+            warnings.warn(f"device '{device}' asked for, but this machine has no CUDA GPU: running on the CPU",
+                          RuntimeWarning, stacklevel=3)
+            return "cpu"
+        return device if ":" in device else "cuda:0"
+    raise SceneError(f"fast.device = '{device}': use cpu, cuda or cuda:N")
+
+
+def _check_supported(m: Model) -> None:
+    for kind in ("hinge", "area", "volume"):
+        if getattr(m, f"{kind}_nodes").shape[0]:
+            raise SceneError(
+                f"the fast solver has no {kind} elements yet; this scene's [material] makes {kind} elements: "
+                "run it on the native solver (--solver native), or set material.bending = false and a "
+                "poisson ratio the links give alone (grid 1/3) to drop them"
+            )
+    if m.scene.contact.self_collision:
+        raise SceneError("contact.self_collision: the fast solver has no node-node contact yet; use --solver native")
+
+
+def auto_substeps(m: Model) -> int:
+    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block."""
+    n = m.node_count
+    k = m.link_stiffness.copy()
+    cj = m.link_law == LinkLaw.CONFIGURABLE
+    a, b = m.link_ends.T
+    kt = np.bincount(a, k, n) + np.bincount(b, k, n)
+    arm2 = np.sum(m.link_rest_offset**2, axis=1) * (m.link_law != LinkLaw.DISTANCE)
+    kr = np.bincount(b, k * arm2, n) + np.bincount(a, np.where(cj, m.link_angular_stiffness, 0.0), n) \
+        + np.bincount(b, np.where(cj, m.link_angular_stiffness, 0.0), n)
+    free_t = ~m.node_lock[:, :3].all(axis=1)
+    free_r = ~m.node_lock[:, 3:].all(axis=1) & (m.node_inertia > 0)
+    ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r]])
+    worst = float(ratio.max()) if ratio.size else 0.0
+    if worst <= 0:
+        return 1
+    return max(1, math.ceil(m.dt / math.sqrt(SAFETY / worst)))
+
+
+class FastSolver:
+    """Warp solver for one model or a batch of models of the same shape; see the module docstring."""
+
+    name = "fast"
+    has_residual = True
+
+    def __init__(self, models: Model | list[Model], *, device: str | None = None, substeps: int | None = None):
+        models = [models] if isinstance(models, Model) else list(models)
+        if not models:
+            raise ValueError("FastSolver needs at least one model")
+        m = self.model = models[0]
+        for other in models[1:]:
+            if (other.node_count, other.link_count, other.body_count) != (m.node_count, m.link_count, m.body_count) \
+                    or not np.array_equal(other.body_shape, m.body_shape) or other.dt != m.dt:
+                raise SceneError("a batch needs scenes of one shape: the same node, link and body counts, body shapes and dt")
+        for mm in models:
+            _check_supported(mm)
+        spec = getattr(m.scene, "fast", None)
+        self.wp = wp = _wp()
+        self.device = pick_device(device if device is not None else (spec.device if spec is not None else "cpu"))
+        if substeps is None and spec is not None:
+            substeps = spec.substeps
+        self.substeps = int(substeps) if substeps else max(auto_substeps(mm) for mm in models)
+        self.models = models
+        self.batch = len(models)
+        self.n = n = m.node_count
+        self.nb = nb = m.body_count
+        B = self.batch
+        self.N = B * n
+        self.total = B * (n + nb)
+        self.h = m.dt / self.substeps
+        self.speed_floor = self._floor(1.0)
+        """[m/s] a node moving one float32 step of its displacement per substep: the settle test's speed
+        threshold is never below this (5e-5 m/s for displacements under 1 m at h = 5 ms); updated every step."""
+        self._build_arrays(models)
+        self._graph = None
+        self._host_state: State | None = None
+        self.time = 0.0
+        self.steps = 0
+
+    # ------------------------------------------------------------------ set-up
+    def _build_arrays(self, models):
+        wp = self.wp
+        B, n, nb = self.batch, self.n, self.nb
+        dev = self.device
+
+        def cat(get):
+            return np.concatenate([get(mm) for mm in models])
+
+        def arr(values, dtype):
+            scalar = np.int32 if dtype is wp.int32 else np.float32
+            return wp.array(np.ascontiguousarray(values, dtype=scalar), dtype=dtype, device=dev)
+
+        f32 = wp.float32
+        dyn = [mm.body_motion == Motion.DYNAMIC for mm in models]
+        # per body, nodes of every scene first and then the bodies of every scene
+        node_part = lambda get: cat(get)  # noqa: E731
+        mass = np.concatenate([node_part(lambda mm: mm.node_mass), cat(lambda mm: np.where(mm.body_motion == Motion.DYNAMIC, mm.body_mass, 1.0))])
+        inertia = np.concatenate([np.repeat(cat(lambda mm: mm.node_inertia)[:, None], 3, 1),
+                                  cat(lambda mm: np.where((mm.body_motion == Motion.DYNAMIC)[:, None], mm.body_inertia, 1.0))])
+        lock = np.concatenate([cat(lambda mm: mm.node_lock), cat(lambda mm: mm.body_lock | (mm.body_motion != Motion.DYNAMIC)[:, None])])
+        free_t = (~lock[:, :3]).astype(f32)
+        free_r = (~lock[:, 3:]).astype(f32)
+        spin = (free_r.sum(axis=1) > 0).astype(np.int32)
+        motion = np.concatenate([np.full(B * n, int(Motion.DYNAMIC)), cat(lambda mm: mm.body_motion)]).astype(np.int32)
+        grav = []
+        for mm, d in zip(models, dyn):
+            w = np.where(mm.node_gravity[:, None], mm.node_mass[:, None] * mm.gravity, 0.0) + mm.node_force
+            grav.append(w)
+        for mm, d in zip(models, dyn):
+            grav.append(np.where((mm.body_gravity & d)[:, None], np.where(d, mm.body_mass, 0.0)[:, None] * mm.gravity, 0.0))
+        weight = np.concatenate(grav)
+        drag = np.concatenate([cat(lambda mm: mm.node_drag), cat(lambda mm: mm.body_drag)])
+        ang_drag = np.concatenate([cat(lambda mm: mm.node_angular_drag), cat(lambda mm: mm.body_angular_drag)])
+        lever = np.concatenate([cat(lambda mm: np.where(mm.node_radius > 0, mm.node_radius, mm.topology.spacing)),
+                                cat(lambda mm: np.maximum(np.max(mm.body_half_extents, axis=1), 1e-12))])
+        self._spin = spin
+        self._free_t = free_t
+        self._motion = motion
+        self.a_mass, self.a_inertia = arr(mass, f32), arr(inertia, wp.vec3)
+        self.a_free_t, self.a_free_r = arr(free_t, wp.vec3), arr(free_r, wp.vec3)
+        self.a_spin, self.a_motion = arr(spin, wp.int32), arr(motion, wp.int32)
+        tfree = ((free_t.sum(axis=1) > 0) & (motion == int(Motion.DYNAMIC))).astype(np.int32)
+        self.a_tfree = arr(tfree, wp.int32)
+        self.a_weight = arr(weight, wp.vec3)
+        self.a_drag, self.a_ang_drag = arr(drag, f32), arr(ang_drag, f32)
+        self.a_lever = arr(lever, f32)
+
+        # links, node indices offset scene by scene
+        ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int32)
+        upper = cat(lambda mm: mm.link_max_distance + mm.link_tolerance)
+        lower = cat(lambda mm: mm.link_min_distance - mm.link_tolerance)
+        self.L = ends.shape[0]
+        self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
+        self.l_law = arr(cat(lambda mm: mm.link_law).astype(np.int32), wp.int32)
+        self.l_k, self.l_c = arr(cat(lambda mm: mm.link_stiffness), f32), arr(cat(lambda mm: mm.link_damping), f32)
+        self.l_rest = arr(cat(lambda mm: mm.link_rest_length), f32)
+        self.l_off = arr(cat(lambda mm: mm.link_rest_offset), wp.vec3)
+        self.l_base = arr(cat(lambda mm: mm.node_position[mm.link_ends[:, 0]] - mm.node_position[mm.link_ends[:, 1]]), wp.vec3)
+        self.l_lower, self.l_upper = arr(lower, f32), arr(upper, f32)
+        self.l_limit = arr(cat(lambda mm: mm.link_limit), f32)
+        self.l_klim, self.l_clim = arr(cat(lambda mm: mm.link_limit_stiffness), f32), arr(cat(lambda mm: mm.link_limit_damping), f32)
+        self.l_kang, self.l_cang = arr(cat(lambda mm: mm.link_angular_stiffness), f32), arr(cat(lambda mm: mm.link_angular_damping), f32)
+
+        # contacts: every node against every body of its own scene
+        m0 = models[0]
+        self.collide = nb > 0 and any(np.any(mm.node_radius > 0) for mm in models)
+        fc = m0.scene.contact.friction_combine
+        mu_s = np.concatenate([combine(mm.node_friction_static[:, None], mm.body_friction_static[None, :], fc) for mm in models]) if nb else np.zeros((B * n, 0))
+        mu_d = np.concatenate([combine(mm.node_friction_dynamic[:, None], mm.body_friction_dynamic[None, :], fc) for mm in models]) if nb else np.zeros((B * n, 0))
+        nbw = max(nb, 1)
+        pad = lambda a_: a_ if nb else np.zeros((B * n, 1))  # noqa: E731
+        self.c_radius = arr(cat(lambda mm: mm.node_radius), f32)
+        self.c_node_mass = arr(cat(lambda mm: mm.node_mass), f32)
+        self.c_mu_hold = arr(pad(np.maximum(mu_s, mu_d)), f32)
+        self.c_mu_slide = arr(pad(mu_d), f32)
+        shape = np.concatenate([np.zeros(B * n, np.int32), cat(lambda mm: mm.body_shape).astype(np.int32)])
+        half = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_half_extents)])
+        normal = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_normal)])
+        self.c_shape, self.c_half, self.c_normal = arr(shape, wp.int32), arr(half, wp.vec3), arr(normal, wp.vec3)
+        self.k_contact = float(m0.contact_stiffness)
+        if any(mm.contact_stiffness != m0.contact_stiffness for mm in models):
+            raise SceneError("a batch needs one contact stiffness: set contact.stiffness in the scenes (the default depends on the load)")
+        self.damping_ratio = float(m0.scene.contact.damping_ratio)
+        self.slip_speed = float(m0.scene.contact.slip_speed)
+        self.skin = 1e-3  # the native solver's contact onset, a fraction of the node radius
+        zeros2 = lambda dtype: wp.zeros((B * n, nbw), dtype=dtype, device=dev)  # noqa: E731
+        self.p_spring, self.p_normal, self.p_point = zeros2(wp.vec3), zeros2(wp.vec3), zeros2(wp.vec3)
+        self.p_force = zeros2(float)
+
+        # state and scratch
+        tot = self.total
+        self.x = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.q = wp.zeros(tot, dtype=wp.quat, device=dev)
+        self.v = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.w = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.xp = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.qp = wp.zeros(tot, dtype=wp.quat, device=dev)
+        self.F = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.T = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.Dt = wp.zeros(tot, dtype=wp.mat33, device=dev)
+        self.Dr = wp.zeros(tot, dtype=wp.mat33, device=dev)
+        self.contact = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.friction = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        self.norms = wp.zeros(2, dtype=float, device=dev)
+        self.speed = wp.zeros(1, dtype=float, device=dev)
+        measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
+        self.a_measured = arr(measured, wp.int32)
+        self._X0 = np.concatenate([cat(lambda mm: mm.node_position), cat(lambda mm: mm.body_position)])
+        self.x0 = arr(self._X0, wp.vec3)  # the state's x are displacements from these (float32 round-off)
+        self.metric_out = wp.zeros((B, 3), dtype=float, device=dev)
+        moves = np.concatenate([(free_t[: B * n].sum(axis=1) > 0), motion[B * n:] == int(Motion.DYNAMIC)]).astype(np.int32)
+        moves[B * n:] &= (free_t[B * n:].sum(axis=1) > 0)
+        self.a_moves = arr(moves, wp.int32)
+        self._kinematic = [(r, j) for r, mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
+        self.load(State.initial(models[0]) if B == 1 else None)
+
+    # ------------------------------------------------------------------ state in and out
+    def load(self, s: State | list[State] | None) -> None:
+        """Put a state (or one per scene of a batch; None: the initial states) on the device."""
+        states = [State.initial(mm) for mm in self.models] if s is None else ([s] if isinstance(s, State) else list(s))
+        X = np.concatenate([st.positions for st in states] + [st.body_positions for st in states])
+        Q = np.concatenate([st.rotations for st in states] + [st.body_rotations for st in states])
+        V = np.concatenate([st.velocities for st in states] + [st.body_velocities for st in states])
+        W = np.concatenate([st.angular_velocities for st in states] + [st.body_angular_velocities for st in states])
+        self.x.assign((X - self._X0).astype(np.float32))
+        self.q.assign(Q[:, [1, 2, 3, 0]].astype(np.float32))  # Warp quaternions are (x, y, z, w)
+        self.v.assign(V.astype(np.float32))
+        self.w.assign(W.astype(np.float32))
+        self.time = states[0].time
+        self.steps = states[0].step
+        self._host_state = None
+
+    def states(self) -> list[State]:
+        """One State per scene of the batch, copied to the host (float64 arrays)."""
+        n, nb, B = self.n, self.nb, self.batch
+        X, Q = self._X0 + self.x.numpy().astype(float), self.q.numpy().astype(float)[:, [3, 0, 1, 2]]
+        V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
+        C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
+        out = []
+        for r in range(B):
+            ns, bs = slice(r * n, (r + 1) * n), slice(B * n + r * nb, B * n + (r + 1) * nb)
+            out.append(State(time=self.time, step=self.steps, positions=X[ns], velocities=V[ns], rotations=Q[ns],
+                             angular_velocities=W[ns], body_positions=X[bs], body_rotations=Q[bs],
+                             body_velocities=V[bs], body_angular_velocities=W[bs], body_contact_force=C[bs],
+                             node_contact_force=C[ns], body_friction_force=Fr[bs]))
+        return out
+
+    # ------------------------------------------------------------------ kernels
+    def _links(self, x, q, moving: float):
+        wp = self.wp
+        from . import kernels as K
+
+        wp.launch(K.clear, self.total, [self.F, self.T, self.Dt, self.Dr, self.contact, self.friction], device=self.device)
+        if self.L:
+            wp.launch(K.links, self.L, [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
+                                        self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
+                                        self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
+                                        self.h, moving, self.F, self.T, self.Dt, self.Dr], device=self.device)
+
+    def _contacts(self, xn, qn, xb, qb, moving: float, side: int):
+        from . import kernels as K
+
+        if not self.collide:
+            return
+        self.wp.launch(K.contacts, (self.N, self.nb),
+                       [self.N, self.nb, self.n, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
+                        self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
+                        self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side, self.p_spring,
+                        self.p_normal, self.p_force, self.p_point, self.F, self.T, self.Dt, self.Dr, self.contact,
+                        self.friction], device=self.device)
+
+    def _update(self, start: int, count: int):
+        from . import kernels as K
+
+        if count:
+            self.wp.launch(K.update, count, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
+                                             self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
+                                             self.Dt, self.Dr, self.h, start, self.x, self.q, self.v, self.w],
+                           device=self.device)
+
+    def _substep(self):
+        """Nodes, then bodies (kernels.contacts explains the order), then the friction springs."""
+        wp = self.wp
+        from . import kernels as K
+
+        dev = self.device
+        wp.launch(K.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp], device=dev)
+        self._links(self.xp, self.qp, 1.0)
+        self._contacts(self.xp, self.qp, self.xp, self.qp, 1.0, 0)
+        self._update(0, self.N)
+        self._contacts(self.x, self.q, self.xp, self.qp, 1.0, 1)
+        self._update(self.N, self.total - self.N)
+        if self.collide:
+            wp.launch(K.friction_update, (self.N, self.nb),
+                      [self.N, self.nb, self.n, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
+                       self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point, self.p_spring],
+                      device=dev)
+
+    def _one_step(self):
+        for _ in range(self.substeps):
+            self._substep()
+
+    def _set_kinematic(self):
+        """Kinematic bodies: pose at the step's start and the velocities that reach the next pose."""
+        if not self._kinematic:
+            return
+        from ... import rotations as rot
+
+        t0, dt = self.time, self.model.dt
+        idx, X, Q, V, W = [], [], [], [], []
+        for r, j in self._kinematic:
+            mm = self.models[r]
+            path = mm.body_path[j]
+            if path is not None:
+                x0, q0 = path.pose(t0)
+                x1, q1 = path.pose(t0 + dt)
+            else:
+                x0 = mm.body_position[j] + t0 * mm.body_velocity[j]
+                x1 = x0 + dt * mm.body_velocity[j]
+                q0 = q1 = mm.body_rotation[j]
+            idx.append(self.N + r * self.nb + j)
+            X.append(x0)
+            Q.append(q0)
+            V.append((x1 - x0) / dt)
+            W.append(rot.to_rotation_vector(rot.multiply(q1[None], rot.conjugate(q0[None])))[0] / dt)
+        X = np.asarray(X) - self._X0[idx]
+        for arr_, vals in ((self.x, X), (self.v, V), (self.w, W), (self.q, [q[[1, 2, 3, 0]] for q in Q])):
+            host = arr_.numpy()
+            host[idx] = np.asarray(vals, dtype=np.float32)
+            arr_.assign(host)
+
+    def advance(self, steps: int = 1) -> None:
+        """Run `steps` steps of dt on the device without copying the state back (benchmarks, batches)."""
+        wp = self.wp
+        for _ in range(steps):
+            self._set_kinematic()
+            if self._graph is None and self._can_capture():
+                self._capture()
+            if self._graph is not None:
+                wp.capture_launch(self._graph)
+            else:
+                self._one_step()
+            self._finish_step()
+        self._host_state = None
+
+    def _capture(self):
+        """Record one step's launches as a graph; the state is restored afterwards (CPU capture runs them)."""
+        from . import kernels as K
+
+        wp = self.wp
+        wp.load_module(K, device=self.device)  # compile before capture
+        keep = [(a, wp.clone(a)) for a in (self.x, self.q, self.v, self.w, self.p_spring, self.p_force)]
+        with wp.ScopedCapture(device=self.device) as cap:
+            self._one_step()
+        self._graph = cap.graph
+        for a, saved in keep:
+            wp.copy(a, saved)
+
+    def _can_capture(self) -> bool:
+        """CUDA graphs, and CPU capture where this Warp version has it; kinematic bodies re-upload each step."""
+        return hasattr(self.wp, "ScopedCapture") and (self.device != "cpu" or hasattr(self.wp, "capture_launch"))
+
+    def _finish_step(self):
+        self.time += self.model.dt
+        self.steps += 1
+
+    # ------------------------------------------------------------------ the Solver interface
+    def step(self, s: State) -> State:
+        """(state at t) -> state at t + dt (single scene); raises SimulationError when the state turns non-finite."""
+        if self.batch != 1:
+            raise ValueError("step(State) is for a single scene; a batch uses advance() and states()")
+        if s is not self._host_state:
+            self.load(s)
+        self.advance(1)
+        ns = self.states()[0]
+        if not ns.is_finite():
+            raise SimulationError(
+                f"the fast solver's state became non-finite at step {self.steps} (t = {self.time:.4g} s) with "
+                f"{self.substeps} substeps of {self.h:.3g} s; set fast.substeps higher (try {2 * self.substeps}) "
+                "or reduce simulation.dt", step=self.steps, time=self.time)
+        self._host_state = ns
+        self.speed_floor = self._floor(float(np.abs(self.x.numpy()).max(initial=0.0)))
+        return ns
+
+    def _floor(self, reach: float) -> float:
+        return 2.0 * float(np.spacing(np.float32(max(reach, 1.0)))) / self.h
+
+    def static_residual(self, s: State) -> tuple[float, float]:
+        """(state) -> (largest unbalanced force on a free translation [N], largest torque / lever [N])."""
+        from . import kernels as K
+
+        if s is not self._host_state:
+            self.load(s)
+        keep = [a.numpy().copy() for a in (self.contact, self.friction)]
+        self._links(self.x, self.q, 0.0)
+        self._contacts(self.x, self.q, self.x, self.q, 0.0, 2)
+        self.norms.zero_()
+        self.wp.launch(K.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
+                                                    self.a_lever, self.F, self.T, self.norms], device=self.device)
+        out = self.norms.numpy()
+        self.contact.assign(keep[0])
+        self.friction.assign(keep[1])
+        return float(out[0]), float(out[1])
+
+    def max_speed(self, s: State) -> float:
+        """Largest speed of a free node or dynamic body [m/s] (translations, as the native solver)."""
+        free_t = np.concatenate([~self.model.node_lock[:, :3].all(axis=1),
+                                 (self.model.body_motion == Motion.DYNAMIC) & ~self.model.body_lock[:, :3].all(axis=1)])
+        v = np.concatenate([s.velocities, s.body_velocities])
+        return float(np.where(free_t, np.linalg.norm(v, axis=1), 0.0).max(initial=0.0))
+
+    def metrics(self, threshold: float | None = None) -> np.ndarray:
+        """On the device, per scene of the batch: (D_mean [m], D_max |dy| [m]) as an array (batch, 2)."""
+        from . import kernels as K
+
+        thr = self.model.scene.metrics.d_mean_threshold if threshold is None else threshold
+        self.metric_out.zero_()
+        self.wp.launch(K.node_metrics, self.N, [self.x, self.a_measured, self.n, float(thr), self.metric_out],
+                       device=self.device)
+        o = self.metric_out.numpy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.stack([o[:, 0] / o[:, 1], o[:, 2]], axis=1)
+
+    def device_max_speed(self) -> float:
+        """Largest speed of anything that moves, reduced on the device [m/s]."""
+        from . import kernels as K
+
+        self.speed.zero_()
+        self.wp.launch(K.speeds, self.total, [self.v, self.a_moves, self.speed], device=self.device)
+        return float(self.speed.numpy()[0])
+
+
+__all__ = ["FastSolver", "auto_substeps", "pick_device"]

@@ -1,0 +1,250 @@
+"""The fast solver (Warp kernels, float32) against the float64 native solver and closed forms.
+
+Tolerances: float32 carries 24 bits (relative 6e-8 per operation); forces summed over a node's links
+and contacts keep about 1e-6 of the largest term, so stage-by-stage comparisons use 1e-5 of the
+largest force. Rest states are compared with the native solver's converged ones at 0.5%: both
+solve F(x) = 0 for the same laws, and what is left is friction's path dependence (the fast solver's
+friction spring and the native stick/slip anchors hold the same cone but take different paths) and
+the settle tolerance (a residual of 1e-3 of the load, about 0.1% of D_mean).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import springmesh as sm
+from springmesh import metrics
+from springmesh.errors import SceneError, SimulationError
+from springmesh.experiments.bench import cj_sheet, sj_sheet
+
+from ..conftest import build, sheet
+
+pytest.importorskip("warp")
+
+from springmesh.solvers.fast import FastSolver, auto_substeps, pick_device  # noqa: E402
+from springmesh.solvers.native import NativeSolver  # noqa: E402
+
+
+def _random_state(model, rng, spin=True):
+    s = sm.State.initial(model)
+    free = ~model.node_lock[:, :3]
+    s.positions = s.positions + 0.2 * rng.standard_normal(s.positions.shape) * free
+    s.velocities = rng.standard_normal(s.velocities.shape) * free
+    if spin:
+        turn = ~model.node_lock[:, 3:]
+        rv = 0.3 * rng.standard_normal((model.node_count, 3)) * turn
+        from springmesh import rotations as rot
+
+        s.rotations = rot.from_rotation_vector(rv)
+        s.angular_velocities = rng.standard_normal((model.node_count, 3)) * turn
+    return s
+
+
+def _native_forces(model, s, static):
+    ns = NativeSolver(model)
+    X, Q, V, W = ns._unpack(s)
+    asm, body_f, node_f = ns.forces(X, Q, V, W, matrix=False, static=static)
+    return np.where(ns.free, asm.force, 0.0)
+
+
+def _fast_forces(model, s, moving):
+    fs = FastSolver(model)
+    fs.load(s)
+    fs._links(fs.x, fs.q, moving)
+    fs._contacts(fs.x, fs.q, fs.x, fs.q, moving, 2)
+    F = fs.F.numpy().astype(float) + fs.a_weight.numpy()
+    T = fs.T.numpy().astype(float)
+    out = np.concatenate([F, T], axis=1)
+    return np.where(~np.concatenate([model.node_lock, model.body_lock]), out, 0.0)
+
+
+@pytest.mark.parametrize("law,kind", [("anchor", "rigid"), ("configurable", "rigid"), ("distance", "point"), ("anchor", "point")])
+@pytest.mark.parametrize("moving", [False, True])
+def test_link_forces_match_native(law, kind, moving):
+    """Every link law's generalized forces and torques, with turning attachment points and CJ drives."""
+    data = sheet(mesh__nodes__kind=kind, links__law=law, links__tolerance=0.05 if law == "anchor" else 0.0,
+                 mesh__nodes__radius=0.0, mesh__nodes__angular_drag=0.0)
+    if kind == "rigid":  # perimeter turns (SpringJoint semantics), interior free
+        data["freeze"] = [{"select": "perimeter", "lock": "position"}]
+    if law == "configurable":
+        data["links"].update({"limit": 1.05, "limit_stiffness_factor": 10.0, "limit_damping_factor": 10.0})
+    model = build(data)
+    s = _random_state(model, np.random.default_rng(3), spin=kind == "rigid")
+    ref = _native_forces(model, s, static=not moving)
+    got = _fast_forces(model, s, 1.0 if moving else 0.0)
+    scale = np.abs(ref).max()
+    assert scale > 1.0  # the perturbation loads the links
+    np.testing.assert_allclose(got, ref, atol=1e-5 * scale)
+
+
+def test_contact_forces_match_native():
+    """Nodes pressed into a box, a sphere and a plane: the same C1 penalty normal forces on nodes and bodies."""
+    data = sheet(mesh__nodes__radius=0.5, contact={"stiffness": 1e4})
+    data["bodies"] = [
+        {"name": "box", "shape": "box", "size": [2.0, 1.0, 2.0], "mass": 5.0, "position": [2.5, 0.45, 2.5]},
+        {"name": "ball", "shape": "sphere", "radius": 1.0, "mass": 5.0, "position": [4.0, -0.9, 4.0]},
+        {"name": "floor", "shape": "plane", "motion": "static", "position": [0.0, -0.45, 0.0]},
+    ]
+    model = build(data)
+    s = sm.State.initial(model)
+    rng = np.random.default_rng(5)
+    s.positions = s.positions + 0.03 * rng.standard_normal(s.positions.shape) * ~model.node_lock[:, :3]
+    ns = NativeSolver(model)
+    X, Q, V, W = ns._unpack(s)
+    ns._start = (X, Q, np.zeros((X.shape[0], 6)))
+    asm, body_f, node_f = ns.forces(X, Q, V, W, matrix=False, static=True)
+    ref = np.where(ns.free, asm.force, 0.0)
+    got = _fast_forces(model, s, 0.0)
+    assert np.count_nonzero(np.linalg.norm(node_f, axis=1)) >= 10  # many contacts on every shape
+    scale = np.abs(ref).max()
+    np.testing.assert_allclose(got[:, :3], ref[:, :3], atol=1e-5 * scale)
+
+
+def test_free_fall_is_the_semi_implicit_sequence():
+    """A free sheet under gravity (its links stay at rest): v_k = k h g, x_k = x_0 + h^2 g k (k + 1) / 2 after k substeps."""
+    data = sheet(mesh__nodes__gravity=True, mesh__nodes__radius=0.0, freeze=[])
+    model = build(data)
+    fs = FastSolver(model, substeps=3)
+    fs.advance(10)
+    k, h = 30, model.dt / 3
+    s = fs.states()[0]
+    g = -9.81
+    np.testing.assert_allclose(s.velocities[:, 1], k * h * g, rtol=1e-5)
+    np.testing.assert_allclose(s.positions[:, 1] - model.node_position[:, 1], h * h * g * k * (k + 1) / 2, rtol=1e-5)
+
+
+def test_hanging_spring_rest_length_is_exact():
+    """A node hanging from two distance springs (drag damps its swing): the fast and the native solver's rest positions agree."""
+    data = sheet(mesh__cells=[1, 1], mesh__nodes__gravity=True, mesh__nodes__radius=0.0, mesh__nodes__mass=0.5, mesh__nodes__drag=2.0,
+                 links__law="distance", links__stiffness=50.0, links__damping=20.0, mesh__connectivity=4,
+                 freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}])
+    model = build(data)
+    sim = sm.Simulator(model, "fast")
+    res = sim.run(60.0)
+    assert res.settled, res.max_speed
+    # node 3 hangs from nodes 1 and 2 by two springs of rest length 1 at right angles: the statics solved
+    # independently on the native solver (float64 Newton); float32 positions near 1 m keep 1e-7 m
+    ref = sm.Simulator(model, "native").run(60.0)
+    assert ref.settled
+    np.testing.assert_allclose(res.state.positions[3], ref.state.positions[3], atol=2e-5)
+
+
+def test_paper_sj_sheet_rests_where_native_does():
+    """The paper's SJ sheet (10x10 cells, a 10 kg cube): D_mean within 0.5% of the converged native solve."""
+    scene = sj_sheet(10).with_updates({"simulation.duration": 60.0})
+    model = sm.build(scene)
+    fast = sm.Simulator(model, "fast").run()
+    native = sm.Simulator(model, "native").run()
+    assert fast.settled and native.settled, (fast.error, native.error)
+    d_f, d_n = metrics.d_mean(model, fast.state), metrics.d_mean(model, native.state)
+    assert d_n < -0.1
+    assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
+    np.testing.assert_allclose(fast.state.body_contact_force[0, 1], 98.1, rtol=2e-3)
+
+
+def test_paper_cj_sheet_rests_where_native_does():
+    """CJ links with turning nodes and angular drives (6x6 cells, the 10 kg cube): D_mean within 0.5% of native."""
+    scene = cj_sheet(6).with_updates({"simulation.duration": 90.0})
+    model = sm.build(scene)
+    fast = sm.Simulator(model, "fast").run()
+    native = sm.Simulator(model, "native").run()
+    assert fast.settled and native.settled, (fast.error, native.error)
+    d_f, d_n = metrics.d_mean(model, fast.state), metrics.d_mean(model, native.state)
+    assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
+
+
+def test_batch_equals_one_by_one():
+    """Three sheets of different stiffness in one launch give what each gives alone (CPU sums run in order)."""
+    scenes = [sj_sheet(6).with_updates({"links.stiffness": k, "contact.stiffness": 1e5}) for k in (10.0, 20.0, 40.0)]
+    models = [sm.build(s) for s in scenes]
+    batch = FastSolver(models)
+    batch.advance(150)
+    together = batch.metrics()[:, 0]
+    alone = []
+    for m in models:
+        fs = FastSolver(m, substeps=batch.substeps)  # a batch runs at the substeps its stiffest scene needs
+        fs.advance(150)
+        alone.append(fs.metrics()[0, 0])
+    np.testing.assert_allclose(together, alone, rtol=1e-6)
+    assert together[0] < together[1] < together[2] < 0  # stiffer sheets dent less: the scenes really differ
+
+
+def test_device_metrics_match_host_metrics():
+    model = sm.build(sj_sheet(6))
+    fs = FastSolver(model)
+    fs.advance(100)
+    s = fs.states()[0]
+    d_mean, d_max = fs.metrics()[0]
+    assert d_mean == pytest.approx(metrics.d_mean(model, s), rel=1e-5)
+    assert d_max == pytest.approx(abs(metrics.d_max(model, s)), rel=1e-5)
+
+
+def test_cuda_request_falls_back_to_cpu_with_a_warning():
+    import warp as wp
+
+    if wp.get_cuda_device_count() > 0:
+        pytest.skip("this machine has a GPU: nothing to fall back from")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert pick_device("cuda") == "cpu"
+    assert any("no CUDA GPU" in str(w.message) for w in caught)
+    assert pick_device("auto") == "cpu"
+    with pytest.raises(SceneError, match="fast.device"):
+        pick_device("tpu")
+
+
+def test_substeps_follow_the_stability_bound():
+    """h^2 k_ii / m_i <= 0.5 on every node: 4x stiffer links need 2x the substeps."""
+    base = sm.build(sj_sheet(10))
+    stiff = sm.build(sj_sheet(10).with_updates({"links.stiffness": 160.0}))
+    assert auto_substeps(stiff) >= 4 * auto_substeps(base) - 1
+
+
+def test_material_elements_are_refused_with_the_fix():
+    model = sm.build(sm.load_scene("rubber-sheet-cube"))
+    with pytest.raises(SceneError, match="native"):
+        FastSolver(model)
+
+
+def test_nan_mid_run_is_reported_and_keeps_the_last_good_state():
+    model = sm.build(sj_sheet(6))
+    sim = sm.Simulator(model, "fast")
+    sim.step(5)
+    bad = sim.state()
+    bad.velocities[7] = np.nan
+    sim.set_state(bad)
+    res = sim.run(1.0)
+    assert res.error is not None and "fast.substeps" in res.error
+    with pytest.raises(SimulationError):
+        sim.solver.step(bad)
+
+
+def test_trajectory_converges_to_native_as_dt_shrinks():
+    """A sheet pulled by a point force from rest: the fast and the native path agree better as dt falls.
+
+    Both schemes are first order (backward Euler; one block-Jacobi iteration of it per substep), so
+    their gap at fixed times must shrink with dt: below 2% of the final displacement at dt = 1 ms, and
+    less than 0.6x the gap at 2 ms (first order would give 0.5x).
+    """
+    gaps = {}
+    for dt in (0.002, 0.001):
+        data = sheet(simulation={"dt": dt, "duration": 1.0, "gravity": [0.0, -9.81, 0.0]}, mesh__nodes__radius=0.0)
+        data["forces"] = [{"select": "indices", "indices": [24], "force": [0.0, -5.0, 0.0]}]
+        model = build(data)
+        paths = {}
+        every = int(round(0.1 / dt))
+        for solver in ("native", "fast"):
+            sim = sm.Simulator(model, solver)
+            ys = []
+            for k in range(6 * every):
+                sim.step()
+                if (k + 1) % every == 0:
+                    ys.append(sim.state().positions[24, 1])
+            paths[solver] = np.array(ys)
+        gaps[dt] = float(np.abs(paths["fast"] - paths["native"]).max())
+        final = abs(paths["native"][-1])
+    assert gaps[0.001] <= 0.02 * final, gaps
+    assert gaps[0.001] < 0.6 * gaps[0.002], gaps
