@@ -195,7 +195,8 @@ app.add_typer(experiment_app, name="experiment")
 
 
 def _execute_and_report(cases, out: Path, *, title: str, command: str, executor: str, scheduler: Optional[str],
-                        workers: int, retry_failed: bool, paper_tables: bool, report_only: bool = False) -> None:
+                        workers: int, retry_failed: bool, paper_tables: bool, report_only: bool = False,
+                        batch: int = 0) -> None:
     """Run the cases not yet in OUT/results.sqlite, then write the CSV, tables and plots for all of them."""
     from .experiments import report, runner
     from .experiments.store import ResultStore
@@ -213,7 +214,7 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
         try:
             counts = None if report_only else runner.execute(
                 cases, store, executor=executor, workers=workers, scheduler=scheduler, state_dir=out / "states",
-                retry_failed=retry_failed)
+                retry_failed=retry_failed, batch=batch)
         except KeyboardInterrupt:
             interrupted = True
             counts = None
@@ -287,6 +288,7 @@ def sweep(
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
     dry_run: bool = typer.Option(False, help="List the cases and exit."),
     report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV and table from the database."),
+    batch: Optional[int] = typer.Option(None, min=0, help="fast solver: cases of one mesh shape per launch; default: the sweep file's batch."),
 ) -> None:
     """Run every case of a parameter sweep; finished cases are kept and skipped on a rerun."""
     from .experiments.sweep import load_sweep
@@ -303,7 +305,8 @@ def sweep(
         return
     _execute_and_report(cases, out or Path("results") / sw.spec.name, title=f"Sweep {sw.spec.name}",
                         command=f"springmesh sweep {file}", executor=executor, scheduler=scheduler,
-                        workers=workers, retry_failed=retry_failed, paper_tables=False, report_only=report_only)
+                        workers=workers, retry_failed=retry_failed, paper_tables=False, report_only=report_only,
+                        batch=sw.spec.batch if batch is None else batch)
 
 
 def _parse_cells(text: str) -> tuple[int, int]:

@@ -96,7 +96,7 @@ class Simulator:
         """
         m = self.model
         speed = self.solver.max_speed(self._state)
-        # a float32 solver (fast) cannot hold a node stiller than its position round-off per step
+        # a float32 solver (fast) cannot hold a node stiller, or balance it closer, than its position round-off
         if speed > max(m.settle_speed, getattr(self.solver, "speed_floor", 0.0)):
             return False, speed, float("nan")
         residual = self.solver.static_residual(self._state)
@@ -104,7 +104,7 @@ class Simulator:
             return True, speed, float("nan")
         f_lin, f_rot = residual
         force = max(f_lin, f_rot)
-        return force <= m.settle_force, speed, force
+        return force <= max(m.settle_force, getattr(self.solver, "force_floor", 0.0)), speed, force
 
     def run(
         self,

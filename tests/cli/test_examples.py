@@ -18,6 +18,8 @@ def test_example_quick(path, tmp_path):
         assert "settled at" in p.stdout and (tmp_path / "sheet.png").exists()
     if path.name.startswith("03_"):
         assert "nu = 0.4500 (target 0.45)" in p.stdout and (tmp_path / "sheet.png").exists()
+    if path.name.startswith("04_"):
+        assert p.stdout.count("settled at") == 4 and (tmp_path / "k_eq_vs_load.png").exists()
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 

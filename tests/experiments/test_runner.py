@@ -90,3 +90,27 @@ def test_process_pool_gives_the_same_rows(sweep_file, tmp_path):
         runner.execute(cases, a, progress=False)
         runner.execute(cases, b, workers=2, progress=False)
         assert {k: m["d_mean_m"] for k, m in _metrics(a).items()} == {k: m["d_mean_m"] for k, m in _metrics(b).items()}
+
+
+def test_fast_cases_of_one_shape_run_batched_and_match_one_by_one(sweep_file, tmp_path):
+    """batch = 6 puts the six cases (one mesh shape) in one fast launch: same rows as running them one by one.
+
+    The batch checks rest every hold / 10 s instead of every step, so a case may stop up to that much
+    later; a settled sheet no longer moves, so D_mean agrees to 1e-4 relative.
+    """
+    pytest.importorskip("warp")
+    cases = [c.with_solver("fast") for c in load_sweep(sweep_file).cases()]
+    with ResultStore(tmp_path / "one.sqlite") as store:
+        runner.execute(cases, store, progress=False)
+        alone = {r["key"]: r for r in store.rows()}
+    with ResultStore(tmp_path / "batch.sqlite") as store:
+        counts = runner.execute(cases, store, progress=False, batch=6)
+        together = {r["key"]: r for r in store.rows()}
+    assert counts["ran"] == 6 and counts["failed"] == 0
+    assert set(alone) == set(together)
+    for key, row in together.items():
+        assert row["info"]["batch"] == 6 and row["metrics"]["settled"]
+        assert row["metrics"]["d_mean_m"] == pytest.approx(alone[key]["metrics"]["d_mean_m"], rel=1e-4)
+    # the cases differ, so the agreement is not one number repeated: D_mean ~ F / k takes 4 values over the 6 cases
+    ratios = {r["scene"]["forces"][0]["force"][1] / r["scene"]["links"]["stiffness"] for r in together.values()}
+    assert len({round(r["metrics"]["d_mean_m"], 6) for r in together.values()}) == len(ratios) == 4

@@ -158,7 +158,7 @@ def test_paper_cj_sheet_rests_where_native_does():
 
 def test_batch_equals_one_by_one():
     """Three sheets of different stiffness in one launch give what each gives alone (CPU sums run in order)."""
-    scenes = [sj_sheet(6).with_updates({"links.stiffness": k, "contact.stiffness": 1e5}) for k in (10.0, 20.0, 40.0)]
+    scenes = [sj_sheet(6).with_updates({"links.stiffness": k}) for k in (10.0, 20.0, 40.0)]
     models = [sm.build(s) for s in scenes]
     batch = FastSolver(models)
     batch.advance(150)

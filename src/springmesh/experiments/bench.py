@@ -118,7 +118,7 @@ def measure_batch(scene: Scene, count: int, *, steps: int, warmup: int, device: 
     t0 = time.perf_counter()
     base = build(scene)
     masses = np.linspace(1.0, 10.0, count)
-    models = [build(scene.with_updates({"bodies.0.mass": float(mk), "contact.stiffness": base.contact_stiffness}))
+    models = [build(scene.with_updates({"bodies.0.mass": float(mk)}))
               for mk in masses]
     fs = FastSolver(models, device=device)
     t_build = time.perf_counter() - t0

@@ -7,6 +7,7 @@ Dask worker; only the client writes the database, one row as each case finishes.
 from __future__ import annotations
 
 import io
+import json
 import os
 import platform
 import subprocess
@@ -89,51 +90,102 @@ def payload(case: Case, save_state: bool = True) -> dict[str, Any]:
     }
 
 
+def _new_row(p: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {k: p[k] for k in ("key", "label", "params", "tags", "scene")}
+    row["info"] = {"solver": p["solver"], **versions(p["solver"]), "machine": cpu_model(), "host": platform.node(),
+                   "pid": os.getpid()}
+    return row
+
+
+def _fill_row(row: dict[str, Any], p: dict[str, Any], model, state, *, settled: bool, settle_time, steps: int,
+              wall_time: float, residual_force: float, max_speed: float, error: str | None) -> None:
+    """Write a finished run's metrics (and its state, if asked) into a result row."""
+    from .. import metrics
+
+    m = metrics.summary(model, state)
+    m.update(
+        settled=settled, settle_time_s=settle_time, steps=steps, wall_time_s=wall_time,
+        residual_force_N=residual_force, max_speed_m_per_s=max_speed,
+        nodes=model.node_count, frozen_nodes=int(model.node_frozen.sum()), links=model.link_count,
+    )
+    if model.load_index >= 0:
+        m["profile_x_m"], m["profile_dy_m"] = centre_profile(model, state)
+    row["metrics"] = m
+    row["status"] = "failed" if error else "ok"
+    row["error"] = error
+    if p.get("save_state"):
+        buf = io.BytesIO()
+        state.save(buf, frozen=model.node_frozen)
+        row["state_npz"] = buf.getvalue()
+
+
+def _failed(row: dict[str, Any], err: Exception, wall_time: float) -> None:
+    row["status"] = "failed"
+    row["error"] = f"{type(err).__name__}: {err}"
+    row["metrics"] = {"wall_time_s": wall_time}
+    row["info"]["traceback"] = traceback.format_exc(limit=5)
+
+
 def run_case(p: dict[str, Any]) -> dict[str, Any]:
     """(payload) -> result row; a failure becomes a row with status "failed", never an exception.
 
     KeyboardInterrupt is re-raised so that an interrupted case is not recorded (it reruns next time).
     """
-    from .. import metrics
     from ..model import build
     from ..scene import scene_from_dict
     from ..simulation import Simulator
 
-    row: dict[str, Any] = {k: p[k] for k in ("key", "label", "params", "tags", "scene")}
-    info = {"solver": p["solver"], **versions(p["solver"]), "machine": cpu_model(), "host": platform.node(), "pid": os.getpid()}
-    row["info"] = info
+    row = _new_row(p)
     t0 = time.perf_counter()
     try:
         scene = scene_from_dict(p["scene"], source=p["label"])
-        info["dt_s"] = scene.simulation.dt
+        row["info"]["dt_s"] = scene.simulation.dt
         model = build(scene)
         result = Simulator(model, solver=p["solver"]).run()
         if result.interrupted:
             raise KeyboardInterrupt
-        m = metrics.summary(model, result.state)
-        m.update(
-            settled=result.settled, settle_time_s=result.settle_time, steps=result.steps,
-            wall_time_s=result.wall_time, residual_force_N=result.residual_force, max_speed_m_per_s=result.max_speed,
-            nodes=model.node_count, frozen_nodes=int(model.node_frozen.sum()), links=model.link_count,
-        )
-        if model.load_index >= 0:
-            m["profile_x_m"], m["profile_dy_m"] = centre_profile(model, result.state)
-        row["metrics"] = m
-        row["status"] = "failed" if result.error else "ok"
-        row["error"] = result.error
-        if p.get("save_state"):
-            buf = io.BytesIO()
-            result.state.save(buf, frozen=model.node_frozen)
-            row["state_npz"] = buf.getvalue()
+        _fill_row(row, p, model, result.state, settled=result.settled, settle_time=result.settle_time,
+                  steps=result.steps, wall_time=result.wall_time, residual_force=result.residual_force,
+                  max_speed=result.max_speed, error=result.error)
     except KeyboardInterrupt:
         raise
     except Exception as err:  # noqa: BLE001 - any failure of one case is recorded, the sweep goes on
-        row["status"] = "failed"
-        row["error"] = f"{type(err).__name__}: {err}"
-        row["metrics"] = {"wall_time_s": time.perf_counter() - t0}
-        info["traceback"] = traceback.format_exc(limit=5)
+        _failed(row, err, time.perf_counter() - t0)
     row["finished_at"] = time.time()
     return row
+
+
+def run_batch(payloads: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """(payloads of fast-solver cases of one shape) -> their rows, all run in one FastSolver launch.
+
+    Each scene is judged at rest on its own (the Simulator's criteria: speed and static residual held
+    for `hold` s) and its row takes the state of that moment; the batch runs until every scene has
+    settled or the longest duration is reached. A batch that cannot be built (shapes differ, an
+    unsupported feature) falls back to running its cases one by one, so every case still gets a row.
+    """
+    from ..model import build
+    from ..scene import scene_from_dict
+    from ..solvers.fast import FastSolver
+    from .batch import BatchRun
+
+    t0 = time.perf_counter()
+    try:
+        models = [build(scene_from_dict(p["scene"], source=p["label"])) for p in payloads]
+        solver = FastSolver(models)
+    except Exception:  # noqa: BLE001 - one by one instead, each failure recorded on its own row
+        return [run_case(p) for p in payloads]
+    results = BatchRun(solver).run()
+    wall = time.perf_counter() - t0
+    rows = []
+    for p, model, res in zip(payloads, models, results):
+        row = _new_row(p)
+        row["info"]["dt_s"] = model.dt
+        row["info"]["batch"] = len(payloads)
+        _fill_row(row, p, model, res.state, settled=res.settled, settle_time=res.settle_time, steps=res.steps,
+                  wall_time=wall, residual_force=res.residual_force, max_speed=res.max_speed, error=res.error)
+        row["finished_at"] = time.time()
+        rows.append(row)
+    return rows
 
 
 class _Sink:
@@ -165,11 +217,13 @@ def execute(
     retry_failed: bool = False,
     progress: bool = True,
     on_row: Callable[[dict], None] | None = None,
+    batch: int = 0,
 ) -> dict[str, int]:
     """Run every case not yet in `store`; returns {"ran", "skipped", "failed"}.
 
     local, workers = 1: in this process. local, workers > 1: a process pool. dask: the cluster at
     `scheduler` (tcp://HOST:PORT), or a LocalCluster with `workers` workers when none is given.
+    batch > 1 (fast-solver cases, local executor): up to `batch` cases of one shape share one launch.
     """
     cases = list(cases)
     unique = {c.key: c for c in cases}
@@ -188,7 +242,14 @@ def execute(
     try:
         if not todo:
             return counts
-        if executor == "dask":
+        if batch > 1 and executor == "local":
+            for group in batches(todo, batch):
+                for c in group:
+                    bar.start(c)
+                rows = run_batch([payload(c) for c in group]) if len(group) > 1 else [run_case(payload(group[0]))]
+                for row in rows:
+                    finish(row)
+        elif executor == "dask":
             _run_dask(todo, finish, workers, scheduler)
         elif workers > 1:
             with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -209,6 +270,23 @@ def execute(
     finally:
         bar.close()
     return counts
+
+
+def batches(cases: list[Case], size: int) -> list[list[Case]]:
+    """Cases grouped for run_batch: fast-solver cases of one shape, at most `size` a group; others alone."""
+    groups: dict[Any, list[Case]] = {}
+    out: list[list[Case]] = []
+    for c in cases:
+        if c.solver != "fast":
+            out.append([c])
+            continue
+        sc = c.scene
+        mesh = {k: v for k, v in sc.mesh.model_dump(mode="json").items() if k not in ("spacing", "size", "nodes")}
+        shape = json.dumps([mesh, [b.shape for b in sc.bodies], sc.simulation.dt], sort_keys=True)
+        groups.setdefault(shape, []).append(c)
+    for g in groups.values():
+        out += [g[i:i + size] for i in range(0, len(g), size)]
+    return out
 
 
 def _run_dask(todo: list[Case], finish, workers: int, scheduler: str | None) -> None:

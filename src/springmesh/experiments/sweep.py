@@ -4,7 +4,8 @@ A sweep file (TOML)::
 
     name = "cube-size"
     base = "paper-cube-sj"            # a preset name, or a scene file relative to this file
-    solver = "native"
+    solver = "native"                 # or fast, physx, mujoco
+    batch = 0                         # fast: cases of one mesh shape per launch (springmesh.experiments.batch)
 
     [overrides]                       # dotted scene keys applied to every case
     "simulation.duration" = 60.0
@@ -31,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import Field, BaseModel, ConfigDict, ValidationError, model_validator
 
 from ..errors import SceneError
 from ..scene import Scene, load_scene
@@ -96,7 +97,10 @@ class SweepSpec(BaseModel):
     """Shown in progress bars and reports."""
     base: str
     """A preset name or a scene file (relative paths start at the sweep file's folder)."""
-    solver: Literal["native"] = "native"
+    solver: Literal["native", "fast", "physx", "mujoco"] = "native"
+    """The solver of every case (fast, physx and mujoco need their extras)."""
+    batch: int = Field(0, ge=0)
+    """fast only: run up to this many cases of one mesh shape in one launch (0 or 1: one by one)."""
     overrides: dict[str, Any] = {}
     """Dotted scene keys set in every case."""
     axes: list[dict[str, list[Any] | RangeSpec]] = []
@@ -163,7 +167,7 @@ def load_sweep(path: str | Path) -> Sweep:
             loc = ".".join(str(x) for x in e["loc"]) or "(top level)"
             msg = e["msg"].removeprefix("Value error, ")
             if e["type"] == "extra_forbidden":
-                msg = "unknown key (allowed: name, base, solver, overrides, axes)"
+                msg = "unknown key (allowed: name, base, solver, batch, overrides, axes)"
             lines.append(f"  field `{loc}`: {msg}")
         raise SceneError("\n".join(lines)) from None
     base_path = (p.parent / spec.base) if spec.base.endswith(".toml") else Path(spec.base)

@@ -162,13 +162,17 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     if turning:
         groups = groups + 1
     gm = float(wp.max(groups, 1))
-    S = gm * (h * c_u + h * h * kh_u) * wp.outer(u, u) + gm * (h * c_i + h * h * kh_i) * wp.identity(n=3, dtype=float)
+    s_u = gm * (h * c_u + h * h * kh_u)
+    s_i = gm * (h * c_i + h * h * kh_i)
+    eye = wp.identity(n=3, dtype=float)
+    S = s_u * wp.outer(u, u) + s_i * eye
     wp.atomic_add(Dt, i, S)
     wp.atomic_add(Dt, j, S)
     if turning:
         wp.atomic_add(T, j, wp.cross(arm, f))
-        A = wp.skew(arm)
-        wp.atomic_add(Dr, j, wp.transpose(A) * S * A)
+        # A^T S A with A = skew(arm): s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T)
+        ua = wp.cross(u, arm)
+        wp.atomic_add(Dr, j, s_u * wp.outer(ua, ua) + s_i * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)))
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))
         tau = k_ang[e] * phi + c_ang[e] * (w[i] - w[j]) * moving
@@ -239,8 +243,8 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
              node_mass: wp.array(dtype=float), spin: wp.array(dtype=int),
              shape: wp.array(dtype=int), half: wp.array(dtype=wp.vec3),
              plane_normal: wp.array(dtype=wp.vec3), mu_hold: wp.array2d(dtype=float),
-             mu_slide: wp.array2d(dtype=float), k_contact: float, damping_ratio: float, skin: float,
-             slip_speed: float, x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3), qn: wp.array(dtype=wp.quat),
+             mu_slide: wp.array2d(dtype=float), k_scene: wp.array(dtype=float), damping_ratio: float,
+             skin: float, slip_speed: float, x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3), qn: wp.array(dtype=wp.quat),
              xb: wp.array(dtype=wp.vec3), qb: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
              w: wp.array(dtype=wp.vec3), h: float, moving: float, side: int, spring: wp.array2d(dtype=wp.vec3),
              pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
@@ -268,6 +272,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
     if r <= 0.0:
         return
     j = nodes + (i // nodes_per) * bodies_per + jl
+    k_contact = k_scene[i // nodes_per]
     # the node's centre relative to the body's: initial offset plus the displacements (see links)
     d = (x0[i] - x0[j]) + (xn[i] - xb[j])
     depth, n, arm_j = closest(shape[j], wp.vec3(0.0), qb[j], half[j], plane_normal[j], d, r)
@@ -327,7 +332,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
 
 @wp.kernel
 def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
-                    mu_hold: wp.array2d(dtype=float), mu_slide: wp.array2d(dtype=float), k_contact: float,
+                    mu_hold: wp.array2d(dtype=float), mu_slide: wp.array2d(dtype=float), k_scene: wp.array(dtype=float),
                     skin: float, v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float,
                     pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
                     pair_point: wp.array2d(dtype=wp.vec3), spring: wp.array2d(dtype=wp.vec3)):
@@ -338,6 +343,7 @@ def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.arra
         spring[i, jl] = wp.vec3(0.0)
         return
     j = nodes + (i // nodes_per) * bodies_per + jl
+    k_contact = k_scene[i // nodes_per]
     n = pair_normal[i, jl]
     r = radius[i]
     rel = v[i] + wp.cross(w[i], -r * n) - v[j] - wp.cross(w[j], pair_point[i, jl])
@@ -382,10 +388,14 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
         x[i] = x[i] + v[i] * h
     if spin[i] != 0:
         fr = free_r[i]
-        R = wp.quat_to_matrix(q[i])
-        Iw = R * wp.diag(inertia[i]) * wp.transpose(R)
+        J = inertia[i]
+        Iw = J[0] * eye
         wi = w[i]
-        torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
+        torque = T[i] - angular_drag[i] * (Iw * wi)
+        if J[0] != J[1] or J[1] != J[2]:  # a box: world-frame inertia and the gyroscopic torque
+            R = wp.quat_to_matrix(q[i])
+            Iw = R * wp.diag(J) * wp.transpose(R)
+            torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
         B = masked(Iw * (1.0 + h * angular_drag[i]) + Dr[i], fr)
         dw = wp.inverse(B) * wp.cw_mul(torque * h, fr)
         w[i] = wi + dw

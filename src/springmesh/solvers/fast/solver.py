@@ -130,6 +130,10 @@ class FastSolver:
         self.speed_floor = self._floor(1.0)
         """[m/s] a node moving one float32 step of its displacement per substep: the settle test's speed
         threshold is never below this (5e-5 m/s for displacements under 1 m at h = 5 ms); updated every step."""
+        self.force_floor = 0.0
+        """[N] four float32 steps of the largest displacement across the stiffest contact: the settle test's force
+        threshold is never below this (0.023 N on the paper's 10x10 sheet, whose cube falls 2.9 m onto a
+        4.9e4 N/m contact); updated with speed_floor."""
         self._build_arrays(models)
         self._graph = None
         self._host_state: State | None = None
@@ -216,9 +220,9 @@ class FastSolver:
         half = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_half_extents)])
         normal = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_normal)])
         self.c_shape, self.c_half, self.c_normal = arr(shape, wp.int32), arr(half, wp.vec3), arr(normal, wp.vec3)
-        self.k_contact = float(m0.contact_stiffness)
-        if any(mm.contact_stiffness != m0.contact_stiffness for mm in models):
-            raise SceneError("a batch needs one contact stiffness: set contact.stiffness in the scenes (the default depends on the load)")
+        self.k_contact = arr([mm.contact_stiffness for mm in models], f32)  # per scene: its default follows its load
+        if any(mm.scene.contact != m0.scene.contact for mm in models[1:]):
+            raise SceneError("a batch needs one [contact] table (damping ratio, slip speed, combine rules) in all its scenes")
         self.damping_ratio = float(m0.scene.contact.damping_ratio)
         self.slip_speed = float(m0.scene.contact.slip_speed)
         self.skin = 1e-3  # the native solver's contact onset, a fraction of the node radius
@@ -275,6 +279,9 @@ class FastSolver:
         X, Q = self._X0 + self.x.numpy().astype(float), self.q.numpy().astype(float)[:, [3, 0, 1, 2]]
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
         C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
+        reach = float(np.abs(X - self._X0).max(initial=0.0))
+        self.speed_floor = self._floor(reach)
+        self.force_floor = self._force_floor(reach)
         out = []
         for r in range(B):
             ns, bs = slice(r * n, (r + 1) * n), slice(B * n + r * nb, B * n + (r + 1) * nb)
@@ -418,11 +425,17 @@ class FastSolver:
                 f"{self.substeps} substeps of {self.h:.3g} s; set fast.substeps higher (try {2 * self.substeps}) "
                 "or reduce simulation.dt", step=self.steps, time=self.time)
         self._host_state = ns
-        self.speed_floor = self._floor(float(np.abs(self.x.numpy()).max(initial=0.0)))
         return ns
 
     def _floor(self, reach: float) -> float:
         return 2.0 * float(np.spacing(np.float32(max(reach, 1.0)))) / self.h
+
+    def _force_floor(self, reach: float) -> float:
+        """Four float32 steps of a displacement of `reach` [m] across the stiffest contact or link [N]: a body
+        resting on several contacts rounds its position once for all of them (the residual was seen to hop
+        between 0.2 and 2 steps' worth on the paper's 10x10 sheet)."""
+        k = max(float(self.k_contact.numpy().max(initial=0.0)), float(self.l_k.numpy().max(initial=0.0)) if self.L else 0.0)
+        return 4.0 * k * float(np.spacing(np.float32(max(reach, 1.0))))
 
     def static_residual(self, s: State) -> tuple[float, float]:
         """(state) -> (largest unbalanced force on a free translation [N], largest torque / lever [N])."""

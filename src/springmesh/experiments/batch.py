@@ -1,0 +1,106 @@
+"""Many scenes of one shape in one fast-solver launch, each judged at rest on its own (used by sweeps).
+
+    from springmesh.solvers.fast import FastSolver
+    results = BatchRun(FastSolver([model_a, model_b, ...])).run()
+
+The settle test is the Simulator's (speed under settle_speed, beyond the float32 floor, and static
+residual under settle_force, held for `hold` s), checked every few steps rather than every step: a
+scene's rest state is the state at the first check that completes its quiet window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..state import State
+
+CHECKS_PER_HOLD = 10
+"""Rest checks per settle `hold` window (hold 0.5 s at dt 0.01 s: every 5 steps)."""
+
+
+@dataclass
+class SceneResult:
+    state: State
+    settled: bool
+    settle_time: float | None
+    steps: int
+    residual_force: float
+    max_speed: float
+    error: str | None = None
+
+
+class BatchRun:
+    """Steps a batch FastSolver until every scene has settled (or reached its duration, or failed)."""
+
+    def __init__(self, solver):
+        self.solver = solver
+        m = solver.model
+        self.hold = m.scene.simulation.settle.hold
+        self.every = max(1, int(round(self.hold / m.dt / CHECKS_PER_HOLD)))
+
+    def scene_residuals(self) -> np.ndarray:
+        """Per scene: the largest unbalanced static force on a free translation [N] and torque / lever [N], (B, 2)."""
+        fs = self.solver
+        keep = [a.numpy().copy() for a in (fs.contact, fs.friction)]
+        fs._links(fs.x, fs.q, 0.0)
+        fs._contacts(fs.x, fs.q, fs.x, fs.q, 0.0, 2)
+        F = fs.F.numpy().astype(float) + fs.a_weight.numpy()
+        T = fs.T.numpy().astype(float)
+        fs.contact.assign(keep[0])
+        fs.friction.assign(keep[1])
+        dyn = fs._motion == 0
+        f = np.linalg.norm(F * fs._free_t, axis=1) * dyn
+        t = np.linalg.norm(T * fs.a_free_r.numpy(), axis=1) / fs.a_lever.numpy() * dyn
+        B, n, nb = fs.batch, fs.n, fs.nb
+        per_f = np.maximum(f[: B * n].reshape(B, n).max(axis=1, initial=0.0),
+                           f[B * n:].reshape(B, nb).max(axis=1, initial=0.0) if nb else 0.0)
+        per_t = np.maximum(t[: B * n].reshape(B, n).max(axis=1, initial=0.0),
+                           t[B * n:].reshape(B, nb).max(axis=1, initial=0.0) if nb else 0.0)
+        return np.stack([per_f, per_t], axis=1)
+
+    def run(self) -> list[SceneResult]:
+        fs = self.solver
+        models = fs.models
+        B = fs.batch
+        start = fs.time
+        ends = np.array([start + mm.duration for mm in models])
+        stop_when_settled = [mm.scene.simulation.stop_when_settled for mm in models]
+        quiet_since: list[float | None] = [None] * B
+        results: list[SceneResult | None] = [None] * B
+        last_good = fs.states()
+        steps0 = fs.steps
+        while any(r is None for r in results):
+            fs.advance(self.every)
+            t = fs.time
+            states = fs.states()
+            residuals = self.scene_residuals()
+            for r, (mm, st) in enumerate(zip(models, states)):
+                if results[r] is not None:
+                    continue
+                if not st.is_finite():
+                    results[r] = SceneResult(
+                        last_good[r], False, None, last_good[r].step - steps0, float("nan"), float("nan"),
+                        error=f"the fast solver's state became non-finite between t = {last_good[r].time:.4g} s and "
+                              f"{t:.4g} s with {fs.substeps} substeps; set fast.substeps higher (try {2 * fs.substeps})")
+                    continue
+                last_good[r] = st
+                free = ~mm.node_lock[:, :3].all(axis=1)
+                speed = float(np.linalg.norm(st.velocities[free], axis=1).max(initial=0.0))
+                dyn = (mm.body_motion == 0) & ~mm.body_lock[:, :3].all(axis=1)
+                speed = max(speed, float(np.linalg.norm(st.body_velocities[dyn], axis=1).max(initial=0.0)))
+                force = float(residuals[r].max())
+                quiet = speed <= max(mm.settle_speed, fs.speed_floor) and force <= max(mm.settle_force, fs.force_floor)
+                if quiet:
+                    quiet_since[r] = t if quiet_since[r] is None else quiet_since[r]
+                else:
+                    quiet_since[r] = None
+                settled = quiet_since[r] is not None and t - quiet_since[r] >= self.hold - 1e-9
+                if (settled and stop_when_settled[r]) or t >= ends[r] - 1e-9:
+                    results[r] = SceneResult(st, settled, quiet_since[r] if settled else None, st.step - steps0,
+                                             force, speed)
+        return results  # type: ignore[return-value]
+
+
+__all__ = ["BatchRun", "SceneResult"]
