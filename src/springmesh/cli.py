@@ -608,7 +608,7 @@ def replay(
 
 @app.command()
 def bench(
-    peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way) and MuJoCo (bodies + tendons), alternating case by case."),
+    peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) and Newton (particles + springs: semi-implicit and VBD), where installed, alternating case by case."),
     sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
     device: str = typer.Option("cpu", help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a warning)."),
     laws: str = typer.Option("SJ", help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ (configurable, Table 4)."),
@@ -632,13 +632,11 @@ def bench(
         from .simulation import SOLVERS
 
         chosen = [v.strip() for v in solvers.split(",") if v.strip()]
-        bad = [v for v in chosen if v not in SOLVERS]
+        bad = [v for v in chosen if v not in SOLVERS and v not in b.PEERS]
         if bad:
             _fail(f"--solvers {solvers!r}: {', '.join(bad)} unknown; choose from {', '.join(SOLVERS)}")
         if peers:
-            from .validation.agreement import installed_solvers
-
-            chosen += [v for v in b.PEERS if v in installed_solvers() and v not in chosen]
+            chosen += [v for v in b.installed_peers() if v not in chosen]
         rows = b.run(n, peers=peers, steps=steps, warmup=warmup, device=device, out=out, laws=law_list, solvers=chosen,
                      batch=batch,
                      progress=lambda label: typer.echo(f"  {label} ...", err=True))

@@ -20,7 +20,8 @@ from ..scene import Scene
 from .report import write_csv
 from .runner import cpu_model, git_commit, versions
 
-PEERS = ("physx", "mujoco")
+PEERS = ("physx", "mujoco", "newton-semi", "newton-vbd")
+"""Peers for --peers: the engine backends, and Newton as a benchmark-only peer (experiments/newton_peer.py)."""
 LAWS = ("SJ", "CJ")
 
 
@@ -74,6 +75,10 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
     The fast solver is timed with its state kept on the device (FastSolver.advance), as batches and
     GPU runs use it; `springmesh run` copies the state back every step on top of that.
     """
+    if solver.startswith("newton"):
+        from . import newton_peer
+
+        return newton_peer.measure(scene, solver, steps=steps, warmup=warmup, device=device)
     t0 = time.perf_counter()
     model = build(scene)
     if solver == "fast":
@@ -134,14 +139,21 @@ def measure_batch(scene: Scene, count: int, *, steps: int, warmup: int, device: 
     }
 
 
+def installed_peers() -> list[str]:
+    """The peers whose packages are installed, in PEERS order."""
+    from ..validation.agreement import installed_solvers
+    from . import newton_peer
+
+    engines = installed_solvers()
+    return [p for p in PEERS if p in engines or (p.startswith("newton") and newton_peer.installed())]
+
+
 def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int = 100, device: str = "cpu",
         out: Path | None = None, progress=None, laws=("SJ",), solvers=None, batch: int = 0) -> list[dict]:
     """Every law and size on native and fast (and, with peers, on each installed engine), alternating solver by
     solver within a case; with batch > 0 also `batch` copies in one fast launch. Rows go to out/bench.csv as they finish."""
-    from ..validation.agreement import installed_solvers
-
     if solvers is None:
-        solvers = ["native", "fast"] + ([s for s in PEERS if s in installed_solvers()] if peers else [])
+        solvers = ["native", "fast"] + (installed_peers() if peers else [])
     info = {"machine": cpu_model(), "git_commit": git_commit()}
     rows: list[dict] = []
     path = None

@@ -1,0 +1,149 @@
+"""Newton (NVIDIA's Warp-based engine) as a benchmark peer: the paper's sheet as particles and springs.
+
+Not a springmesh solver backend: `springmesh bench --peers` times it beside the others on the same
+scene and parameters, as far as Newton can express them, and says where it cannot:
+
+* nodes are particles (mass 0 for frozen ones) with the scene's collider radius; links are Newton's
+  springs with the scene's k and c. Newton's springs have a rest length (the distance law), not the
+  SpringJoint's zero rest length and dead zone, so the sheet is the same lattice with a different law;
+* the cube is a free rigid body (Newton has no axis locks here) with the scene's mass, released where
+  springmesh places it; particle-shape contact uses contact stiffness ke = the scene's, kd and kf 0;
+* no node drag: the original's SJ sheet has none. Newton's gravity acts on every particle; where the
+  scene's nodes have gravity off (the paper's sheets), the model has no gravity and the cube's weight is
+  an external force on it, set every substep;
+* `semi-implicit`: SolverSemiImplicit with the substeps it needs (engine-notes: explicit springs at
+  dt = 0.01 need about 10 on this sheet), `vbd`: SolverVBD, 10 iterations, one step per dt. Each dt is
+  captured once as a Warp graph and replayed (what makes Newton fast on the CPU).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+VARIANTS = ("newton-semi", "newton-vbd")
+SEMI_SUBSTEPS = 10
+VBD_ITERATIONS = 10
+
+
+def installed() -> bool:
+    try:
+        import newton  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _build(model, variant: str, device: str):
+    import newton
+    import warp as wp
+
+    weightless_nodes = not bool(model.node_gravity.any())
+    gravity = (0.0, 0.0, 0.0) if weightless_nodes else tuple(float(g) for g in model.gravity)
+    b = newton.ModelBuilder(up_axis=newton.Axis.Y, gravity=gravity)
+    frozen = model.node_frozen
+    for i in range(model.node_count):
+        mass = 0.0 if frozen[i] else float(model.node_mass[i])
+        b.add_particle(tuple(model.node_position[i]), (0.0, 0.0, 0.0), mass, float(model.node_radius[i]))
+    for e, (i, j) in enumerate(model.link_ends):
+        b.add_spring(int(i), int(j), float(model.link_stiffness[e]), float(model.link_damping[e]), 0.0)
+    load = model.load_index
+    if load >= 0:
+        pos = tuple(float(v) for v in model.body_position[load])
+        body = b.add_body(xform=wp.transform(pos, wp.quat_identity()))
+        hx, hy, hz = (float(v) for v in model.body_half_extents[load])
+        cfg = newton.ModelBuilder.ShapeConfig()
+        cfg.density = float(model.body_mass[load]) / (8.0 * hx * hy * hz)
+        cfg.ke = float(model.contact_stiffness)
+        cfg.kd = 0.0
+        cfg.kf = 0.0
+        cfg.mu = float(model.body_friction_dynamic[load])
+        b.add_shape_box(body, hx=hx, hy=hy, hz=hz, cfg=cfg)
+    if variant == "newton-vbd":
+        b.color()
+    nm = b.finalize(device=device)
+    nm.soft_contact_ke = float(model.contact_stiffness)
+    nm.soft_contact_kd = 0.0
+    nm.soft_contact_kf = 0.0
+    nm.soft_contact_mu = float(model.node_friction_dynamic.mean())
+    nm.particle_grid = None  # no particle-particle contact (springmesh's default)
+    if variant == "newton-vbd":
+        solver = newton.solvers.SolverVBD(nm, iterations=VBD_ITERATIONS)
+        substeps = 1
+    else:
+        solver = newton.solvers.SolverSemiImplicit(nm)
+        substeps = SEMI_SUBSTEPS
+    return nm, solver, substeps
+
+
+def measure(scene, variant: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
+    """(scene, 'newton-semi' | 'newton-vbd') -> one benchmark row, timed as springmesh.experiments.bench.measure."""
+    import warp as wp
+
+    from .. import build
+    from .bench import _timed
+
+    t0 = time.perf_counter()
+    model = build(scene)
+    dev = "cuda:0" if device == "cuda" and wp.get_cuda_device_count() > 0 else "cpu"
+    nm, solver, substeps = _build(model, variant, dev)
+    import newton
+
+    pipe = newton.CollisionPipeline(nm)
+    contacts = pipe.contacts()
+    s0, s1 = nm.state(), nm.state()
+    control = nm.control()
+    h = model.dt / substeps
+    t_build = time.perf_counter() - t0
+    states = [s0, s1]
+
+    weight = None
+    if not bool(model.node_gravity.any()) and model.load_index >= 0:
+        w = np.zeros((1, 6), dtype=np.float32)
+        w[0, :3] = model.body_mass[model.load_index] * model.gravity
+        weight = wp.array(w, dtype=wp.spatial_vector, device=dev)
+
+    def one_dt():
+        for _ in range(substeps):
+            a, b_ = states
+            a.clear_forces()
+            if weight is not None:
+                wp.copy(a.body_f, weight)  # the load's weight; the weightless nodes feel none
+            pipe.collide(a, contacts)
+            solver.step(a, b_, control, contacts, h)
+            states.reverse()
+
+    # an even number of solver steps per graph keeps the ping-pong of states consistent
+    per_graph = 1 if substeps % 2 == 0 else 2
+    t0 = time.perf_counter()
+    for _ in range(per_graph):
+        one_dt()  # compiles the kernels
+    wp.synchronize_device(dev)
+    t_first = time.perf_counter() - t0
+    with wp.ScopedCapture(device=dev) as cap:
+        for _ in range(per_graph):
+            one_dt()
+    graph = cap.graph
+
+    def advance(k):
+        for _ in range(max(1, k // per_graph)):
+            wp.capture_launch(graph)
+        wp.synchronize_device(dev)
+
+    advance(warmup)
+    per_step, best = _timed(advance, max(steps, per_graph * 10))
+    per_step, best = per_step / per_graph if per_graph > 1 else per_step, best / per_graph if per_graph > 1 else best
+    y = states[0].particle_q.numpy()[:, 1]
+    finite = bool(np.all(np.isfinite(y)))
+    return {
+        "scene": scene.name, "solver": variant, "device": dev, "substeps": substeps,
+        "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,
+        "first_step_s": t_first, "step_s": per_step, "step_best_s": best,
+        "wall_s_per_sim_s": per_step / model.dt, "best_wall_s_per_sim_s": best / model.dt,
+        "node_steps_per_s": model.node_count / per_step, "steps": steps, "warmup": warmup,
+        "finite": finite, "d_mean_m": float(np.mean((y - model.node_position[:, 1])[~model.node_frozen])) if finite else float("nan"),
+    }
+
+
+__all__ = ["VARIANTS", "installed", "measure"]
