@@ -208,29 +208,57 @@ def plot(rows: list[dict], path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for i, solver in enumerate(dict.fromkeys(r["solver"] for r in rows if r["solver"] != "fast-batch")):
-        rs = sorted((r for r in rows if r["solver"] == solver), key=lambda r: r["nodes"])
-        n = np.array([r["nodes"] for r in rs])
-        ax.loglog(n, [r["wall_s_per_sim_s"] for r in rs], "o-", color=f"C{i}", label=solver)
-        bx.loglog(n, [r["node_steps_per_s"] for r in rs], "o-", color=f"C{i}", label=solver)
+    solvers = list(dict.fromkeys(r["solver"] for r in rows if r["solver"] != "fast-batch"))
+    laws = list(dict.fromkeys(_law(r) for r in rows))
+    for i, solver in enumerate(solvers):
+        for law in laws:
+            rs = sorted((r for r in rows if r["solver"] == solver and _law(r) == law), key=lambda r: r["nodes"])
+            if not rs:
+                continue
+            n = np.array([r["nodes"] for r in rs])
+            style = "o-" if law != "CJ" else "s--"
+            label = f"{solver} {law}" if len(laws) > 1 else solver
+            ax.loglog(n, [r["wall_s_per_sim_s"] for r in rs], style, color=f"C{i}", label=label)
+            bx.loglog(n, [r["node_steps_per_s"] for r in rs], style, color=f"C{i}", label=label)
     if rows:
         n = np.array(sorted({r["nodes"] for r in rows}), dtype=float)
         ref = min(r["wall_s_per_sim_s"] for r in rows if r["nodes"] == n[0])
         ax.loglog(n, ref * n / n[0], "k:", lw=1, label="linear in nodes")
     ax.axhline(1.0, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("nodes")
-    ax.set_ylabel("wall s per simulated s (below the dashed line: faster than real time)")
+    ax.set_ylabel("wall s per simulated s (< 1: faster than real time)")
     bx.set_xlabel("nodes")
     bx.set_ylabel("node-steps per second")
     for a in (ax, bx):
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=8)
     machine = rows[0]["machine"] if rows else ""
-    fig.suptitle(f"The paper's SJ sheet under the 10 kg cube, dt = 0.01 s, one process, {machine}", fontsize=9)
+    fig.suptitle(f"The paper's sheets (solid: SJ, dashed: CJ) under the 10 kg cube, dt = 0.01 s, one process, {machine}",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _law(row: dict) -> str:
+    return "CJ" if "-cj-" in str(row["scene"]) else "SJ"
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows of a bench.csv back as numbers where they are numbers (to redraw the plot without rerunning)."""
+    import csv
+
+    out = []
+    for r in csv.DictReader(open(path)):
+        row = {}
+        for k, v in r.items():
+            try:
+                row[k] = int(v) if v.isdigit() else float(v)
+            except ValueError:
+                row[k] = v
+        out.append(row)
+    return out
 
 
 def markdown(rows: list[dict]) -> str:

@@ -14,6 +14,12 @@ scene and parameters, as far as Newton can express them, and says where it canno
 * `semi-implicit`: SolverSemiImplicit with the substeps it needs (engine-notes: explicit springs at
   dt = 0.01 need about 10 on this sheet), `vbd`: SolverVBD, 10 iterations, one step per dt. Each dt is
   captured once as a Warp graph and replayed (what makes Newton fast on the CPU).
+
+The rows are a cost comparison only. Each row carries the D_mean Newton reached after the timed steps:
+with these contact settings (ke = the scene's contact stiffness, kd = kf = 0) the cube does not come to
+rest on the sheet (D_mean of -3 to +0.9 m on the paper's sheets at t = 2 s), so Newton is not at equal
+accuracy; tuning its particle-shape contact (damping, the averaging with the shape's own ke/kd/kf) is
+left to do.
 """
 
 from __future__ import annotations
@@ -86,6 +92,13 @@ def measure(scene, variant: str, *, steps: int, warmup: int, device: str = "cpu"
 
     t0 = time.perf_counter()
     model = build(scene)
+    from ..links import LinkLaw
+
+    if np.any(model.link_law == LinkLaw.CONFIGURABLE):
+        from ..errors import SpringmeshError
+
+        raise SpringmeshError("Newton has springs between particles only: no ConfigurableJoint (3-axis drive, angular "
+                              "drive) law to compare; the CJ sheets are left out")
     dev = "cuda:0" if device == "cuda" and wp.get_cuda_device_count() > 0 else "cpu"
     nm, solver, substeps = _build(model, variant, dev)
     import newton

@@ -1,0 +1,86 @@
+"""The fast solver's targets, measured: speed beside PhysX and the peers, accuracy at rest, scaling, GPU.
+
+    python benchmarks/bench_fast.py speed    [--sizes 50] [--laws SJ,CJ]      # fast vs native, PhysX, MuJoCo, Newton
+    python benchmarks/bench_fast.py accuracy [--size 20] [--laws SJ,CJ]       # D_mean at rest vs the converged native solve
+    python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
+    python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
+
+Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
+scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
+settle test holds and compares its D_mean with the native solver's (float64, converged to 1e-4 of the load),
+which is what "equal or better accuracy" is measured against. The native solve of the 50x50 CJ sheet does
+not converge (t = 1.3 s), so CJ accuracy is measured at 20x20 by default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import springmesh as sm
+from springmesh import metrics
+from springmesh.experiments import bench
+from springmesh.experiments.report import write_csv
+from springmesh.validation.agreement import installed_solvers
+
+
+def _bench(args: list[str]) -> int:
+    return subprocess.call([sys.executable, "-m", "springmesh", "bench", *args])
+
+
+def accuracy(size: int, laws: list[str], out: Path) -> None:
+    solvers = ["native", "fast"] + [s for s in ("physx", "mujoco") if s in installed_solvers()]
+    rows = []
+    for law in laws:
+        scene = bench.sheet(law, size).with_updates({"simulation.duration": 120.0})
+        model = sm.build(scene)
+        ref = None
+        for solver in solvers:
+            t0 = time.perf_counter()
+            try:
+                res = sm.Simulator(model, solver).run()
+            except sm.SpringmeshError as err:  # an engine that cannot express the scene
+                print(f"{scene.name} on {solver}: {err}")
+                continue
+            d = metrics.d_mean(model, res.state)
+            if solver == "native":
+                ref = d if res.settled else None
+            rows.append({"scene": scene.name, "solver": solver, "settled": res.settled, "settle_time_s": res.settle_time,
+                         "d_mean_m": d, "d_mean_vs_native": (d - ref) / abs(ref) if ref else float("nan"),
+                         "wall_s": time.perf_counter() - t0, "error": res.error or ""})
+            r = rows[-1]
+            print(f"{r['scene']:24s} {solver:8s} settled={r['settled']!s:5s} D_mean={d:+.5f} m "
+                  f"vs native {100 * r['d_mean_vs_native']:+.2f}%  wall {r['wall_s']:.1f} s {r['error']}")
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, out / "accuracy.csv")
+    print(f"wrote {out / 'accuracy.csv'}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu"])
+    ap.add_argument("--sizes", default=None)
+    ap.add_argument("--size", type=int, default=20)
+    ap.add_argument("--laws", default="SJ,CJ")
+    ap.add_argument("--out", type=Path, default=Path("results/bench-fast"))
+    a = ap.parse_args()
+    out = a.out / a.mode
+    if a.mode == "speed":
+        sys.exit(_bench(["--peers", "--laws", a.laws, "--sizes", a.sizes or "50", "--steps", "100", "--warmup", "100",
+                         "--out", str(out)]))
+    if a.mode == "scaling":
+        sys.exit(_bench(["--solvers", "fast", "--sizes", a.sizes or "10,32,100,316,1000", "--steps", "20",
+                         "--warmup", "20", "--out", str(out)]))
+    if a.mode == "gpu":
+        code = _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "1000", "--steps", "100", "--warmup", "20",
+                       "--out", str(out / "1M")])
+        sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
+                                 "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
+    accuracy(a.size, [v.strip().upper() for v in a.laws.split(",")], out)
+
+
+if __name__ == "__main__":
+    main()
