@@ -203,8 +203,40 @@ def test_substeps_follow_the_stability_bound():
     assert auto_substeps(stiff) >= 4 * auto_substeps(base) - 1
 
 
-def test_material_elements_are_refused_with_the_fix():
-    model = sm.build(sm.load_scene("rubber-sheet-cube"))
+def _rubber(cells=10, **updates):
+    return sm.load_scene("rubber-sheet-cube").with_updates(
+        {"mesh.cells": [cells, cells], "mesh.spacing": 0.2 / cells, "mesh.nodes.radius": 0.1 / cells, **updates})
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_material_element_forces_match_native(moving):
+    """Hinge and area elements of a calibrated rubber sheet (with its links), at a random state."""
+    model = sm.build(_rubber(6, bodies=[], **{"metrics.load": None}))
+    assert model.hinge_nodes.shape[0] and model.area_nodes.shape[0]
+    rng = np.random.default_rng(11)
+    s = sm.State.initial(model)
+    free = ~model.node_lock[:, :3]
+    s.positions = s.positions + 0.003 * rng.standard_normal(s.positions.shape) * free
+    s.velocities = 0.1 * rng.standard_normal(s.velocities.shape) * free
+    ref = _native_forces(model, s, static=not moving)
+    got = _fast_forces(model, s, 1.0 if moving else 0.0)
+    scale = np.abs(ref).max()
+    assert scale > 1e-3
+    np.testing.assert_allclose(got, ref, atol=1e-5 * scale)
+
+
+def test_material_sheet_rests_where_native_does():
+    """The calibrated rubber sheet under its 200 g cube (10x10 cells, hinges and area terms): D_mean within 0.5%."""
+    model = sm.build(_rubber(10))
+    fast = sm.Simulator(model, "fast").run()
+    native = sm.Simulator(model, "native").run()
+    assert fast.settled and native.settled, (fast.error, native.error)
+    d_f, d_n = metrics.d_mean(model, fast.state), metrics.d_mean(model, native.state)
+    assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
+
+
+def test_self_collision_is_refused_with_the_fix():
+    model = build(sheet(contact={"self_collision": True}))
     with pytest.raises(SceneError, match="native"):
         FastSolver(model)
 

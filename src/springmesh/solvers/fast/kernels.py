@@ -436,3 +436,87 @@ def speeds(v: wp.array(dtype=wp.vec3), moves: wp.array(dtype=int), out: wp.array
     i = wp.tid()
     if moves[i] != 0:
         wp.atomic_max(out, 0, wp.length(v[i]))
+
+
+@wp.func
+def hinge_measure(r1: wp.vec3, r2: wp.vec3, r3: wp.vec3):
+    """Dihedral angle of the triangles (0, r1, r2) and (r1, 0, r3) sharing the edge 0-r1, and its gradient
+    (springmesh.elements.dihedral with x0 at the origin)."""
+    e = r1
+    le = wp.length(e)
+    ue = e / wp.max(le, 1.0e-30)
+    nA = wp.cross(e, r2)
+    nB = wp.cross(r3, e)
+    aa = wp.dot(nA, nA)
+    bb = wp.dot(nB, nB)
+    theta = wp.atan2(wp.dot(wp.cross(nA, nB), ue), wp.dot(nA, nB))
+    gA = -(le / wp.max(aa, 1.0e-30)) * nA
+    gB = -(le / wp.max(bb, 1.0e-30)) * nB
+    inv = 1.0 / wp.max(le, 1.0e-30)
+    sA0 = wp.dot(r2 - r1, ue) * inv
+    sB0 = wp.dot(r3 - r1, ue) * inv
+    sA1 = wp.dot(r2, ue) * inv
+    sB1 = wp.dot(r3, ue) * inv
+    g0 = sA0 * gA + sB0 * gB
+    g1 = -sA1 * gA - sB1 * gB
+    return theta, g0, g1, gA, gB
+
+
+@wp.kernel
+def elements(kind: int, nodes: wp.array2d(dtype=int), stiffness: wp.array(dtype=float),
+             damping: wp.array(dtype=float), rest: wp.array(dtype=float), tfree: wp.array(dtype=int),
+             x0: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+             h: float, moving: float, F: wp.array(dtype=wp.vec3), Dt: wp.array(dtype=wp.mat33)):
+    """Hinge (kind 0), area (1) or volume (2) elements U = c/2 (M - M0)^2 with damping d on dM/dt
+    (springmesh.elements); positions relative to the element's first node, from exact initial offsets."""
+    el = wp.tid()
+    n0 = nodes[el, 0]
+    n1 = nodes[el, 1]
+    n2 = nodes[el, 2]
+    r1 = (x0[n1] - x0[n0]) + (x[n1] - x[n0])
+    r2 = (x0[n2] - x0[n0]) + (x[n2] - x[n0])
+    n3 = n0
+    r3 = wp.vec3(0.0)
+    if kind != 1:
+        n3 = nodes[el, 3]
+        r3 = (x0[n3] - x0[n0]) + (x[n3] - x[n0])
+    M = float(0.0)
+    g0 = wp.vec3(0.0)
+    g1 = wp.vec3(0.0)
+    g2 = wp.vec3(0.0)
+    g3 = wp.vec3(0.0)
+    if kind == 0:
+        M, g0, g1, g2, g3 = hinge_measure(r1, r2, r3)
+    elif kind == 1:
+        nrm = wp.cross(r1, r2)
+        ln = wp.length(nrm)
+        un = nrm / wp.max(ln, 1.0e-30)
+        M = 0.5 * ln
+        g0 = 0.5 * wp.cross(r1 - r2, un)
+        g1 = 0.5 * wp.cross(r2, un)
+        g2 = 0.5 * wp.cross(-r1, un)
+    else:
+        g1 = wp.cross(r2, r3) / 6.0
+        g2 = wp.cross(r3, r1) / 6.0
+        g3 = wp.cross(r1, r2) / 6.0
+        M = wp.dot(r1, g1)
+        g0 = -(g1 + g2 + g3)
+    e = M - rest[el]
+    if kind == 0:  # the shorter way round
+        e = e - 6.283185307179586 * wp.floor((e + 3.141592653589793) / 6.283185307179586)
+    mdot = (wp.dot(g0, v[n0]) + wp.dot(g1, v[n1]) + wp.dot(g2, v[n2])) * moving
+    groups = tfree[n0] + tfree[n1] + tfree[n2]
+    if kind != 1:
+        mdot = mdot + wp.dot(g3, v[n3]) * moving
+        groups = groups + tfree[n3]
+    s = stiffness[el] * e + damping[el] * mdot
+    coef = float(wp.max(groups, 1)) * (h * damping[el] + h * h * stiffness[el])
+    wp.atomic_sub(F, n0, s * g0)
+    wp.atomic_sub(F, n1, s * g1)
+    wp.atomic_sub(F, n2, s * g2)
+    wp.atomic_add(Dt, n0, coef * wp.outer(g0, g0))
+    wp.atomic_add(Dt, n1, coef * wp.outer(g1, g1))
+    wp.atomic_add(Dt, n2, coef * wp.outer(g2, g2))
+    if kind != 1:
+        wp.atomic_sub(F, n3, s * g3)
+        wp.atomic_add(Dt, n3, coef * wp.outer(g3, g3))

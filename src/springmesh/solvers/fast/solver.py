@@ -14,8 +14,9 @@ What it models, and how it differs from the float64 reference (springmesh.solver
 * time stepping: `substeps` block-Jacobi iterations of backward Euler per dt (kernels.py), not a
   converged Newton solve. The rest state is exact (F(x) = 0 does not depend on the scheme); the
   path in between is more damped than the reference's;
-* not here (refused with an error): hinge, area and volume elements (materials), node-node
-  self-collision; restitution impulses are not applied (contacts are damped penalties).
+* material elements (hinges, areas, volumes) as U = c/2 (M - M0)^2 with damping on dM/dt;
+* not here: node-node self-collision (refused with an error); restitution impulses are not applied
+  (contacts are damped penalties).
 """
 
 from __future__ import annotations
@@ -66,13 +67,6 @@ def pick_device(device: str | None) -> str:
 
 
 def _check_supported(m: Model) -> None:
-    for kind in ("hinge", "area", "volume"):
-        if getattr(m, f"{kind}_nodes").shape[0]:
-            raise SceneError(
-                f"the fast solver has no {kind} elements yet; this scene's [material] makes {kind} elements: "
-                "run it on the native solver (--solver native), or set material.bending = false and a "
-                "poisson ratio the links give alone (grid 1/3) to drop them"
-            )
     if m.scene.contact.self_collision:
         raise SceneError("contact.self_collision: the fast solver has no node-node contact yet; use --solver native")
 
@@ -84,6 +78,14 @@ def auto_substeps(m: Model) -> int:
     cj = m.link_law == LinkLaw.CONFIGURABLE
     a, b = m.link_ends.T
     kt = np.bincount(a, k, n) + np.bincount(b, k, n)
+    from ...elements import measure
+
+    for kind in ("hinge", "area", "volume"):  # material elements: c |dM/dx_j|^2 on each of their nodes
+        nodes = getattr(m, f"{kind}_nodes")
+        if nodes.shape[0]:
+            _, grad = measure(kind, m.node_position, nodes)
+            c = getattr(m, f"{kind}_stiffness")
+            kt += np.bincount(nodes.ravel(), (c[:, None] * np.sum(grad**2, axis=2)).ravel(), n)
     arm2 = np.sum(m.link_rest_offset**2, axis=1) * (m.link_law != LinkLaw.DISTANCE)
     kr = np.bincount(b, k * arm2, n) + np.bincount(a, np.where(cj, m.link_angular_stiffness, 0.0), n) \
         + np.bincount(b, np.where(cj, m.link_angular_stiffness, 0.0), n)
@@ -254,6 +256,19 @@ class FastSolver:
         moves = np.concatenate([(free_t[: B * n].sum(axis=1) > 0), motion[B * n:] == int(Motion.DYNAMIC)]).astype(np.int32)
         moves[B * n:] &= (free_t[B * n:].sum(axis=1) > 0)
         self.a_moves = arr(moves, wp.int32)
+        # material elements (hinges, areas, volumes), node indices offset scene by scene
+        self.elements = []
+        for kind_id, kind in enumerate(("hinge", "area", "volume")):
+            nodes = [getattr(mm, f"{kind}_nodes") for mm in models]
+            if nodes[0].shape[0] == 0:
+                continue
+            if any(x.shape != nodes[0].shape for x in nodes):
+                raise SceneError(f"a batch needs the same {kind} elements in every scene")
+            idx = np.concatenate([x + r * n for r, x in enumerate(nodes)]).astype(np.int32)
+            self.elements.append((kind_id, wp.array(idx, dtype=wp.int32, device=dev),
+                                  arr(cat(lambda mm: getattr(mm, f"{kind}_stiffness")), f32),
+                                  arr(cat(lambda mm: getattr(mm, f"{kind}_damping")), f32),
+                                  arr(cat(lambda mm: getattr(mm, f"{kind}_rest")), f32)))
         self._kinematic = [(r, j) for r, mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
         self.load(State.initial(models[0]) if B == 1 else None)
 
@@ -302,6 +317,9 @@ class FastSolver:
                                         self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
                                         self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
                                         self.h, moving, self.F, self.T, self.Dt, self.Dr], device=self.device)
+        for kind_id, nodes, c, d, rest in self.elements:
+            wp.launch(K.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
+                                                   self.h, moving, self.F, self.Dt], device=self.device)
 
     def _contacts(self, xn, qn, xb, qb, moving: float, side: int):
         from . import kernels as K
