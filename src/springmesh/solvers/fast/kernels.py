@@ -172,7 +172,10 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
         wp.atomic_add(T, j, wp.cross(arm, f))
         # A^T S A with A = skew(arm): s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T)
         ua = wp.cross(u, arm)
-        wp.atomic_add(Dr, j, s_u * wp.outer(ua, ua) + s_i * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)))
+        # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
+        # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
+        geo = gm * h * h * wp.length(g) * wp.length(arm)
+        wp.atomic_add(Dr, j, s_u * wp.outer(ua, ua) + s_i * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)) + geo * eye)
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))
         tau = k_ang[e] * phi + c_ang[e] * (w[i] - w[j]) * moving

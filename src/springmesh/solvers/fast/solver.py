@@ -13,7 +13,9 @@ What it models, and how it differs from the float64 reference (springmesh.solver
   the reference's per-step stick/slip anchors: the same static law, a different path;
 * time stepping: `substeps` block-Jacobi iterations of backward Euler per dt (kernels.py), not a
   converged Newton solve. The rest state is exact (F(x) = 0 does not depend on the scheme); the
-  path in between is more damped than the reference's;
+  path in between is slower than the reference's where damping and stiffness outweigh a node's mass
+  (docs/fast-solver.md: about 10x on the paper's sheet, 40x on a stiff cloth), so use it for rest
+  states, not yet for transient dynamics;
 * material elements (hinges, areas, volumes) as U = c/2 (M - M0)^2 with damping on dM/dt;
 * not here: node-node self-collision (refused with an error); restitution impulses are not applied
   (contacts are damped penalties).
