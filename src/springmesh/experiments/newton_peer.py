@@ -7,7 +7,8 @@ scene and parameters, as far as Newton can express them, and says where it canno
   springs with the scene's k and c. Newton's springs have a rest length (the distance law), not the
   SpringJoint's zero rest length and dead zone, so the sheet is the same lattice with a different law;
 * the cube is a free rigid body (Newton has no axis locks here) with the scene's mass, released where
-  springmesh places it; particle-shape contact uses contact stiffness ke = the scene's, kd and kf 0;
+  springmesh places it; particle-shape contact uses the scene's contact stiffness ke, critical damping
+  kd = 2 sqrt(ke m_node) on it, and kf = 0;
 * no node drag: the original's SJ sheet has none. Newton's gravity acts on every particle; where the
   scene's nodes have gravity off (the paper's sheets), the model has no gravity and the cube's weight is
   an external force on it, set every substep;
@@ -15,11 +16,12 @@ scene and parameters, as far as Newton can express them, and says where it canno
   dt = 0.01 need about 10 on this sheet), `vbd`: SolverVBD, 10 iterations, one step per dt. Each dt is
   captured once as a Warp graph and replayed (what makes Newton fast on the CPU).
 
-The rows are a cost comparison only. Each row carries the D_mean Newton reached after the timed steps:
-with these contact settings (ke = the scene's contact stiffness, kd = kf = 0) the cube does not come to
-rest on the sheet (D_mean of -3 to +0.9 m on the paper's sheets at t = 2 s), so Newton is not at equal
-accuracy; tuning its particle-shape contact (damping, the averaging with the shape's own ke/kd/kf) is
-left to do.
+The rows are a cost comparison only. Each row carries the D_mean Newton reached after the timed steps.
+Without contact damping (kd = 0) the cube never stayed on the sheet (D_mean -3 to +0.9 m at t = 2 s);
+with critical damping it does, but on the 20x20 sheet after 30 s the semi-implicit run is at D_mean =
+-1.8 m and still moving and VBD at -1.1 m, against the SJ sheet's -0.42 m: Newton's springs have a rest
+length and no dead zone (a membrane without the anchors' zero-length pull), and its two solvers handle
+the contact differently. So Newton is not at equal accuracy on this scene.
 """
 
 from __future__ import annotations
@@ -39,6 +41,11 @@ def installed() -> bool:
     except ImportError:
         return False
     return True
+
+
+def contact_damping(model) -> float:
+    """Critical damping of one node on the contact spring, 2 sqrt(ke m) [N s/m]: the cube comes to rest."""
+    return float(2.0 * np.sqrt(model.contact_stiffness * float(model.node_mass.mean())))
 
 
 def _build(model, variant: str, device: str):
@@ -62,7 +69,7 @@ def _build(model, variant: str, device: str):
         cfg = newton.ModelBuilder.ShapeConfig()
         cfg.density = float(model.body_mass[load]) / (8.0 * hx * hy * hz)
         cfg.ke = float(model.contact_stiffness)
-        cfg.kd = 0.0
+        cfg.kd = contact_damping(model)  # Newton averages the model's and the shape's kd: set both
         cfg.kf = 0.0
         cfg.mu = float(model.body_friction_dynamic[load])
         b.add_shape_box(body, hx=hx, hy=hy, hz=hz, cfg=cfg)
@@ -70,7 +77,7 @@ def _build(model, variant: str, device: str):
         b.color()
     nm = b.finalize(device=device)
     nm.soft_contact_ke = float(model.contact_stiffness)
-    nm.soft_contact_kd = 0.0
+    nm.soft_contact_kd = contact_damping(model)
     nm.soft_contact_kf = 0.0
     nm.soft_contact_mu = float(model.node_friction_dynamic.mean())
     nm.particle_grid = None  # no particle-particle contact (springmesh's default)
