@@ -612,7 +612,7 @@ def bench(
     sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
     device: str = typer.Option("cpu", help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a warning)."),
     laws: str = typer.Option("SJ", help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ (configurable, Table 4)."),
-    solvers: str = typer.Option("native,fast", help="Solvers, comma-separated (--peers adds the installed engines)."),
+    solvers: str = typer.Option("native,fast,fast-jacobi", help="Solvers, comma-separated: native, fast (its cg scheme), fast-jacobi, physx, mujoco (--peers adds the installed engines and Newton)."),
     batch: int = typer.Option(0, min=0, help="Also run this many copies of each scene in one fast-solver launch (--device)."),
     steps: int = typer.Option(50, min=1, help="Timed steps per run."),
     warmup: int = typer.Option(100, min=0, help="Steps before timing (the cube lands)."),
@@ -632,7 +632,7 @@ def bench(
         from .simulation import SOLVERS
 
         chosen = [v.strip() for v in solvers.split(",") if v.strip()]
-        bad = [v for v in chosen if v not in SOLVERS and v not in b.PEERS]
+        bad = [v for v in chosen if v not in SOLVERS and v not in b.PEERS and v != "fast-jacobi"]
         if bad:
             _fail(f"--solvers {solvers!r}: {', '.join(bad)} unknown; choose from {', '.join(SOLVERS)}")
         if peers:

@@ -350,8 +350,15 @@ class FastSpec(_Spec):
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """cpu, cuda (falls back to the CPU with a warning where there is no GPU) or auto (CUDA when present)."""
     substeps: Annotated[int, Field(ge=1, le=10000)] | None = None
-    """Block-Jacobi substeps per simulation.dt; default: the fewest that keep every node inside the
-    scheme's stability bound (springmesh.solvers.fast.auto_substeps)."""
+    """Substeps per simulation.dt; default: jacobi, the fewest that keep h^2 k / m <= 0.5 on every node
+    (springmesh.solvers.fast.auto_substeps); cg, a quarter of that and at least 2 (backward Euler is stable
+    at any step, but each substep linearizes the contacts once)."""
+    scheme: Literal["cg", "jacobi"] = "cg"
+    """cg: each substep's backward Euler system solved by preconditioned conjugate gradients (the native
+    solver's dynamics); jacobi: one block-Jacobi sweep of backward Euler per substep (2-3x cheaper per
+    simulated second; exact rest states, but slow motions of stiff damped materials run too slowly)."""
+    cg_iterations: Annotated[int, Field(ge=1, le=1000)] = 20
+    """cg: conjugate-gradient iterations per substep (fixed, so a step can be captured as one graph)."""
 
 
 class MaterialSpec(_Spec):

@@ -89,10 +89,11 @@ def test_bench_with_peers_writes_rows_side_by_side(tmp_path):
     assert p.returncode == 0, p.stderr
     rows = list(csv.DictReader(open(tmp_path / "bench.csv")))
     pytest.importorskip("newton")
-    solvers = ("native", "fast", "physx", "mujoco", "newton-semi", "newton-vbd")
+    solvers = ("native", "fast", "fast-jacobi", "physx", "mujoco", "newton-semi", "newton-vbd")
     assert [(r["scene"], r["solver"]) for r in rows] == [(f"paper-cube-sj-{n}x{n}", s) for n in (4, 6) for s in solvers]
     assert all(float(r["wall_s_per_sim_s"]) > 0 and r["machine"] and r["device"] == "cpu" for r in rows)
-    assert rows[1]["warp-lang"] and rows[2]["sapien"] and rows[3]["mujoco"] and rows[4]["newton"]
+    assert rows[1]["warp-lang"] and rows[3]["sapien"] and rows[4]["mujoco"] and rows[5]["newton"]
+    assert rows[1]["scheme"] == "cg" and rows[2]["scheme"] == "jacobi"
     assert "faster than physx" in p.stdout
     assert int(rows[1]["substeps"]) >= 1
     assert (tmp_path / "bench.png").stat().st_size > 10_000

@@ -113,4 +113,4 @@ def test_fast_cases_of_one_shape_run_batched_and_match_one_by_one(sweep_file, tm
         assert row["metrics"]["d_mean_m"] == pytest.approx(alone[key]["metrics"]["d_mean_m"], rel=1e-4)
     # the cases differ, so the agreement is not one number repeated: D_mean ~ F / k takes 4 values over the 6 cases
     ratios = {r["scene"]["forces"][0]["force"][1] / r["scene"]["links"]["stiffness"] for r in together.values()}
-    assert len({round(r["metrics"]["d_mean_m"], 6) for r in together.values()}) == len(ratios) == 4
+    assert len({round(r["metrics"]["d_mean_m"], 5) for r in together.values()}) == len(ratios) == 4

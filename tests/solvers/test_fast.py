@@ -28,6 +28,13 @@ from springmesh.solvers.fast import FastSolver, auto_substeps, pick_device  # no
 from springmesh.solvers.native import NativeSolver  # noqa: E402
 
 
+SCHEMES = ["jacobi", "cg"]
+
+
+def _with_scheme(scene, scheme):
+    return scene.with_updates({"fast": {"scheme": scheme}})
+
+
 def _random_state(model, rng, spin=True):
     s = sm.State.initial(model)
     free = ~model.node_lock[:, :3]
@@ -132,9 +139,10 @@ def test_hanging_spring_rest_length_is_exact():
     np.testing.assert_allclose(res.state.positions[3], ref.state.positions[3], atol=2e-5)
 
 
-def test_paper_sj_sheet_rests_where_native_does():
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_paper_sj_sheet_rests_where_native_does(scheme):
     """The paper's SJ sheet (10x10 cells, a 10 kg cube): D_mean within 0.5% of the converged native solve."""
-    scene = sj_sheet(10).with_updates({"simulation.duration": 60.0})
+    scene = _with_scheme(sj_sheet(10).with_updates({"simulation.duration": 60.0}), scheme)
     model = sm.build(scene)
     fast = sm.Simulator(model, "fast").run()
     native = sm.Simulator(model, "native").run()
@@ -145,9 +153,10 @@ def test_paper_sj_sheet_rests_where_native_does():
     np.testing.assert_allclose(fast.state.body_contact_force[0, 1], 98.1, rtol=2e-3)
 
 
-def test_paper_cj_sheet_rests_where_native_does():
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_paper_cj_sheet_rests_where_native_does(scheme):
     """CJ links with turning nodes and angular drives (6x6 cells, the 10 kg cube): D_mean within 0.5% of native."""
-    scene = cj_sheet(6).with_updates({"simulation.duration": 90.0})
+    scene = _with_scheme(cj_sheet(6).with_updates({"simulation.duration": 90.0}), scheme)
     model = sm.build(scene)
     fast = sm.Simulator(model, "fast").run()
     native = sm.Simulator(model, "native").run()
@@ -156,9 +165,10 @@ def test_paper_cj_sheet_rests_where_native_does():
     assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
 
 
-def test_batch_equals_one_by_one():
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_batch_equals_one_by_one(scheme):
     """Three sheets of different stiffness in one launch give what each gives alone (CPU sums run in order)."""
-    scenes = [sj_sheet(6).with_updates({"links.stiffness": k}) for k in (10.0, 20.0, 40.0)]
+    scenes = [_with_scheme(sj_sheet(6).with_updates({"links.stiffness": k}), scheme) for k in (10.0, 20.0, 40.0)]
     models = [sm.build(s) for s in scenes]
     batch = FastSolver(models)
     batch.advance(150)
@@ -225,9 +235,10 @@ def test_material_element_forces_match_native(moving):
     np.testing.assert_allclose(got, ref, atol=1e-5 * scale)
 
 
-def test_material_sheet_rests_where_native_does():
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_material_sheet_rests_where_native_does(scheme):
     """The calibrated rubber sheet under its 200 g cube (10x10 cells, hinges and area terms): D_mean within 0.5%."""
-    model = sm.build(_rubber(10))
+    model = sm.build(_with_scheme(_rubber(10), scheme))
     fast = sm.Simulator(model, "fast").run()
     native = sm.Simulator(model, "native").run()
     assert fast.settled and native.settled, (fast.error, native.error)
@@ -254,7 +265,8 @@ def test_nan_mid_run_is_reported_and_keeps_the_last_good_state():
         sim.solver.step(bad)
 
 
-def test_trajectory_converges_to_native_as_dt_shrinks():
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_trajectory_converges_to_native_as_dt_shrinks(scheme):
     """A sheet pulled by a point force from rest: the fast and the native path agree better as dt falls.
 
     Both schemes are first order (backward Euler; one block-Jacobi iteration of it per substep), so
@@ -265,6 +277,7 @@ def test_trajectory_converges_to_native_as_dt_shrinks():
     for dt in (0.002, 0.001):
         data = sheet(simulation={"dt": dt, "duration": 1.0, "gravity": [0.0, -9.81, 0.0]}, mesh__nodes__radius=0.0)
         data["forces"] = [{"select": "indices", "indices": [24], "force": [0.0, -5.0, 0.0]}]
+        data["fast"] = {"scheme": scheme}
         model = build(data)
         paths = {}
         every = int(round(0.1 / dt))
@@ -280,3 +293,28 @@ def test_trajectory_converges_to_native_as_dt_shrinks():
         final = abs(paths["native"][-1])
     assert gaps[0.001] <= 0.02 * final, gaps
     assert gaps[0.001] < 0.6 * gaps[0.002], gaps
+
+
+def test_cg_scheme_follows_a_falling_cloth_as_native_does():
+    """A stiff, damped cloth (the original's Scene 2 settings, 10x10, rigid nodes) hung by two corners.
+
+    After 0.5 s the native solver's lowest node has fallen 1.29 m. The cg scheme solves backward Euler each
+    substep, so it falls nearly as far (within 15%: it takes two substeps of dt / 2 where native takes one dt,
+    and backward Euler's numerical damping is first order in the step); one jacobi sweep per substep lets the
+    cloth fall only a few cm, which is why the jacobi scheme is for rest states only.
+    """
+    data = sheet(mesh__cells=[10, 10], mesh__spacing=0.5, mesh__origin=[0.0, 13.0, 0.0],
+                 mesh__nodes__kind="rigid", mesh__nodes__radius=0.25, mesh__nodes__gravity=True,
+                 mesh__nodes__drag=0.1, links__stiffness=1000.0, links__damping=100.0, links__tolerance=0.025,
+                 freeze=[{"select": "indices", "indices": [0, 10], "lock": "position"}])
+    drops = {}
+    for name, scheme in (("native", None), ("cg", "cg"), ("jacobi", "jacobi")):
+        if scheme:
+            data["fast"] = {"scheme": scheme}
+        model = build(data)
+        sim = sm.Simulator(model, "native" if scheme is None else "fast")
+        sim.step(50)
+        drops[name] = 13.0 - float(sim.state().positions[:, 1].min())
+    assert drops["native"] > 1.0
+    assert drops["cg"] == pytest.approx(drops["native"], rel=0.15), drops
+    assert drops["jacobi"] < 0.2 * drops["native"], drops

@@ -81,10 +81,10 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
         return newton_peer.measure(scene, solver, steps=steps, warmup=warmup, device=device)
     t0 = time.perf_counter()
     model = build(scene)
-    if solver == "fast":
+    if solver in ("fast", "fast-jacobi"):
         from ..solvers.fast import FastSolver
 
-        fs = FastSolver(model, device=device)
+        fs = FastSolver(model, device=device, scheme="jacobi" if solver == "fast-jacobi" else None)
         t_build = time.perf_counter() - t0
         t0 = time.perf_counter()
         fs.advance(1)
@@ -94,6 +94,7 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
         fs.metrics()  # waits for the device
         per_step, best = _timed(lambda k: (fs.advance(k), fs.metrics()), steps)
         device_name, substeps = fs.device, fs.substeps
+        scheme = fs.scheme
     else:
         sim = simulator(model, solver)
         t_build = time.perf_counter() - t0
@@ -103,8 +104,9 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
         sim.step(warmup)
         per_step, best = _timed(sim.step, steps)
         device_name, substeps = "cpu", ""
+        scheme = ""
     return {
-        "scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps,
+        "scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps, "scheme": scheme,
         "nodes": model.node_count, "links": model.link_count,
         "dt_s": model.dt, "build_s": t_build, "first_step_s": t_first, "step_s": per_step, "step_best_s": best,
         "wall_s_per_sim_s": per_step / model.dt, "best_wall_s_per_sim_s": best / model.dt,
@@ -153,7 +155,7 @@ def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int
     """Every law and size on native and fast (and, with peers, on each installed engine), alternating solver by
     solver within a case; with batch > 0 also `batch` copies in one fast launch. Rows go to out/bench.csv as they finish."""
     if solvers is None:
-        solvers = ["native", "fast"] + (installed_peers() if peers else [])
+        solvers = ["native", "fast", "fast-jacobi"] + (installed_peers() if peers else [])
     info = {"machine": cpu_model(), "git_commit": git_commit()}
     rows: list[dict] = []
     path = None
@@ -271,11 +273,11 @@ def markdown(rows: list[dict]) -> str:
     out = "\n".join(lines) + "\n"
     ratios = []
     for r in rows:
-        if r["solver"] != "fast":
+        if r["solver"] not in ("fast", "fast-jacobi"):
             continue
         for q in rows:
-            if q["scene"] == r["scene"] and q["solver"] not in ("fast", "fast-batch"):
-                ratios.append(f"{r['scene']}: fast {q['step_s'] / r['step_s']:.3g}x faster than {q['solver']} "
+            if q["scene"] == r["scene"] and q["solver"] not in ("fast", "fast-jacobi", "fast-batch"):
+                ratios.append(f"{r['scene']}: {r['solver']} {q['step_s'] / r['step_s']:.3g}x faster than {q['solver']} "
                               f"(best chunks {q['step_best_s'] / r['step_best_s']:.3g}x)")
     if ratios:
         out += "\n" + "\n".join(f"- {x}" for x in ratios) + "\n"

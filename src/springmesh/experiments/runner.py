@@ -45,7 +45,7 @@ def versions(solver: str = "native") -> dict[str, str]:
         "springmesh": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
         "python": platform.python_version(),
     }
-    engine = {"physx": "sapien", "mujoco": "mujoco", "fast": "warp-lang", "newton-semi": "newton",
+    engine = {"physx": "sapien", "mujoco": "mujoco", "fast": "warp-lang", "fast-jacobi": "warp-lang", "newton-semi": "newton",
               "newton-vbd": "newton"}.get(solver)
     if engine:
         from importlib.metadata import PackageNotFoundError, version

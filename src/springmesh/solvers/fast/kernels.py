@@ -95,12 +95,15 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
           limit: wp.array(dtype=float), k_lim: wp.array(dtype=float), c_lim: wp.array(dtype=float),
           k_ang: wp.array(dtype=float), c_ang: wp.array(dtype=float), spin: wp.array(dtype=int),
           tfree: wp.array(dtype=int), x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat),
-          v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float, moving: float,
+          v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float, moving: float, majorant: float,
           F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
-          Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33)):
+          Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), store: int,
+          st_u: wp.array(dtype=wp.vec3), st_s: wp.array(dtype=wp.vec3), st_arm: wp.array(dtype=wp.vec3)):
     """Every link law (springmesh.links), with Delta = x_a - x_b - R_b r0 (distance: x_a - x_b); x are displacements.
 
-    moving = 0 leaves out the velocity terms: the static residual.
+    moving = 0 leaves out the velocity terms: the static residual. majorant = 1 counts the blocks once per
+    group (the Jacobi scheme), 0 once (the exact diagonal, for the CG scheme). store = 1 keeps each link's
+    blocks (direction, (s_u, s_i, s_angular), turning arm) for the CG scheme's matrix-vector products.
     """
     e = wp.tid()
     i = a[e]
@@ -161,7 +164,7 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     groups = tfree[i] + tfree[j]
     if turning:
         groups = groups + 1
-    gm = float(wp.max(groups, 1))
+    gm = 1.0 + majorant * (float(wp.max(groups, 1)) - 1.0)
     s_u = gm * (h * c_u + h * h * kh_u)
     s_i = gm * (h * c_i + h * h * kh_i)
     eye = wp.identity(n=3, dtype=float)
@@ -174,16 +177,26 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
         ua = wp.cross(u, arm)
         # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
         # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
-        geo = gm * h * h * wp.length(g) * wp.length(arm)
+        geo = majorant * gm * h * h * wp.length(g) * wp.length(arm)
         wp.atomic_add(Dr, j, s_u * wp.outer(ua, ua) + s_i * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)) + geo * eye)
+    s_ang = float(0.0)
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))
         tau = k_ang[e] * phi + c_ang[e] * (w[i] - w[j]) * moving
         wp.atomic_sub(T, i, tau)
         wp.atomic_add(T, j, tau)
-        S2 = float(wp.max(spin[i] + spin[j], 1)) * (h * c_ang[e] + h * h * k_ang[e]) * wp.identity(n=3, dtype=float)
+        s_ang = h * c_ang[e] + h * h * k_ang[e]
+        ga = 1.0 + majorant * (float(wp.max(spin[i] + spin[j], 1)) - 1.0)
+        S2 = ga * s_ang * wp.identity(n=3, dtype=float)
         wp.atomic_add(Dr, i, S2)
         wp.atomic_add(Dr, j, S2)
+    if store != 0:
+        st_u[e] = u
+        st_s[e] = wp.vec3(s_u, s_i, s_ang)
+        if turning:
+            st_arm[e] = arm
+        else:
+            st_arm[e] = wp.vec3(0.0)
 
 
 @wp.func
@@ -249,7 +262,8 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
              mu_slide: wp.array2d(dtype=float), k_scene: wp.array(dtype=float), damping_ratio: float,
              skin: float, slip_speed: float, x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3), qn: wp.array(dtype=wp.quat),
              xb: wp.array(dtype=wp.vec3), qb: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
-             w: wp.array(dtype=wp.vec3), h: float, moving: float, side: int, spring: wp.array2d(dtype=wp.vec3),
+             w: wp.array(dtype=wp.vec3), h: float, moving: float, side: int, majorant: float, store: int,
+             pair_S: wp.array2d(dtype=wp.mat33), spring: wp.array2d(dtype=wp.vec3),
              pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
              pair_point: wp.array2d(dtype=wp.vec3),
              F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
@@ -318,7 +332,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
     if side != 1:
         wp.atomic_add(F, i, f_node)
         wp.atomic_add(T, i, wp.cross(arm_i, f_node))
-        groups = float(1 + spin[i])
+        groups = 1.0 + majorant * float(spin[i])
         wp.atomic_add(Dt, i, groups * S)
         Ai = wp.skew(arm_i)
         wp.atomic_add(Dr, i, groups * wp.transpose(Ai) * S * Ai)
@@ -331,6 +345,11 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
         wp.atomic_sub(T, j, wp.cross(arm_j, f_node))
         wp.atomic_sub(contact, j, f_node)
         wp.atomic_sub(friction, j, ft)
+    if store != 0:  # the CG scheme: the body's diagonal blocks too, and the pair's block for A p
+        Aj = wp.skew(arm_j)
+        wp.atomic_add(Dt, j, S)
+        wp.atomic_add(Dr, j, wp.transpose(Aj) * S * Aj)
+        pair_S[i, jl] = S
 
 
 @wp.kernel
@@ -469,7 +488,8 @@ def hinge_measure(r1: wp.vec3, r2: wp.vec3, r3: wp.vec3):
 def elements(kind: int, nodes: wp.array2d(dtype=int), stiffness: wp.array(dtype=float),
              damping: wp.array(dtype=float), rest: wp.array(dtype=float), tfree: wp.array(dtype=int),
              x0: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-             h: float, moving: float, F: wp.array(dtype=wp.vec3), Dt: wp.array(dtype=wp.mat33)):
+             h: float, moving: float, majorant: float, F: wp.array(dtype=wp.vec3), Dt: wp.array(dtype=wp.mat33),
+             store: int, st_g: wp.array2d(dtype=wp.vec3), st_c: wp.array(dtype=float)):
     """Hinge (kind 0), area (1) or volume (2) elements U = c/2 (M - M0)^2 with damping d on dM/dt
     (springmesh.elements); positions relative to the element's first node, from exact initial offsets."""
     el = wp.tid()
@@ -513,7 +533,14 @@ def elements(kind: int, nodes: wp.array2d(dtype=int), stiffness: wp.array(dtype=
         mdot = mdot + wp.dot(g3, v[n3]) * moving
         groups = groups + tfree[n3]
     s = stiffness[el] * e + damping[el] * mdot
-    coef = float(wp.max(groups, 1)) * (h * damping[el] + h * h * stiffness[el])
+    exact = h * damping[el] + h * h * stiffness[el]
+    coef = (1.0 + majorant * (float(wp.max(groups, 1)) - 1.0)) * exact
+    if store != 0:
+        st_g[el, 0] = g0
+        st_g[el, 1] = g1
+        st_g[el, 2] = g2
+        st_g[el, 3] = g3
+        st_c[el] = exact
     wp.atomic_sub(F, n0, s * g0)
     wp.atomic_sub(F, n1, s * g1)
     wp.atomic_sub(F, n2, s * g2)
@@ -523,3 +550,212 @@ def elements(kind: int, nodes: wp.array2d(dtype=int), stiffness: wp.array(dtype=
     if kind != 1:
         wp.atomic_sub(F, n3, s * g3)
         wp.atomic_add(Dt, n3, coef * wp.outer(g3, g3))
+
+
+# ---------------------------------------------------------------------------------------------------
+# The CG scheme: one backward Euler step solved by preconditioned conjugate gradients, matrix-free.
+# A = M (1 + h drag) + sum_e J_e^T S_e J_e over the blocks the force pass stored (store = 1), with the
+# exact block diagonal as preconditioner. Scalars live in `cg` on the device, one row per scene of a
+# batch (each scene's CG runs as if alone), so a step is capturable. cg[scene]: 0 r.z, 1 p.A p, 2 new r.z
+
+
+@wp.func
+def inertia_world(q: wp.quat, J: wp.vec3):
+    if J[0] == J[1] and J[1] == J[2]:
+        return J[0] * wp.identity(n=3, dtype=float)
+    R = wp.quat_to_matrix(q)
+    return R * wp.diag(J) * wp.transpose(R)
+
+
+@wp.kernel
+def cg_setup(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
+             free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
+             angular_drag: wp.array(dtype=float), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
+             F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3), Dt: wp.array(dtype=wp.mat33),
+             Dr: wp.array(dtype=wp.mat33), h: float, q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
+             w: wp.array(dtype=wp.vec3),
+             Mt: wp.array(dtype=wp.mat33), Mr: wp.array(dtype=wp.mat33), Pt: wp.array(dtype=wp.mat33),
+             Pr: wp.array(dtype=wp.mat33), rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3),
+             xt: wp.array(dtype=wp.vec3), xr: wp.array(dtype=wp.vec3)):
+    """Right-hand side h f, the inertia blocks, the inverse diagonal blocks, and a zero start."""
+    i = wp.tid()
+    eye = wp.identity(n=3, dtype=float)
+    xt[i] = wp.vec3(0.0)
+    xr[i] = wp.vec3(0.0)
+    ft = free_t[i]
+    fr = free_r[i]
+    if motion[i] != DYNAMIC:
+        ft = wp.vec3(0.0)
+        fr = wp.vec3(0.0)
+    m = mass[i]
+    Mt[i] = m * (1.0 + h * drag[i]) * eye
+    rt[i] = wp.cw_mul((F[i] + weight[i] - m * drag[i] * v[i]) * h, ft)
+    Pt[i] = wp.inverse(masked(Mt[i] + Dt[i], ft))
+    Iw = inertia_world(q[i], inertia[i])
+    Mr[i] = Iw * (1.0 + h * angular_drag[i])
+    wi = w[i]
+    torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
+    if spin[i] == 0:
+        fr = wp.vec3(0.0)
+    rr[i] = wp.cw_mul(torque * h, fr)
+    Pr[i] = wp.inverse(masked(Mr[i] + Dr[i], fr))
+
+
+@wp.kernel
+def cg_precondition(Pt: wp.array(dtype=wp.mat33), Pr: wp.array(dtype=wp.mat33), free_t: wp.array(dtype=wp.vec3),
+                    free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
+                    rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3), zt: wp.array(dtype=wp.vec3),
+                    zr: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), slot: int):
+    """z = P^-1 r on the free DOFs, and r.z into the body's scene's cg[slot]."""
+    i = wp.tid()
+    ft = free_t[i]
+    fr = free_r[i]
+    if motion[i] != DYNAMIC:
+        ft = wp.vec3(0.0)
+        fr = wp.vec3(0.0)
+    if spin[i] == 0:
+        fr = wp.vec3(0.0)
+    a = wp.cw_mul(Pt[i] * rt[i], ft)
+    b = wp.cw_mul(Pr[i] * rr[i], fr)
+    zt[i] = a
+    zr[i] = b
+    wp.atomic_add(cg, scene[i], slot, wp.dot(a, rt[i]) + wp.dot(b, rr[i]))
+
+
+@wp.kernel
+def cg_matvec_diag(Mt: wp.array(dtype=wp.mat33), Mr: wp.array(dtype=wp.mat33), pt: wp.array(dtype=wp.vec3),
+                   pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    yt[i] = Mt[i] * pt[i]
+    yr[i] = Mr[i] * pr[i]
+
+
+@wp.kernel
+def cg_matvec_links(a: wp.array(dtype=int), b: wp.array(dtype=int), st_u: wp.array(dtype=wp.vec3),
+                    st_s: wp.array(dtype=wp.vec3), st_arm: wp.array(dtype=wp.vec3), pt: wp.array(dtype=wp.vec3),
+                    pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3)):
+    """y += J^T S J p per link, J = [I, -I, skew(arm)] on (a translation, b translation, b rotation)."""
+    e = wp.tid()
+    i = a[e]
+    j = b[e]
+    u = st_u[e]
+    sc = st_s[e]
+    arm = st_arm[e]
+    dp = pt[i] - pt[j] + wp.cross(arm, pr[j])
+    qv = sc[0] * wp.dot(u, dp) * u + sc[1] * dp
+    wp.atomic_add(yt, i, qv)
+    wp.atomic_sub(yt, j, qv)
+    wp.atomic_add(yr, j, wp.cross(qv, arm))
+    if sc[2] != 0.0:
+        dphi = sc[2] * (pr[i] - pr[j])
+        wp.atomic_add(yr, i, dphi)
+        wp.atomic_sub(yr, j, dphi)
+
+
+@wp.kernel
+def cg_matvec_contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
+                       pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
+                       pair_point: wp.array2d(dtype=wp.vec3), pair_S: wp.array2d(dtype=wp.mat33),
+                       pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3),
+                       yr: wp.array(dtype=wp.vec3)):
+    i, jl = wp.tid()
+    if pair_force[i, jl] <= 0.0:
+        return
+    j = nodes + (i // nodes_per) * bodies_per + jl
+    arm_i = -radius[i] * pair_normal[i, jl]
+    arm_j = pair_point[i, jl]
+    rel = pt[i] + wp.cross(pr[i], arm_i) - pt[j] - wp.cross(pr[j], arm_j)
+    qv = pair_S[i, jl] * rel
+    wp.atomic_add(yt, i, qv)
+    wp.atomic_add(yr, i, wp.cross(arm_i, qv))
+    wp.atomic_sub(yt, j, qv)
+    wp.atomic_sub(yr, j, wp.cross(arm_j, qv))
+
+
+@wp.kernel
+def cg_matvec_elements(kind: int, nodes: wp.array2d(dtype=int), st_g: wp.array2d(dtype=wp.vec3),
+                       st_c: wp.array(dtype=float), pt: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3)):
+    el = wp.tid()
+    k = 4
+    if kind == 1:
+        k = 3
+    s = float(0.0)
+    for m in range(k):
+        s = s + wp.dot(st_g[el, m], pt[nodes[el, m]])
+    s = s * st_c[el]
+    for m in range(k):
+        wp.atomic_add(yt, nodes[el, m], s * st_g[el, m])
+
+
+@wp.kernel
+def cg_dot(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int),
+           spin: wp.array(dtype=int), pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3),
+           yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int),
+           cg: wp.array2d(dtype=float), slot: int):
+    """p.A p on the free DOFs into cg[slot] (locked rows of y are left out)."""
+    i = wp.tid()
+    ft = free_t[i]
+    fr = free_r[i]
+    if motion[i] != DYNAMIC:
+        ft = wp.vec3(0.0)
+        fr = wp.vec3(0.0)
+    if spin[i] == 0:
+        fr = wp.vec3(0.0)
+    wp.atomic_add(cg, scene[i], slot, wp.dot(pt[i], wp.cw_mul(yt[i], ft)) + wp.dot(pr[i], wp.cw_mul(yr[i], fr)))
+
+
+@wp.kernel
+def cg_advance(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3),
+               yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), xt: wp.array(dtype=wp.vec3),
+               xr: wp.array(dtype=wp.vec3), rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3)):
+    """alpha = r.z / p.A p; x += alpha p; r -= alpha A p."""
+    i = wp.tid()
+    c = scene[i]
+    alpha = float(0.0)
+    if cg[c, 1] > 0.0:
+        alpha = cg[c, 0] / cg[c, 1]
+    xt[i] = xt[i] + alpha * pt[i]
+    xr[i] = xr[i] + alpha * pr[i]
+    rt[i] = rt[i] - alpha * yt[i]
+    rr[i] = rr[i] - alpha * yr[i]
+
+
+@wp.kernel
+def cg_direction(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), zt: wp.array(dtype=wp.vec3), zr: wp.array(dtype=wp.vec3),
+                 pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3)):
+    """beta = new r.z / r.z; p = z + beta p."""
+    i = wp.tid()
+    c = scene[i]
+    beta = float(0.0)
+    if cg[c, 0] > 0.0:
+        beta = cg[c, 2] / cg[c, 0]
+    pt[i] = zt[i] + beta * pt[i]
+    pr[i] = zr[i] + beta * pr[i]
+
+
+@wp.kernel
+def cg_roll(cg: wp.array2d(dtype=float)):
+    """Next iteration, per scene: r.z <- new r.z, the sums zeroed."""
+    c = wp.tid()
+    cg[c, 0] = cg[c, 2]
+    cg[c, 1] = 0.0
+    cg[c, 2] = 0.0
+
+
+@wp.kernel
+def cg_apply(motion: wp.array(dtype=int), spin: wp.array(dtype=int), xt: wp.array(dtype=wp.vec3),
+             xr: wp.array(dtype=wp.vec3), h: float, x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat),
+             v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3)):
+    """v += dv, w += dw, then the positions, as `update` does."""
+    i = wp.tid()
+    if motion[i] == KINEMATIC:
+        x[i] = x[i] + v[i] * h
+        q[i] = turn(q[i], w[i], h)
+        return
+    if motion[i] != DYNAMIC:
+        return
+    v[i] = v[i] + xt[i]
+    x[i] = x[i] + v[i] * h
+    if spin[i] != 0:
+        w[i] = w[i] + xr[i]
+        q[i] = turn(q[i], w[i], h)

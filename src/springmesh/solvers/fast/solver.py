@@ -100,13 +100,40 @@ def auto_substeps(m: Model) -> int:
     return max(1, math.ceil(m.dt / math.sqrt(SAFETY / worst)))
 
 
+class _CGArrays:
+    """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p, solution."""
+
+    def __init__(self, wp, count: int, device: str, scenes: int, scene_of):
+        for name in ("Mt", "Mr", "Pt", "Pr"):
+            setattr(self, name, wp.zeros(count, dtype=wp.mat33, device=device))
+        for name in ("rt", "rr", "zt", "zr", "pt", "pr", "yt", "yr", "xt", "xr"):
+            setattr(self, name, wp.zeros(count, dtype=wp.vec3, device=device))
+        self.s = wp.zeros((scenes, 3), dtype=float, device=device)
+        self.scene = wp.array(scene_of.astype(np.int32), dtype=wp.int32, device=device)
+
+
+CG_SUBSTEPS = 2
+"""cg: substeps per dt are at least this many, and at least a quarter of the jacobi scheme's. Backward
+Euler is stable at any step, but each substep linearizes once, and contacts are strongly nonlinear: at
+one substep a node arriving on the paper's cube (k = 1e5 N/m on 10 g) chattered and the run never
+settled (at two it settles at the native solver's time); on the calibrated rubber sheet (2e5 N/m on
+0.44 g) the cube sank through at two substeps and rests right at eight (a quarter of jacobi's 30)."""
+CG_ITERATIONS = 20
+"""cg: iterations per substep (the paper's sheets settle like native at 20; 30 changed nothing)."""
+
+SCHEMES = ("cg", "jacobi")
+"""cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
+solver's dynamics; jacobi: one block-Jacobi sweep per substep, cheaper, exact rest states, slowed dynamics."""
+
+
 class FastSolver:
     """Warp solver for one model or a batch of models of the same shape; see the module docstring."""
 
     name = "fast"
     has_residual = True
 
-    def __init__(self, models: Model | list[Model], *, device: str | None = None, substeps: int | None = None):
+    def __init__(self, models: Model | list[Model], *, device: str | None = None, substeps: int | None = None,
+                 scheme: str | None = None, cg_iterations: int | None = None):
         models = [models] if isinstance(models, Model) else list(models)
         if not models:
             raise ValueError("FastSolver needs at least one model")
@@ -122,6 +149,12 @@ class FastSolver:
         self.device = pick_device(device if device is not None else (spec.device if spec is not None else "cpu"))
         if substeps is None and spec is not None:
             substeps = spec.substeps
+        self.scheme = scheme or (spec.scheme if spec is not None else "cg")
+        if self.scheme not in SCHEMES:
+            raise SceneError(f"fast.scheme = {self.scheme!r}: use one of {', '.join(SCHEMES)}")
+        self.cg_iterations = int(cg_iterations or (spec.cg_iterations if spec is not None else CG_ITERATIONS))
+        if substeps is None and self.scheme == "cg":
+            substeps = max(CG_SUBSTEPS, math.ceil(max(auto_substeps(mm) for mm in models) / 4))
         self.substeps = int(substeps) if substeps else max(auto_substeps(mm) for mm in models)
         self.models = models
         self.batch = len(models)
@@ -233,6 +266,12 @@ class FastSolver:
         zeros2 = lambda dtype: wp.zeros((B * n, nbw), dtype=dtype, device=dev)  # noqa: E731
         self.p_spring, self.p_normal, self.p_point = zeros2(wp.vec3), zeros2(wp.vec3), zeros2(wp.vec3)
         self.p_force = zeros2(float)
+        self.p_S = zeros2(wp.mat33)
+        self.st_u = wp.zeros(self.L, dtype=wp.vec3, device=dev)
+        self.st_s = wp.zeros(self.L, dtype=wp.vec3, device=dev)
+        self.st_arm = wp.zeros(self.L, dtype=wp.vec3, device=dev)
+        scene_of = np.concatenate([np.repeat(np.arange(B), n), np.repeat(np.arange(B), nb)])
+        self.cg = _CGArrays(wp, B * (n + nb), dev, B, scene_of) if self.scheme == "cg" else None
 
         # state and scratch
         tot = self.total
@@ -270,7 +309,9 @@ class FastSolver:
             self.elements.append((kind_id, wp.array(idx, dtype=wp.int32, device=dev),
                                   arr(cat(lambda mm: getattr(mm, f"{kind}_stiffness")), f32),
                                   arr(cat(lambda mm: getattr(mm, f"{kind}_damping")), f32),
-                                  arr(cat(lambda mm: getattr(mm, f"{kind}_rest")), f32)))
+                                  arr(cat(lambda mm: getattr(mm, f"{kind}_rest")), f32),
+                                  wp.zeros((idx.shape[0], 4), dtype=wp.vec3, device=dev),
+                                  wp.zeros(idx.shape[0], dtype=float, device=dev)))
         self._kinematic = [(r, j) for r, mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
         self.load(State.initial(models[0]) if B == 1 else None)
 
@@ -309,21 +350,26 @@ class FastSolver:
         return out
 
     # ------------------------------------------------------------------ kernels
-    def _links(self, x, q, moving: float):
+    def _links(self, x, q, moving: float, store: bool = False):
+        """Clear the accumulators, then links and material elements; store = True: the CG scheme's pass
+        (exact diagonal blocks, each element's blocks kept for A p)."""
         wp = self.wp
         from . import kernels as K
 
+        majorant = 0.0 if store else 1.0
         wp.launch(K.clear, self.total, [self.F, self.T, self.Dt, self.Dr, self.contact, self.friction], device=self.device)
         if self.L:
             wp.launch(K.links, self.L, [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
                                         self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
                                         self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
-                                        self.h, moving, self.F, self.T, self.Dt, self.Dr], device=self.device)
-        for kind_id, nodes, c, d, rest in self.elements:
+                                        self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
+                                        self.st_u, self.st_s, self.st_arm], device=self.device)
+        for kind_id, nodes, c, d, rest, st_g, st_c in self.elements:
             wp.launch(K.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
-                                                   self.h, moving, self.F, self.Dt], device=self.device)
+                                                   self.h, moving, majorant, self.F, self.Dt, int(store), st_g, st_c],
+                      device=self.device)
 
-    def _contacts(self, xn, qn, xb, qb, moving: float, side: int):
+    def _contacts(self, xn, qn, xb, qb, moving: float, side: int, store: bool = False):
         from . import kernels as K
 
         if not self.collide:
@@ -331,9 +377,58 @@ class FastSolver:
         self.wp.launch(K.contacts, (self.N, self.nb),
                        [self.N, self.nb, self.n, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
-                        self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side, self.p_spring,
+                        self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side,
+                        0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
                         self.p_normal, self.p_force, self.p_point, self.F, self.T, self.Dt, self.Dr, self.contact,
                         self.friction], device=self.device)
+
+    def _cg_substep(self):
+        """One backward Euler step by preconditioned CG (kernels.py, 'The CG scheme'), then the friction springs."""
+        wp = self.wp
+        from . import kernels as K
+
+        dev, tot = self.device, self.total
+        c = self.cg
+        wp.launch(K.predict, tot, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp], device=dev)
+        self._links(self.xp, self.qp, 1.0, store=True)
+        self._contacts(self.xp, self.qp, self.xp, self.qp, 1.0, 2, store=True)
+        wp.launch(K.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
+                                    self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
+                                    self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
+                                    c.rt, c.rr, c.xt, c.xr], device=dev)
+        c.s.zero_()
+        masks = [self.a_free_t, self.a_free_r, self.a_motion, self.a_spin]
+        wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, c.scene, c.s, 0], device=dev)
+        wp.copy(c.pt, c.zt)
+        wp.copy(c.pr, c.zr)
+        for _ in range(self.cg_iterations):
+            wp.launch(K.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
+            if self.L:
+                wp.launch(K.cg_matvec_links, self.L, [self.l_a, self.l_b, self.st_u, self.st_s, self.st_arm,
+                                                      c.pt, c.pr, c.yt, c.yr], device=dev)
+            if self.collide:
+                wp.launch(K.cg_matvec_contacts, (self.N, self.nb),
+                          [self.N, self.nb, self.n, self.c_radius, self.p_normal, self.p_force, self.p_point, self.p_S,
+                           c.pt, c.pr, c.yt, c.yr], device=dev)
+            for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
+                wp.launch(K.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
+            wp.launch(K.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, c.scene, c.s, 1], device=dev)
+            wp.launch(K.cg_advance, tot, [c.scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr], device=dev)
+            wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, c.scene, c.s, 2], device=dev)
+            wp.launch(K.cg_direction, tot, [c.scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
+            wp.launch(K.cg_roll, self.batch, [c.s], device=dev)
+        wp.launch(K.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
+                  device=dev)
+        self._friction_update()
+
+    def _friction_update(self):
+        from . import kernels as K
+
+        if self.collide:
+            self.wp.launch(K.friction_update, (self.N, self.nb),
+                           [self.N, self.nb, self.n, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
+                            self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point, self.p_spring],
+                           device=self.device)
 
     def _update(self, start: int, count: int):
         from . import kernels as K
@@ -356,15 +451,12 @@ class FastSolver:
         self._update(0, self.N)
         self._contacts(self.x, self.q, self.xp, self.qp, 1.0, 1)
         self._update(self.N, self.total - self.N)
-        if self.collide:
-            wp.launch(K.friction_update, (self.N, self.nb),
-                      [self.N, self.nb, self.n, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
-                       self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point, self.p_spring],
-                      device=dev)
+        self._friction_update()
 
     def _one_step(self):
+        sub = self._cg_substep if self.scheme == "cg" else self._substep
         for _ in range(self.substeps):
-            self._substep()
+            sub()
 
     def _set_kinematic(self):
         """Kinematic bodies: pose at the step's start and the velocities that reach the next pose."""
@@ -502,4 +594,4 @@ class FastSolver:
         return float(self.speed.numpy()[0])
 
 
-__all__ = ["FastSolver", "auto_substeps", "pick_device"]
+__all__ = ["SCHEMES", "FastSolver", "auto_substeps", "pick_device"]
