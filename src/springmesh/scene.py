@@ -357,8 +357,9 @@ class FastSpec(_Spec):
     """cg: each substep's backward Euler system solved by preconditioned conjugate gradients (the native
     solver's dynamics); jacobi: one block-Jacobi sweep of backward Euler per substep (2-3x cheaper per
     simulated second; exact rest states, but slow motions of stiff damped materials run too slowly)."""
-    cg_iterations: Annotated[int, Field(ge=1, le=1000)] = 20
-    """cg: conjugate-gradient iterations per substep (fixed, so a step can be captured as one graph)."""
+    cg_iterations: Annotated[int, Field(ge=1, le=1000)] | None = None
+    """cg: conjugate-gradient iterations per substep, fixed so that a step is one captured graph; default:
+    2 sqrt(kappa) of the nodes' diagonal blocks, 10 to 100 (springmesh.solvers.fast.auto_cg_iterations)."""
 
 
 class MaterialSpec(_Spec):

@@ -11,11 +11,11 @@ What it models, and how it differs from the float64 reference (springmesh.solver
 * contacts: the same C1 penalty normal law, contact stiffness and damping as the reference;
   friction is a tangential spring capped at the Coulomb cone (Cundall & Strack 1979) rather than
   the reference's per-step stick/slip anchors: the same static law, a different path;
-* time stepping: `substeps` block-Jacobi iterations of backward Euler per dt (kernels.py), not a
-  converged Newton solve. The rest state is exact (F(x) = 0 does not depend on the scheme); the
-  path in between is slower than the reference's where damping and stiffness outweigh a node's mass
-  (docs/fast-solver.md: about 10x on the paper's sheet, 40x on a stiff cloth), so use it for rest
-  states, not yet for transient dynamics;
+* time stepping: backward Euler linearized once per substep (the reference iterates Newton to
+  convergence each step), solved by preconditioned conjugate gradients (scheme "cg", the default:
+  the reference's dynamics) or by one block-Jacobi sweep (scheme "jacobi": cheaper, and the rest state
+  is the same, but motions run slower where damping and stiffness outweigh a node's mass, about 10x
+  on the paper's sheet and 40x on a stiff cloth: for rest states only). docs/fast-solver.md has both;
 * material elements (hinges, areas, volumes) as U = c/2 (M - M0)^2 with damping on dM/dt;
 * not here: node-node self-collision (refused with an error); restitution impulses are not applied
   (contacts are damped penalties).
@@ -73,31 +73,52 @@ def _check_supported(m: Model) -> None:
         raise SceneError("contact.self_collision: the fast solver has no node-node contact yet; use --solver native")
 
 
-def auto_substeps(m: Model) -> int:
-    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block."""
+def _diagonal_sums(m: Model):
+    """Per node: summed stiffness and damping on its translation, and on its rotation (through the arms and
+    drives), with the free translation and rotation masks: the diagonal scale of the implicit matrix."""
     n = m.node_count
-    k = m.link_stiffness.copy()
+    k, c = m.link_stiffness, m.link_damping
     cj = m.link_law == LinkLaw.CONFIGURABLE
     a, b = m.link_ends.T
     kt = np.bincount(a, k, n) + np.bincount(b, k, n)
+    ct = np.bincount(a, c, n) + np.bincount(b, c, n)
     from ...elements import measure
 
     for kind in ("hinge", "area", "volume"):  # material elements: c |dM/dx_j|^2 on each of their nodes
         nodes = getattr(m, f"{kind}_nodes")
         if nodes.shape[0]:
             _, grad = measure(kind, m.node_position, nodes)
-            c = getattr(m, f"{kind}_stiffness")
-            kt += np.bincount(nodes.ravel(), (c[:, None] * np.sum(grad**2, axis=2)).ravel(), n)
+            g2 = np.sum(grad**2, axis=2)
+            kt += np.bincount(nodes.ravel(), (getattr(m, f"{kind}_stiffness")[:, None] * g2).ravel(), n)
+            ct += np.bincount(nodes.ravel(), (getattr(m, f"{kind}_damping")[:, None] * g2).ravel(), n)
     arm2 = np.sum(m.link_rest_offset**2, axis=1) * (m.link_law != LinkLaw.DISTANCE)
-    kr = np.bincount(b, k * arm2, n) + np.bincount(a, np.where(cj, m.link_angular_stiffness, 0.0), n) \
-        + np.bincount(b, np.where(cj, m.link_angular_stiffness, 0.0), n)
+    ka = np.where(cj, m.link_angular_stiffness, 0.0)
+    ca = np.where(cj, m.link_angular_damping, 0.0)
+    kr = np.bincount(b, k * arm2, n) + np.bincount(a, ka, n) + np.bincount(b, ka, n)
+    cr = np.bincount(b, c * arm2, n) + np.bincount(a, ca, n) + np.bincount(b, ca, n)
     free_t = ~m.node_lock[:, :3].all(axis=1)
     free_r = ~m.node_lock[:, 3:].all(axis=1) & (m.node_inertia > 0)
+    return kt, ct, kr, cr, free_t, free_r
+
+
+def auto_substeps(m: Model) -> int:
+    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block."""
+    kt, _, kr, _, free_t, free_r = _diagonal_sums(m)
     ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r]])
     worst = float(ratio.max()) if ratio.size else 0.0
     if worst <= 0:
         return 1
     return max(1, math.ceil(m.dt / math.sqrt(SAFETY / worst)))
+
+
+def auto_cg_iterations(m: Model, h: float) -> int:
+    """CG iterations for substeps of h: 2 sqrt(kappa), kappa the largest (m + h c + h^2 k) / m over the nodes'
+    blocks (conjugate gradients need about sqrt(kappa) iterations per decade), between 10 and 100."""
+    kt, ct, kr, cr, free_t, free_r = _diagonal_sums(m)
+    ratio = np.concatenate([(h * ct + h * h * kt)[free_t] / m.node_mass[free_t],
+                            (h * cr + h * h * kr)[free_r] / m.node_inertia[free_r]])
+    kappa = 1.0 + (float(ratio.max()) if ratio.size else 0.0)
+    return int(min(CG_MAX_ITERATIONS, max(CG_ITERATIONS, math.ceil(2.0 * math.sqrt(kappa)))))
 
 
 class _CGArrays:
@@ -118,8 +139,11 @@ Euler is stable at any step, but each substep linearizes once, and contacts are 
 one substep a node arriving on the paper's cube (k = 1e5 N/m on 10 g) chattered and the run never
 settled (at two it settles at the native solver's time); on the calibrated rubber sheet (2e5 N/m on
 0.44 g) the cube sank through at two substeps and rests right at eight (a quarter of jacobi's 30)."""
-CG_ITERATIONS = 20
-"""cg: iterations per substep (the paper's sheets settle like native at 20; 30 changed nothing)."""
+CG_ITERATIONS = 10
+"""cg: the fewest iterations per substep. The paper presets settle the same at 10, 20 and 30 (SJ at 21.7 s,
+K_eq 232.1 N/m; CJ at 66.2 s, 87.06 N/m); a stiff cloth (k = 1000, c = 100 on 10 g) fell 33% short of the
+native solver's drop at 10 and within 15% at 20, hence auto_cg_iterations."""
+CG_MAX_ITERATIONS = 100
 
 SCHEMES = ("cg", "jacobi")
 """cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
@@ -152,7 +176,6 @@ class FastSolver:
         self.scheme = scheme or (spec.scheme if spec is not None else "cg")
         if self.scheme not in SCHEMES:
             raise SceneError(f"fast.scheme = {self.scheme!r}: use one of {', '.join(SCHEMES)}")
-        self.cg_iterations = int(cg_iterations or (spec.cg_iterations if spec is not None else CG_ITERATIONS))
         if substeps is None and self.scheme == "cg":
             substeps = max(CG_SUBSTEPS, math.ceil(max(auto_substeps(mm) for mm in models) / 4))
         self.substeps = int(substeps) if substeps else max(auto_substeps(mm) for mm in models)
@@ -164,6 +187,9 @@ class FastSolver:
         self.N = B * n
         self.total = B * (n + nb)
         self.h = m.dt / self.substeps
+        if cg_iterations is None and spec is not None:
+            cg_iterations = spec.cg_iterations
+        self.cg_iterations = int(cg_iterations or max(auto_cg_iterations(mm, self.h) for mm in models))
         self.speed_floor = self._floor(1.0)
         """[m/s] a node moving one float32 step of its displacement per substep: the settle test's speed
         threshold is never below this (5e-5 m/s for displacements under 1 m at h = 5 ms); updated every step."""
@@ -594,4 +620,4 @@ class FastSolver:
         return float(self.speed.numpy()[0])
 
 
-__all__ = ["SCHEMES", "FastSolver", "auto_substeps", "pick_device"]
+__all__ = ["SCHEMES", "FastSolver", "auto_cg_iterations", "auto_substeps", "pick_device"]
