@@ -567,6 +567,20 @@ def inertia_world(q: wp.quat, J: wp.vec3):
     return R * wp.diag(J) * wp.transpose(R)
 
 
+@wp.func
+def free_masks(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int),
+               spin: wp.array(dtype=int), i: int):
+    """The translation and rotation axes body i can move along in the CG solve (zeros when it cannot)."""
+    ft = free_t[i]
+    fr = free_r[i]
+    if motion[i] != DYNAMIC:
+        ft = wp.vec3(0.0)
+        fr = wp.vec3(0.0)
+    if spin[i] == 0:
+        fr = wp.vec3(0.0)
+    return ft, fr
+
+
 @wp.kernel
 def cg_setup(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
              free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
@@ -582,11 +596,7 @@ def cg_setup(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free
     eye = wp.identity(n=3, dtype=float)
     xt[i] = wp.vec3(0.0)
     xr[i] = wp.vec3(0.0)
-    ft = free_t[i]
-    fr = free_r[i]
-    if motion[i] != DYNAMIC:
-        ft = wp.vec3(0.0)
-        fr = wp.vec3(0.0)
+    ft, fr = free_masks(free_t, free_r, motion, spin, i)
     m = mass[i]
     Mt[i] = m * (1.0 + h * drag[i]) * eye
     rt[i] = wp.cw_mul((F[i] + weight[i] - m * drag[i] * v[i]) * h, ft)
@@ -595,8 +605,6 @@ def cg_setup(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free
     Mr[i] = Iw * (1.0 + h * angular_drag[i])
     wi = w[i]
     torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
-    if spin[i] == 0:
-        fr = wp.vec3(0.0)
     rr[i] = wp.cw_mul(torque * h, fr)
     Pr[i] = wp.inverse(masked(Mr[i] + Dr[i], fr))
 
@@ -608,13 +616,7 @@ def cg_precondition(Pt: wp.array(dtype=wp.mat33), Pr: wp.array(dtype=wp.mat33), 
                     zr: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), slot: int):
     """z = P^-1 r on the free DOFs, and r.z into the body's scene's cg[slot]."""
     i = wp.tid()
-    ft = free_t[i]
-    fr = free_r[i]
-    if motion[i] != DYNAMIC:
-        ft = wp.vec3(0.0)
-        fr = wp.vec3(0.0)
-    if spin[i] == 0:
-        fr = wp.vec3(0.0)
+    ft, fr = free_masks(free_t, free_r, motion, spin, i)
     a = wp.cw_mul(Pt[i] * rt[i], ft)
     b = wp.cw_mul(Pr[i] * rr[i], fr)
     zt[i] = a
@@ -694,13 +696,7 @@ def cg_dot(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), mot
            cg: wp.array2d(dtype=float), slot: int):
     """p.A p on the free DOFs into cg[slot] (locked rows of y are left out)."""
     i = wp.tid()
-    ft = free_t[i]
-    fr = free_r[i]
-    if motion[i] != DYNAMIC:
-        ft = wp.vec3(0.0)
-        fr = wp.vec3(0.0)
-    if spin[i] == 0:
-        fr = wp.vec3(0.0)
+    ft, fr = free_masks(free_t, free_r, motion, spin, i)
     wp.atomic_add(cg, scene[i], slot, wp.dot(pt[i], wp.cw_mul(yt[i], ft)) + wp.dot(pr[i], wp.cw_mul(yr[i], fr)))
 
 

@@ -301,18 +301,10 @@ class FastSolver:
 
         # state and scratch
         tot = self.total
-        self.x = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.q = wp.zeros(tot, dtype=wp.quat, device=dev)
-        self.v = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.w = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.xp = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.qp = wp.zeros(tot, dtype=wp.quat, device=dev)
-        self.F = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.T = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.Dt = wp.zeros(tot, dtype=wp.mat33, device=dev)
-        self.Dr = wp.zeros(tot, dtype=wp.mat33, device=dev)
-        self.contact = wp.zeros(tot, dtype=wp.vec3, device=dev)
-        self.friction = wp.zeros(tot, dtype=wp.vec3, device=dev)
+        for name, dtype in (("x", wp.vec3), ("q", wp.quat), ("v", wp.vec3), ("w", wp.vec3), ("xp", wp.vec3),
+                            ("qp", wp.quat), ("F", wp.vec3), ("T", wp.vec3), ("Dt", wp.mat33), ("Dr", wp.mat33),
+                            ("contact", wp.vec3), ("friction", wp.vec3)):
+            setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
         self.norms = wp.zeros(2, dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
         measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
