@@ -18,7 +18,8 @@ import pytest
 import springmesh as sm
 from springmesh import metrics
 from springmesh.errors import SceneError, SimulationError
-from springmesh.experiments.bench import cj_sheet, sj_sheet
+from springmesh.experiments.bench import sj_sheet
+from springmesh.experiments.bench import sheet as sheet_scene
 
 from ..conftest import build, sheet
 
@@ -140,9 +141,12 @@ def test_hanging_spring_rest_length_is_exact():
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_paper_sj_sheet_rests_where_native_does(scheme):
-    """The paper's SJ sheet (10x10 cells, a 10 kg cube): D_mean within 0.5% of the converged native solve."""
-    scene = _with_scheme(sj_sheet(10).with_updates({"simulation.duration": 60.0}), scheme)
+@pytest.mark.parametrize("law", ["SJ", "CJ"])
+def test_paper_sheet_rests_where_native_does(law, scheme):
+    """The paper's sheets under the 10 kg cube (SJ 10x10 cells; CJ 6x6, with turning nodes and angular
+    drives): D_mean within 0.5% of the converged native solve, and the cube's weight carried by the contacts."""
+    cells, duration = (10, 60.0) if law == "SJ" else (6, 90.0)
+    scene = _with_scheme(sheet_scene(law, cells).with_updates({"simulation.duration": duration}), scheme)
     model = sm.build(scene)
     fast = sm.Simulator(model, "fast").run()
     native = sm.Simulator(model, "native").run()
@@ -151,18 +155,6 @@ def test_paper_sj_sheet_rests_where_native_does(scheme):
     assert d_n < -0.1
     assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
     np.testing.assert_allclose(fast.state.body_contact_force[0, 1], 98.1, rtol=2e-3)
-
-
-@pytest.mark.parametrize("scheme", SCHEMES)
-def test_paper_cj_sheet_rests_where_native_does(scheme):
-    """CJ links with turning nodes and angular drives (6x6 cells, the 10 kg cube): D_mean within 0.5% of native."""
-    scene = _with_scheme(cj_sheet(6).with_updates({"simulation.duration": 90.0}), scheme)
-    model = sm.build(scene)
-    fast = sm.Simulator(model, "fast").run()
-    native = sm.Simulator(model, "native").run()
-    assert fast.settled and native.settled, (fast.error, native.error)
-    d_f, d_n = metrics.d_mean(model, fast.state), metrics.d_mean(model, native.state)
-    assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)

@@ -40,26 +40,6 @@ class BatchRun:
         self.hold = m.scene.simulation.settle.hold
         self.every = max(1, int(round(self.hold / m.dt / CHECKS_PER_HOLD)))
 
-    def scene_residuals(self) -> np.ndarray:
-        """Per scene: the largest unbalanced static force on a free translation [N] and torque / lever [N], (B, 2)."""
-        fs = self.solver
-        keep = [a.numpy().copy() for a in (fs.contact, fs.friction)]
-        fs._links(fs.x, fs.q, 0.0)
-        fs._contacts(fs.x, fs.q, fs.x, fs.q, 0.0, 2)
-        F = fs.F.numpy().astype(float) + fs.a_weight.numpy()
-        T = fs.T.numpy().astype(float)
-        fs.contact.assign(keep[0])
-        fs.friction.assign(keep[1])
-        dyn = fs._motion == 0
-        f = np.linalg.norm(F * fs._free_t, axis=1) * dyn
-        t = np.linalg.norm(T * fs.a_free_r.numpy(), axis=1) / fs.a_lever.numpy() * dyn
-        B, n, nb = fs.batch, fs.n, fs.nb
-        per_f = np.maximum(f[: B * n].reshape(B, n).max(axis=1, initial=0.0),
-                           f[B * n:].reshape(B, nb).max(axis=1, initial=0.0) if nb else 0.0)
-        per_t = np.maximum(t[: B * n].reshape(B, n).max(axis=1, initial=0.0),
-                           t[B * n:].reshape(B, nb).max(axis=1, initial=0.0) if nb else 0.0)
-        return np.stack([per_f, per_t], axis=1)
-
     def run(self) -> list[SceneResult]:
         fs = self.solver
         models = fs.models
@@ -75,7 +55,7 @@ class BatchRun:
             fs.advance(self.every)
             t = fs.time
             states = fs.states()
-            residuals = self.scene_residuals()
+            residuals = fs.scene_residuals()
             for r, (mm, st) in enumerate(zip(models, states)):
                 if results[r] is not None:
                     continue

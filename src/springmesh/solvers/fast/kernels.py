@@ -427,15 +427,15 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
 @wp.kernel
 def static_norms(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3),
                  motion: wp.array(dtype=int), lever: wp.array(dtype=float), F: wp.array(dtype=wp.vec3),
-                 T: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
-    """Largest unbalanced force on a free translation [N] and torque / lever [N] (atomic max)."""
+                 T: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int), out: wp.array2d(dtype=float)):
+    """Per scene of a batch: largest unbalanced force on a free translation [N] and torque / lever [N]."""
     i = wp.tid()
     if motion[i] != DYNAMIC:
         return
     f = wp.cw_mul(F[i] + weight[i], free_t[i])
     t = wp.cw_mul(T[i], free_r[i])
-    wp.atomic_max(out, 0, wp.length(f))
-    wp.atomic_max(out, 1, wp.length(t) / lever[i])
+    wp.atomic_max(out, scene[i], 0, wp.length(f))
+    wp.atomic_max(out, scene[i], 1, wp.length(t) / lever[i])
 
 
 @wp.kernel

@@ -124,13 +124,12 @@ def auto_cg_iterations(m: Model, h: float) -> int:
 class _CGArrays:
     """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p, solution."""
 
-    def __init__(self, wp, count: int, device: str, scenes: int, scene_of):
+    def __init__(self, wp, count: int, device: str, scenes: int):
         for name in ("Mt", "Mr", "Pt", "Pr"):
             setattr(self, name, wp.zeros(count, dtype=wp.mat33, device=device))
         for name in ("rt", "rr", "zt", "zr", "pt", "pr", "yt", "yr", "xt", "xr"):
             setattr(self, name, wp.zeros(count, dtype=wp.vec3, device=device))
         self.s = wp.zeros((scenes, 3), dtype=float, device=device)
-        self.scene = wp.array(scene_of.astype(np.int32), dtype=wp.int32, device=device)
 
 
 CG_SUBSTEPS = 2
@@ -296,8 +295,9 @@ class FastSolver:
         self.st_u = wp.zeros(self.L, dtype=wp.vec3, device=dev)
         self.st_s = wp.zeros(self.L, dtype=wp.vec3, device=dev)
         self.st_arm = wp.zeros(self.L, dtype=wp.vec3, device=dev)
-        scene_of = np.concatenate([np.repeat(np.arange(B), n), np.repeat(np.arange(B), nb)])
-        self.cg = _CGArrays(wp, B * (n + nb), dev, B, scene_of) if self.scheme == "cg" else None
+        # the scene of the batch each node or body belongs to
+        self.a_scene = arr(np.concatenate([np.repeat(np.arange(B), n), np.repeat(np.arange(B), nb)]), wp.int32)
+        self.cg = _CGArrays(wp, B * (n + nb), dev, B) if self.scheme == "cg" else None
 
         # state and scratch
         tot = self.total
@@ -305,7 +305,7 @@ class FastSolver:
                             ("qp", wp.quat), ("F", wp.vec3), ("T", wp.vec3), ("Dt", wp.mat33), ("Dr", wp.mat33),
                             ("contact", wp.vec3), ("friction", wp.vec3)):
             setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
-        self.norms = wp.zeros(2, dtype=float, device=dev)
+        self.norms = wp.zeros((B, 2), dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
         measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
         self.a_measured = arr(measured, wp.int32)
@@ -416,7 +416,7 @@ class FastSolver:
                                     c.rt, c.rr, c.xt, c.xr], device=dev)
         c.s.zero_()
         masks = [self.a_free_t, self.a_free_r, self.a_motion, self.a_spin]
-        wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, c.scene, c.s, 0], device=dev)
+        wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0], device=dev)
         wp.copy(c.pt, c.zt)
         wp.copy(c.pr, c.zr)
         for _ in range(self.cg_iterations):
@@ -430,10 +430,10 @@ class FastSolver:
                            c.pt, c.pr, c.yt, c.yr], device=dev)
             for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
                 wp.launch(K.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
-            wp.launch(K.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, c.scene, c.s, 1], device=dev)
-            wp.launch(K.cg_advance, tot, [c.scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr], device=dev)
-            wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, c.scene, c.s, 2], device=dev)
-            wp.launch(K.cg_direction, tot, [c.scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
+            wp.launch(K.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, self.a_scene, c.s, 1], device=dev)
+            wp.launch(K.cg_advance, tot, [self.a_scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr], device=dev)
+            wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2], device=dev)
+            wp.launch(K.cg_direction, tot, [self.a_scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
             wp.launch(K.cg_roll, self.batch, [c.s], device=dev)
         wp.launch(K.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
                   device=dev)
@@ -501,9 +501,10 @@ class FastSolver:
             W.append(rot.to_rotation_vector(rot.multiply(q1[None], rot.conjugate(q0[None])))[0] / dt)
         X = np.asarray(X) - self._X0[idx]
         for arr_, vals in ((self.x, X), (self.v, V), (self.w, W), (self.q, [q[[1, 2, 3, 0]] for q in Q])):
-            host = arr_.numpy()
+            host = arr_.numpy()  # on the CPU a view of the device array: written in place
             host[idx] = np.asarray(vals, dtype=np.float32)
-            arr_.assign(host)
+            if self.device != "cpu":
+                arr_.assign(host)
 
     def advance(self, steps: int = 1) -> None:
         """Run `steps` steps of dt on the device without copying the state back (benchmarks, batches)."""
@@ -569,20 +570,26 @@ class FastSolver:
 
     def static_residual(self, s: State) -> tuple[float, float]:
         """(state) -> (largest unbalanced force on a free translation [N], largest torque / lever [N])."""
-        from . import kernels as K
-
         if s is not self._host_state:
             self.load(s)
+        per_scene = self.scene_residuals()
+        return float(per_scene[:, 0].max()), float(per_scene[:, 1].max())
+
+    def scene_residuals(self) -> np.ndarray:
+        """Per scene of the batch, at the state on the device: the static residual force and torque / lever [N],
+        (batch, 2). The contact forces of the last step are kept."""
+        from . import kernels as K
+
         keep = [a.numpy().copy() for a in (self.contact, self.friction)]
         self._links(self.x, self.q, 0.0)
         self._contacts(self.x, self.q, self.x, self.q, 0.0, 2)
         self.norms.zero_()
         self.wp.launch(K.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
-                                                    self.a_lever, self.F, self.T, self.norms], device=self.device)
-        out = self.norms.numpy()
+                                                    self.a_lever, self.F, self.T, self.a_scene, self.norms],
+                       device=self.device)
         self.contact.assign(keep[0])
         self.friction.assign(keep[1])
-        return float(out[0]), float(out[1])
+        return self.norms.numpy().astype(float)
 
     def max_speed(self, s: State) -> float:
         """Largest speed of a free node or dynamic body [m/s] (translations, as the native solver)."""
