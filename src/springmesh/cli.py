@@ -511,7 +511,7 @@ def agreement(
     typer.echo(f"wrote {out / 'agreement.md'}")
 
 
-def _recording(source: str, duration: Optional[float], every: int):
+def _recording(source: str, duration: Optional[float], every: int, solver: str = "native"):
     """A recording file, or a scene / preset run now and recorded."""
     from .viewer.recording import Recording
 
@@ -521,9 +521,9 @@ def _recording(source: str, duration: Optional[float], every: int):
 
     model = build(load_scene(source))
     rec = Recording.for_model(model)
-    sim = simulator(model)
+    sim = simulator(model, solver=solver)
     rec.add(model, sim.state())
-    bar = _LazyProgress(f"{model.scene.name} (recording)", enabled=True)
+    bar = _LazyProgress(f"{model.scene.name} (recording, {solver})", enabled=True)
     try:
         result = sim.run(duration, progress=bar, record_every=every, on_record=lambda st: rec.add(model, st))
     finally:
@@ -540,12 +540,16 @@ def render(
     fps: int = typer.Option(20, min=1, help="Animation frames per second."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="For a scene: the longest simulated time [s]."),
     record_every: int = typer.Option(5, min=1, help="For a scene: steps between frames."),
+    solver: str = typer.Option("native", help="For a scene: the solver that runs it (see `springmesh run --help`)."),
 ) -> None:
     """Pictures and animations, headless, height-coloured like the viewer."""
+    from .simulation import SOLVERS
     from .viewer.render import render as render_recording
 
+    if solver not in SOLVERS:
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
     try:
-        rec = _recording(source, duration, record_every)
+        rec = _recording(source, duration, record_every, solver)
         path = render_recording(rec, out, fps=fps)
     except SpringmeshError as err:
         _fail(str(err))

@@ -357,7 +357,7 @@ def build(scene: Scene) -> Model:
     limit = np.full(e, ls.limit if ls.limit is not None else spacing)
 
     # --- bodies ---
-    bodies = scene.bodies
+    bodies = scene.all_bodies()
     nb = len(bodies)
     shape = np.array([Shape[b_.shape.upper()] for b_ in bodies], dtype=np.int8)
     motion = np.array([Motion[b_.motion.upper()] for b_ in bodies], dtype=np.int8)

@@ -276,6 +276,66 @@ class BodySpec(_Spec):
         return self
 
 
+class GripperStep(_Spec):
+    """One step of a gripper's sequence; steps run one after another, each for `duration` seconds."""
+
+    action: Literal["wait", "open", "close", "move", "turn"]
+    """wait: hold still; open / close: move the jaws apart or together to `width`; move: carry the pinch point to `to` in a straight line; turn: rotate the whole gripper by `angle` about `axis` through `pivot`."""
+    duration: PositiveFloat
+    """How long the step takes [s]."""
+    width: NonNegFloat | None = None
+    """open / close: gap between the jaw faces at the end [m]; default the gripper's `open_width` / `closed_width`."""
+    to: Vec3 | None = None
+    """move: pinch point at the end [m]."""
+    angle: float = 0.0
+    """turn: rotation [deg], right-handed about `axis`."""
+    axis: Vec3 = (1.0, 0.0, 0.0)
+    """turn: world axis of the rotation."""
+    pivot: Vec3 | None = None
+    """turn: a point on the axis [m]; default the pinch point (turn in place). A pivot off the pinch point carries it along an arc."""
+
+    @model_validator(mode="after")
+    def _fields(self):
+        if self.action == "move" and self.to is None:
+            raise ValueError("a gripper `move` step needs `to = [x, y, z]` [m]")
+        if self.action == "turn" and sum(c * c for c in self.axis) == 0:
+            raise ValueError("a gripper `turn` step needs a non-zero `axis`")
+        if self.width is not None and self.action not in ("open", "close"):
+            raise ValueError(f"`width` belongs to open and close steps, not `{self.action}`")
+        return self
+
+
+class GripperSpec(_Spec):
+    """A two-jaw gripper: two kinematic box jaws that pinch along the gripper's local y axis, scripted by `sequence`.
+
+    springmesh.grippers expands it into two kinematic bodies, `<name>-jaw1` (on +y) and `<name>-jaw2` (on -y),
+    whose paths carry out the sequence; their contact forces are logged like any body's (`run --contact-log`).
+    The defaults are the original's Scene 2 ABB jaws (unity-original.md 5.1)."""
+
+    name: str
+    """Unique name; the jaws are the bodies `<name>-jaw1` and `<name>-jaw2`."""
+    position: Vec3
+    """Pinch point at the start [m]: midway between the jaw faces, at the jaws' centre."""
+    rotation: Vec3 = (0.0, 0.0, 0.0)
+    """Euler angles about x, y, z [deg] of the gripper frame: local x is the approach (jaw length), local y the pinch axis, local z across the jaws."""
+    jaw_size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (4.36, 0.69, 1.46)
+    """Each jaw box's edges along local x, y (its thickness), z [m]; the original's ABB jaw colliders."""
+    open_width: NonNegFloat = 1.31
+    """Gap between the jaw faces when open [m]; the original's stroke 20 (jaw centres 1 m either side)."""
+    closed_width: NonNegFloat = 0.3
+    """Gap when closed [m]; less than the node diameter, so that the jaws squeeze the nodes between them (the grasp is penetration and friction, as in the original)."""
+    width: NonNegFloat | None = None
+    """Gap at the start [m]; default `open_width`."""
+    start: NonNegFloat = 0.0
+    """Time the sequence starts [s]; the gripper holds its start pose before."""
+    friction_static: NonNegFloat = 0.9
+    """Static friction coefficient of the jaws (the original's Gripper_Mat_1: 0.9)."""
+    friction_dynamic: NonNegFloat = 0.9
+    """Dynamic friction coefficient of the jaws."""
+    sequence: list[GripperStep] = []
+    """The steps, in order."""
+
+
 class ForceSpec(_Spec):
     """A constant external force on every selected node [N each]."""
 
@@ -399,6 +459,8 @@ class Scene(_Spec):
     """Node locks; entries add up."""
     bodies: list[BodySpec] = []
     """Rigid bodies: loads, planes, jaws."""
+    grippers: list[GripperSpec] = []
+    """Two-jaw grippers with scripted sequences; each adds two kinematic jaw bodies."""
     forces: list[ForceSpec] = []
     """Constant forces on nodes."""
     contact: ContactSpec = ContactSpec()
@@ -416,7 +478,7 @@ class Scene(_Spec):
 
     @model_validator(mode="after")
     def _cross(self):
-        names = [b.name for b in self.bodies]
+        names = [b.name for b in self.all_bodies()]
         if len(set(names)) != len(names):
             raise ValueError(f"body names must be unique, got {names}")
         if self.metrics.load is not None and self.metrics.load not in names:
@@ -448,16 +510,26 @@ class Scene(_Spec):
                 "calibrate; set links.tolerance = 0 with [material], or use links.law = \"distance\""
             )
 
+    def all_bodies(self) -> list[BodySpec]:
+        """`bodies`, then each gripper's two jaws (springmesh.grippers.jaw_bodies), in that order."""
+        if not self.grippers:
+            return list(self.bodies)
+        from .grippers import jaw_bodies
+
+        return [*self.bodies, *(jaw for g in self.grippers for jaw in jaw_bodies(g))]
+
     def hash(self) -> str:
         """Content hash of the fully resolved scene (every default filled in).
 
-        Optional features a scene does not use (no [material], single-ring freezes on every axis)
+        Optional features a scene does not use (no [material], no grippers, single-ring freezes on every axis)
         leave no trace, so adding such a feature to the format keeps earlier scenes' hashes.
         """
         data = self.model_dump(mode="json")
         for optional in ("material", "physx", "mujoco", "fast"):
             if data.get(optional) is None:
                 data.pop(optional, None)
+        if data.get("grippers") == []:
+            data.pop("grippers")
         mesh = data.get("mesh", {})
         if mesh.get("remove") == []:
             mesh.pop("remove")
@@ -552,6 +624,7 @@ def reference_markdown() -> str:
         ("[mesh]", MeshSpec), ("[mesh.nodes]", NodeSpec), ("[links]", LinkSpec), ("[material]", MaterialSpec),
         ("[[freeze]]", FreezeSpec),
         ("[[bodies]]", BodySpec), ("[[bodies]].path (list of tables)", Waypoint), ("[[forces]]", ForceSpec),
+        ("[[grippers]]", GripperSpec), ("[[grippers]].sequence (list of tables)", GripperStep),
         ("[contact]", ContactSpec), ("[metrics]", MetricsSpec), ("[solver]", SolverSpec), ("[physx]", PhysxSpec),
         ("[mujoco]", MujocoSpec), ("[fast]", FastSpec),
     ]

@@ -20,6 +20,8 @@ def test_example_quick(path, tmp_path):
         assert "nu = 0.4500 (target 0.45)" in p.stdout and (tmp_path / "sheet.png").exists()
     if path.name.startswith("04_"):
         assert p.stdout.count("settled at") == 4 and (tmp_path / "k_eq_vs_load.png").exists()
+    if path.name.startswith("05_"):
+        assert "grasped at t = 13" in p.stdout and (tmp_path / "contacts.csv").exists()
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 

@@ -310,3 +310,22 @@ def test_cg_scheme_follows_a_falling_cloth_as_native_does():
     assert drops["native"] > 1.0
     assert drops["cg"] == pytest.approx(drops["native"], rel=0.15), drops
     assert drops["jacobi"] < 0.2 * drops["native"], drops
+
+
+@pytest.mark.xfail(strict=True, reason="known bug: under a turning grasp the fast solver's jaw friction builds up "
+                   "(to about 800 N here, against about 6 N on native) and loses the Scene 2 grasp; see docs/grippers.md")
+def test_turning_grasp_friction_stays_near_native(tmp_path):
+    """The grippers test's strip, flipped on both solvers: the jaws' friction should stay as small as
+    native's (a few N: the strip weighs 0.15 N and rolls with the jaws); 5x native's is the bar."""
+    from ..physics.test_grippers import STRIP
+
+    path = tmp_path / "strip.toml"
+    path.write_text(STRIP)
+    sc = sm.load_scene(path).with_updates({"fast": {"substeps": 2, "cg_iterations": 20}})
+    peaks = {}
+    for solver in ("native", "fast"):
+        sim = sm.simulator(sm.build(sc), solver)
+        peak = [0.0]
+        sim.run(on_step=lambda s: peak.__setitem__(0, max(peak[0], float(np.linalg.norm(s.body_friction_force[0])))))
+        peaks[solver] = peak[0]
+    assert peaks["fast"] < 5.0 * max(peaks["native"], 1.0), peaks

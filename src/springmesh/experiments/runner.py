@@ -283,7 +283,7 @@ def batches(cases: list[Case], size: int) -> list[list[Case]]:
             continue
         sc = c.scene
         mesh = {k: v for k, v in sc.mesh.model_dump(mode="json").items() if k not in ("spacing", "size", "nodes")}
-        shape = json.dumps([mesh, [b.shape for b in sc.bodies], sc.simulation.dt], sort_keys=True)
+        shape = json.dumps([mesh, [b.shape for b in sc.all_bodies()], sc.simulation.dt], sort_keys=True)
         groups.setdefault(shape, []).append(c)
     for g in groups.values():
         out += [g[i:i + size] for i in range(0, len(g), size)]

@@ -1,0 +1,76 @@
+"""The original's Scene 2: a cloth dropped onto a sphere, then a two-jaw gripper grasps its edge and flips it.
+
+Runs the `unity-scene2-gripper` preset on the fast solver (the gripper's sequence is scripted in the
+scene file's [[grippers]] table; springmesh.grippers turns it into two kinematic box jaws). Every step it
+reads each jaw's normal and friction force from the cloth and writes them to contacts.csv, prints them at
+the sequence's milestones and says when the jaws lost the cloth, if they did; a picture of the last
+state goes to gripper.png. --quick stops after the grasp, 2 s into the flip (17 s simulated).
+
+Known limitation (docs/grippers.md): on the fast solver the jaws' friction builds up during the turn and
+the grasp slips about 3 s into the flip; the native solver holds a grasp through a flip (see
+tests/physics/test_grippers.py) but is too slow for this 961-node cloth.
+
+    python examples/05_gripper_flip.py [--quick] [--out results/example-05]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+import springmesh as sm
+from springmesh.viewer import sheet_picture
+
+MILESTONES = {8.0: "sequence starts", 12.0: "jaws over the edge", 14.0: "closed", 15.0: "turn starts",
+              17.0: "20 deg into the turn", 24.0: "90 deg", 33.0: "turn done", 35.0: "open"}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="stop 2 s into the flip (17 s simulated)")
+    ap.add_argument("--out", type=Path, default=Path("results/example-05"))
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    model = sm.build(sm.load_scene("unity-scene2-gripper"))
+    jaws = [i for i, name in enumerate(model.body_name) if "-jaw" in name]
+    sim = sm.simulator(model, "fast")
+    rows, held = [], {"since": None, "lost": None}
+
+    def log(s: sm.State) -> None:
+        normal = [float(np.linalg.norm(s.body_contact_force[j] - s.body_friction_force[j])) for j in jaws]
+        friction = [float(np.linalg.norm(s.body_friction_force[j])) for j in jaws]
+        rows.append([s.time, *normal, *friction])
+        touching = all(n > 0 for n in normal)
+        if touching and held["since"] is None:
+            held["since"] = s.time
+        if held["since"] is not None and not touching and held["lost"] is None:
+            held["lost"] = s.time
+        for t, what in MILESTONES.items():
+            if abs(s.time - t) < 0.5 * model.dt:
+                print(f"t = {t:5.1f} s  {what:22s} normal {normal[0]:7.1f} / {normal[1]:7.1f} N   "
+                      f"friction {friction[0]:7.1f} / {friction[1]:7.1f} N")
+
+    result = sim.run(17.0 if args.quick else None, on_step=log)
+    with open(args.out / "contacts.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        names = [model.body_name[j] for j in jaws]
+        w.writerow(["t_s", *(f"{n}_normal_N" for n in names), *(f"{n}_friction_N" for n in names)])
+        w.writerows([[f"{v:.6g}" for v in r] for r in rows])
+    if result.error:
+        print(f"the run stopped: {result.error}")
+    if held["since"] is None:
+        print("the jaws never held the cloth")
+    elif held["lost"] is None:
+        print(f"grasped at t = {held['since']:.2f} s and held to the end (t = {result.state.time:.1f} s)")
+    else:
+        print(f"grasped at t = {held['since']:.2f} s, lost at t = {held['lost']:.2f} s")
+    sheet_picture(model, result.state, args.out / "gripper.png", title=f"Scene 2 at t = {result.state.time:.1f} s")
+    print(f"wall time {result.wall_time:.1f} s; wrote {args.out / 'contacts.csv'} and {args.out / 'gripper.png'}")
+
+
+if __name__ == "__main__":
+    main()
