@@ -6,9 +6,8 @@ reads each jaw's normal and friction force from the cloth and writes them to con
 the sequence's milestones and says when the jaws lost the cloth, if they did; a picture of the last
 state goes to gripper.png. --quick stops after the grasp, 2 s into the flip (17 s simulated).
 
-Known limitation (docs/grippers.md): on the fast solver the jaws' friction builds up during the turn and
-the grasp slips about 3 s into the flip; the native solver holds a grasp through a flip (see
-tests/physics/test_grippers.py) but is too slow for this 961-node cloth.
+The native solver is too slow for this 961-node cloth (docs/grippers.md); it runs the same kind of
+grasp on a small strip in tests/physics/test_grippers.py.
 
     python examples/05_gripper_flip.py [--quick] [--out results/example-05]
 """
@@ -37,18 +36,21 @@ def main() -> None:
 
     model = sm.build(sm.load_scene("unity-scene2-gripper"))
     jaws = [i for i, name in enumerate(model.body_name) if "-jaw" in name]
+    gripper = model.scene.grippers[0]
+    ends = gripper.start + np.cumsum([step.duration for step in gripper.sequence])
+    k = [step.action for step in gripper.sequence].index("turn")
+    turn = (ends[k - 1], ends[k])  # the flip: both jaws must touch the cloth all through it
     sim = sm.simulator(model, "fast")
-    rows, held = [], {"since": None, "lost": None}
+    rows, held = [], {"lost": None, "checked": 0}
 
     def log(s: sm.State) -> None:
         normal = [float(np.linalg.norm(s.body_contact_force[j] - s.body_friction_force[j])) for j in jaws]
         friction = [float(np.linalg.norm(s.body_friction_force[j])) for j in jaws]
         rows.append([s.time, *normal, *friction])
-        touching = all(n > 0 for n in normal)
-        if touching and held["since"] is None:
-            held["since"] = s.time
-        if held["since"] is not None and not touching and held["lost"] is None:
-            held["lost"] = s.time
+        if turn[0] <= s.time <= turn[1] + 1e-9:
+            held["checked"] += 1
+            if held["lost"] is None and not all(n > 0 for n in normal):
+                held["lost"] = s.time
         for t, what in MILESTONES.items():
             if abs(s.time - t) < 0.5 * model.dt:
                 print(f"t = {t:5.1f} s  {what:22s} normal {normal[0]:7.1f} / {normal[1]:7.1f} N   "
@@ -62,13 +64,17 @@ def main() -> None:
         w.writerows([[f"{v:.6g}" for v in r] for r in rows])
     if result.error:
         print(f"the run stopped: {result.error}")
-    if held["since"] is None:
-        print("the jaws never held the cloth")
-    elif held["lost"] is None:
-        print(f"grasped at t = {held['since']:.2f} s and held to the end (t = {result.state.time:.1f} s)")
+    flip = f"the flip (t = {turn[0]:.0f}..{turn[1]:.0f} s)"
+    if held["lost"] is not None:
+        print(f"the jaws lost the cloth at t = {held['lost']:.2f} s, during {flip}")
+    elif result.state.time >= turn[1] - 1e-9:
+        print(f"the grasp held through {flip}")
     else:
-        print(f"grasped at t = {held['since']:.2f} s, lost at t = {held['lost']:.2f} s")
+        print(f"the grasp held up to t = {result.state.time:.1f} s, {held['checked']} steps into {flip}")
     sheet_picture(model, result.state, args.out / "gripper.png", title=f"Scene 2 at t = {result.state.time:.1f} s")
+    during = [max(r[1], r[2]) for r in rows if turn[0] <= r[0] <= turn[1]]
+    if during:
+        print(f"the jaws' largest normal force during the flip: {max(during):.0f} N")
     print(f"wall time {result.wall_time:.1f} s; wrote {args.out / 'contacts.csv'} and {args.out / 'gripper.png'}")
 
 

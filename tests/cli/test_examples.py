@@ -21,7 +21,7 @@ def test_example_quick(path, tmp_path):
     if path.name.startswith("04_"):
         assert p.stdout.count("settled at") == 4 and (tmp_path / "k_eq_vs_load.png").exists()
     if path.name.startswith("05_"):
-        assert "grasped at t = 13" in p.stdout and (tmp_path / "contacts.csv").exists()
+        assert "the grasp held up to t = 17.0 s" in p.stdout and (tmp_path / "contacts.csv").exists()
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 

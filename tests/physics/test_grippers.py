@@ -56,32 +56,54 @@ def _strip(tmp_path, text=STRIP):
 
 
 def test_jaw_paths_follow_the_sequence_in_closed_form():
-    g = sm.load_scene("unity-scene2-gripper").grippers[0]
+    """A gripper tilted 35 degrees about z approaches, closes and makes a half turn about its own
+    approach axis through a pivot 5.73 m away: the jaws' waypoints against R_z(35) and the circle."""
+    from springmesh.scene import GripperSpec
+
+    tilt = np.radians(35.0)
+    along = np.array([np.cos(tilt), np.sin(tilt), 0.0])   # local x, the approach
+    pinch_axis = np.array([-np.sin(tilt), np.cos(tilt), 0.0])  # local y
+    grasp = np.array([-0.14, 9.885, 7.1])
+    pivot = grasp + [0.0, 0.0, 5.73]
+    g = GripperSpec(name="g", position=tuple(grasp - 6.0 * along), rotation=(0.0, 0.0, 35.0), start=8.0, sequence=[
+        {"action": "move", "to": tuple(grasp), "duration": 4.0},
+        {"action": "close", "duration": 1.0},
+        {"action": "turn", "angle": 180.0, "axis": tuple(along), "pivot": tuple(pivot), "duration": 18.0},
+        {"action": "open", "duration": 1.0},
+    ])
     frames = keyframes(g)
     jaw1, jaw2 = jaw_bodies(g)
-    half_gap = {f.t: 0.5 * f.width + 0.5 * g.jaw_size[1] for f in frames}
     times = [w.t for w in jaw1.path]
-    assert times == sorted(times) and times[0] == 0.0
-    # before the start and through the approach, the gripper frame is the world frame: jaw 1 above, jaw 2 below
-    first = jaw1.path[0]
-    assert first.position == pytest.approx((-8.0, 11.1 + half_gap[0.0], 7.2))
-    assert jaw2.path[0].position == pytest.approx((-8.0, 11.1 - half_gap[0.0], 7.2))
-    # closed: the faces are closed_width apart
-    closed = [f for f in frames if f.t == pytest.approx(14.0)][0]
-    assert closed.width == pytest.approx(g.closed_width)
-    # the turn: the pinch point on the circle about the pivot (radius 5.73 m, in the y-z plane),
-    # the jaws on the rotated pinch axis, jaw 1 ending below after 180 degrees
-    pivot = np.array([-0.68, 11.1, 12.93])
-    radius = 12.93 - 7.2
-    turn = [f for f in frames if 15.0 <= f.t <= 33.0]
+    assert times == sorted(times) and times[0] == 0.0 and times[-1] == 32.0
+    offset_open = 0.5 * g.open_width + 0.5 * g.jaw_size[1]
+    offset_closed = 0.5 * g.closed_width + 0.5 * g.jaw_size[1]
+    # held at the start pose until `start`, jaw 1 on the +y side of the tilted frame
+    np.testing.assert_allclose(jaw1.path[0].position, grasp - 6.0 * along + offset_open * pinch_axis, atol=1e-9)
+    np.testing.assert_allclose(jaw2.path[1].position, grasp - 6.0 * along - offset_open * pinch_axis, atol=1e-9)
+    np.testing.assert_allclose(jaw1.path[0].rotation, (0.0, 0.0, 35.0), atol=1e-9)
+    # closed at the grasp
+    k = times.index(13.0)
+    np.testing.assert_allclose(jaw1.path[k].position, grasp + offset_closed * pinch_axis, atol=1e-9)
+    # the turn: the pinch point on the circle about the pivot, in the plane normal to the approach axis
+    turn = [f for f in frames if 13.0 <= f.t <= 31.0]
     assert len(turn) == 37  # 180 degrees in 5-degree pieces, both ends included
     for f in turn:
-        angle = np.radians(10.0 * (f.t - 15.0))
-        expect = pivot + radius * np.array([0.0, np.sin(angle), -np.cos(angle)])
+        a = np.radians(10.0 * (f.t - 13.0))
+        r0 = grasp - pivot
+        # Rodrigues' formula about `along` (r0 is normal to it)
+        expect = pivot + np.cos(a) * r0 + np.sin(a) * np.cross(along, r0)
         np.testing.assert_allclose(f.pinch, expect, atol=1e-9)
-    k = times.index(33.0)
-    np.testing.assert_allclose(jaw1.path[k].position, pivot + [0.0, -half_gap[33.0], radius], atol=1e-9)
-    np.testing.assert_allclose(jaw1.path[k].rotation[0], 180.0, atol=1e-6)
+        assert f.width == pytest.approx(g.closed_width)
+    # after half a turn the jaws have swapped sides, and the jaw's Euler angles reproduce its pose
+    k = times.index(31.0)
+    end = pivot - (grasp - pivot)
+    np.testing.assert_allclose(jaw1.path[k].position, end - offset_closed * pinch_axis, atol=1e-9)
+    from springmesh import rotations as rot
+
+    q = rot.from_euler_xyz(np.array(jaw1.path[k].rotation))
+    np.testing.assert_allclose(rot.rotate(q, np.array([[0.0, 1.0, 0.0]]))[0], -pinch_axis, atol=1e-9)
+    np.testing.assert_allclose(rot.rotate(q, np.array([[1.0, 0.0, 0.0]]))[0], along, atol=1e-9)
+    assert jaw1.path[-1].position == pytest.approx(tuple(end - offset_open * pinch_axis))
 
 
 def test_jaws_are_bodies_of_the_model_and_names_must_be_unique(tmp_path):
@@ -121,3 +143,26 @@ def test_the_grasp_holds_a_strip_through_a_flip_on_the_native_solver(tmp_path):
     # the far end of the arc: the pinch point moved 4 m along z, and the strip came with it
     assert samples[-1][1][:, 2].mean() == pytest.approx(4.5, abs=0.3)
     assert result.state.positions[:, 2].mean() > 3.5
+
+
+def test_scene2_grasp_holds_through_the_flip_on_the_fast_solver():
+    """The original's Scene 2 (the preset): both jaws touch the cloth at every step of the 180-degree
+    turn, squeezing several nodes (each gripped node adds contact.stiffness x 0.1 m = 200 N), and the
+    grasped edge ends at the far end of the arc, 11.5 m along z from where it was taken."""
+    pytest.importorskip("warp")
+    model = sm.build(sm.load_scene("unity-scene2-gripper"))
+    sim = sm.simulator(model, "fast")
+    jaws = [model.body_name.index("gripper-jaw1"), model.body_name.index("gripper-jaw2")]
+    least = [np.inf]
+
+    def watch(s):
+        if 15.0 <= s.time <= 33.0:
+            least[0] = min(least[0], *(np.linalg.norm(s.body_contact_force[j] - s.body_friction_force[j]) for j in jaws))
+
+    result = sim.run(33.0, on_step=watch)
+    assert result.ok, result.error
+    assert least[0] > 3 * 200.0  # at least three nodes squeezed all through the flip
+    pinch = 0.5 * (result.state.body_positions[jaws[0]] + result.state.body_positions[jaws[1]])
+    np.testing.assert_allclose(pinch, [-0.14, 9.885, 7.1 + 2 * 5.73], atol=1e-6)
+    near = np.linalg.norm(result.state.positions - pinch, axis=1) < 2.5
+    assert near.sum() >= 6  # the grasped edge came along

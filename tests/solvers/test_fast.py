@@ -312,11 +312,12 @@ def test_cg_scheme_follows_a_falling_cloth_as_native_does():
     assert drops["jacobi"] < 0.2 * drops["native"], drops
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: under a turning grasp the fast solver's jaw friction builds up "
-                   "(to about 800 N here, against about 6 N on native) and loses the Scene 2 grasp; see docs/grippers.md")
 def test_turning_grasp_friction_stays_near_native(tmp_path):
-    """The grippers test's strip, flipped on both solvers: the jaws' friction should stay as small as
-    native's (a few N: the strip weighs 0.15 N and rolls with the jaws); 5x native's is the bar."""
+    """The grippers test's strip, flipped on both solvers: the jaws' friction must stay as small as
+    native's (tens of N at most: the strip weighs 0.15 N and turns with the jaws). The jaws squeeze each
+    node 0.1 m deep; if the two bodies' velocities were compared at different points (the node's
+    surface and the jaw's face), the nodes would roll at 0.6 of the jaws' turn rate and the friction
+    springs would load up to hundreds of N. 5x native's peak is the bar."""
     from ..physics.test_grippers import STRIP
 
     path = tmp_path / "strip.toml"

@@ -265,7 +265,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
              w: wp.array(dtype=wp.vec3), h: float, moving: float, side: int, majorant: float, store: int,
              pair_S: wp.array2d(dtype=wp.mat33), spring: wp.array2d(dtype=wp.vec3),
              pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
-             pair_point: wp.array2d(dtype=wp.vec3),
+             pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
              F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
              Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
              contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3)):
@@ -306,7 +306,10 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
     else:
         fn = k_contact * (depth - 0.5 * s)
     cn = 2.0 * damping_ratio * wp.sqrt(k_contact * node_mass[i]) * fade
-    arm_i = -r * n
+    # both bodies act at one point, the body's surface point: with a deep squeeze (a gripper's jaws)
+    # the node's own surface point lies deeper, and comparing velocities at two different points
+    # would make the node roll at (r - depth) / r of the jaws' turn rate and load the friction springs
+    arm_i = -(r - depth) * n
     rel = (v[i] + wp.cross(w[i], arm_i) - v[j] - wp.cross(w[j], arm_j)) * moving
     vn = wp.dot(rel, n)
     vt = rel - vn * n
@@ -340,6 +343,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
         pair_normal[i, jl] = n
         pair_force[i, jl] = fn
         pair_point[i, jl] = arm_j
+        pair_depth[i, jl] = depth
     if side != 0:
         wp.atomic_sub(F, j, f_node)
         wp.atomic_sub(T, j, wp.cross(arm_j, f_node))
@@ -357,7 +361,8 @@ def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.arra
                     mu_hold: wp.array2d(dtype=float), mu_slide: wp.array2d(dtype=float), k_scene: wp.array(dtype=float),
                     skin: float, v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float,
                     pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
-                    pair_point: wp.array2d(dtype=wp.vec3), spring: wp.array2d(dtype=wp.vec3)):
+                    pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
+                    spring: wp.array2d(dtype=wp.vec3)):
     """After the velocity update: stretch each friction spring by the substep's slip, capped at the cone."""
     i, jl = wp.tid()
     fn = pair_force[i, jl]
@@ -368,15 +373,11 @@ def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.arra
     k_contact = k_scene[i // nodes_per]
     n = pair_normal[i, jl]
     r = radius[i]
-    rel = v[i] + wp.cross(w[i], -r * n) - v[j] - wp.cross(w[j], pair_point[i, jl])
+    depth = pair_depth[i, jl]
+    rel = v[i] + wp.cross(w[i], -(r - depth) * n) - v[j] - wp.cross(w[j], pair_point[i, jl])
     tang = wp.identity(n=3, dtype=float) - wp.outer(n, n)
     st = tang * spring[i, jl] + tang * rel * h
-    # the spring's stiffness at this depth: invert the C1 normal law for the fade
-    s = skin * r
-    depth = 0.5 * s + fn / k_contact
-    if fn < 0.5 * k_contact * s:
-        depth = wp.sqrt(2.0 * fn * s / k_contact)
-    kt = k_contact * wp.min(depth / s, 1.0)
+    kt = k_contact * wp.min(depth / (skin * r), 1.0)
     held = kt * wp.length(st)
     if held > mu_hold[i, jl] * fn and held > 0.0:
         st = st * (mu_slide[i, jl] * fn / held)
@@ -657,14 +658,15 @@ def cg_matvec_links(a: wp.array(dtype=int), b: wp.array(dtype=int), st_u: wp.arr
 @wp.kernel
 def cg_matvec_contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
                        pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
-                       pair_point: wp.array2d(dtype=wp.vec3), pair_S: wp.array2d(dtype=wp.mat33),
+                       pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
+                       pair_S: wp.array2d(dtype=wp.mat33),
                        pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3),
                        yr: wp.array(dtype=wp.vec3)):
     i, jl = wp.tid()
     if pair_force[i, jl] <= 0.0:
         return
     j = nodes + (i // nodes_per) * bodies_per + jl
-    arm_i = -radius[i] * pair_normal[i, jl]
+    arm_i = -(radius[i] - pair_depth[i, jl]) * pair_normal[i, jl]
     arm_j = pair_point[i, jl]
     rel = pt[i] + wp.cross(pr[i], arm_i) - pt[j] - wp.cross(pr[j], arm_j)
     qv = pair_S[i, jl] * rel

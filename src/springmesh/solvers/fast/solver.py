@@ -290,7 +290,7 @@ class FastSolver:
         self.skin = 1e-3  # the native solver's contact onset, a fraction of the node radius
         zeros2 = lambda dtype: wp.zeros((B * n, nbw), dtype=dtype, device=dev)  # noqa: E731
         self.p_spring, self.p_normal, self.p_point = zeros2(wp.vec3), zeros2(wp.vec3), zeros2(wp.vec3)
-        self.p_force = zeros2(float)
+        self.p_force, self.p_depth = zeros2(float), zeros2(float)
         self.p_S = zeros2(wp.mat33)
         self.st_u = wp.zeros(self.L, dtype=wp.vec3, device=dev)
         self.st_s = wp.zeros(self.L, dtype=wp.vec3, device=dev)
@@ -397,7 +397,8 @@ class FastSolver:
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
                         self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side,
                         0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
-                        self.p_normal, self.p_force, self.p_point, self.F, self.T, self.Dt, self.Dr, self.contact,
+                        self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T, self.Dt, self.Dr,
+                        self.contact,
                         self.friction], device=self.device)
 
     def _cg_substep(self):
@@ -426,7 +427,8 @@ class FastSolver:
                                                       c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.collide:
                 wp.launch(K.cg_matvec_contacts, (self.N, self.nb),
-                          [self.N, self.nb, self.n, self.c_radius, self.p_normal, self.p_force, self.p_point, self.p_S,
+                          [self.N, self.nb, self.n, self.c_radius, self.p_normal, self.p_force, self.p_point,
+                           self.p_depth, self.p_S,
                            c.pt, c.pr, c.yt, c.yr], device=dev)
             for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
                 wp.launch(K.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
@@ -445,7 +447,8 @@ class FastSolver:
         if self.collide:
             self.wp.launch(K.friction_update, (self.N, self.nb),
                            [self.N, self.nb, self.n, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
-                            self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point, self.p_spring],
+                            self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point,
+                            self.p_depth, self.p_spring],
                            device=self.device)
 
     def _update(self, start: int, count: int):
