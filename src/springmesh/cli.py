@@ -674,6 +674,62 @@ def export_mjcf(
 
 
 @app.command()
+def grasp(
+    scene: str = typer.Argument("robotiq-cloth", help="A cloth scene (TOML file or preset) the MuJoCo backend compiles, gravity along -z."),
+    out: Optional[Path] = typer.Option(None, help="Output folder; default results/grasp-<scene name>."),
+    target: Optional[str] = typer.Option(None, help="Grasp point x,y,z [m]; default 15 mm above the middle of the lowest row."),
+    lift: float = typer.Option(0.1, min=0.0, help="How far the gripper lifts [m]."),
+    hold: float = typer.Option(5.5, min=0.0, help="How long it holds at the top [s]."),
+) -> None:
+    """A Robotiq 2F-85 on MuJoCo grasps the cloth's edge and lifts it; every step's finger-pad forces to grasp.csv."""
+    import numpy as np
+
+    from . import build, load_scene
+    from .experiments import robotiq
+
+    try:
+        model = build(load_scene(scene))
+        tgt = robotiq.default_target(model) if target is None else tuple(float(v) for v in target.split(","))
+        if len(tgt) != 3:
+            _fail(f"--target {target!r}: give three numbers x,y,z [m]")
+        plan = robotiq.GraspPlan(target=tgt, lift=lift, hold=hold)
+        bar = _LazyProgress(f"{model.scene.name} [mujoco + Robotiq 2F-85]", enabled=True)
+        try:
+            res = robotiq.run(model, plan, progress=bar)
+        finally:
+            bar.close()
+    except SpringmeshError as err:
+        _fail(str(err))
+    out = out or Path("results") / f"grasp-{model.scene.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = res.write_csv(out / "grasp.csv")
+    held = res.held_for >= hold - 1e-6
+    rows = np.asarray(res.rows)
+    top = rows[rows[:, 0] >= plan.lift_start + plan.lift_time]
+    summary = {
+        "scene": model.scene.name, "scene_hash": model.scene.hash(), "gripper": "Robotiq 2F-85 (MuJoCo Menagerie)",
+        "model_file": str(robotiq.robotiq_2f85_xml()), "target_m": list(tgt), "lift_m": lift, "hold_s": hold,
+        "held": held, "held_after_lift_start_s": res.held_for, "lift_reached_m": res.lift_reached,
+        "mean_normal_N_at_top": {"left": float(top[:, 3].mean()), "right": float(top[:, 5].mean())} if len(top) else None,
+        "mean_friction_N_at_top": {"left": float(top[:, 4].mean()), "right": float(top[:, 6].mean())} if len(top) else None,
+        "wall_time_s": res.wall_time, "csv": str(csv_path), "springmesh": __version__,
+    }
+    robotiq.picture(model, res, out / "grasp.png",
+                    title=f"{model.scene.name}: Robotiq 2F-85 on MuJoCo, t = {plan.duration:.1f} s")
+    (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    typer.echo(f"{model.scene.name}: {model.node_count} nodes on MuJoCo with a Robotiq 2F-85")
+    typer.echo(("held" if held else "NOT held") + f" for {res.held_for:.2f} s after the lift started "
+               f"(lift {lift:g} m in {plan.lift_time:g} s, then {hold:g} s at the top); the grasped nodes rose "
+               f"{res.lift_reached:.3f} m")
+    if len(top):
+        typer.echo(f"at the top, mean normal / friction force: left {top[:, 3].mean():.2f} / {top[:, 4].mean():.2f} N, "
+                   f"right {top[:, 5].mean():.2f} / {top[:, 6].mean():.2f} N")
+    typer.echo(f"wall time {res.wall_time:.1f} s for {plan.duration:.1f} s simulated; wrote {out}/ (grasp.csv, summary.json, grasp.png)")
+    if not held:
+        raise typer.Exit(1)
+
+
+@app.command()
 def version() -> None:
     """Print the version."""
     typer.echo(__version__)

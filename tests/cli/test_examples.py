@@ -22,6 +22,8 @@ def test_example_quick(path, tmp_path):
         assert p.stdout.count("settled at") == 4 and (tmp_path / "k_eq_vs_load.png").exists()
     if path.name.startswith("05_"):
         assert "the grasp held up to t = 17.0 s" in p.stdout and (tmp_path / "contacts.csv").exists()
+    if path.name.startswith("06_"):
+        assert "held for" in p.stdout and (tmp_path / "grasp.csv").exists()
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 
