@@ -23,7 +23,8 @@ anchor (Unity SpringJoint as the original sets it up; PhysX 4 distance joint)
     damping c along Delta even inside the dead zone.
 configurable (Unity ConfigurableJoint as the original sets it up; PhysX D6 joint)
     Same Delta; linear drive g = k Delta, D = c I (no dead zone), plus a soft spherical limit:
-    beyond L > limit a spring k_lim (L - limit) and damper c_lim along Delta.
+    beyond L > limit a spring k_lim (L - limit) and damper c_lim along Delta (the damper ramped in
+    over the first LIMIT_DAMPER_RAMP of the limit beyond it).
 angular drive (the ConfigurableJoint's angular X and YZ drives)
     phi = log(R_a R_b^T), the relative rotation vector from the initial (identity) relative
     orientation: g = k_r phi, D = c_r I. PhysX drives twist and swing separately with
@@ -106,6 +107,13 @@ def anchor_law(delta, stiffness, damping, tolerance, min_distance, max_distance,
     return g, H, _damper(damping, unit, axis)
 
 
+LIMIT_DAMPER_RAMP = 0.01
+"""The soft limit's damper grows from 0 to c_lim over this fraction of the limit beyond it. Switched on
+at once, its force jumps by c_lim |v| as a link crosses the limit, and a Newton iteration whose solution
+sits on the limit cannot converge at any step size (the native solver failed the 50x50 CJ sheet at
+t = 1.33 s that way). Rest states are unchanged: at rest no damper acts."""
+
+
 def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None):
     """(Delta, k, c, limit, k_lim, c_lim) -> g, H, D for the Unity ConfigurableJoint's linear part."""
     length, unit, _ = _direction(delta)
@@ -116,7 +124,8 @@ def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_da
     over = length > limit
     e = np.where(over, length - limit, 0.0)
     g_lim, H_lim = _radial_spring(unit, length, limit_stiffness, e)
-    D = D + _damper(np.where(over, limit_damping, 0.0), unit, axis)
+    ramp = np.clip(e / np.maximum(LIMIT_DAMPER_RAMP * limit, 1e-300), 0.0, 1.0)
+    D = D + _damper(limit_damping * ramp, unit, axis)
     return g + g_lim, H + H_lim, D
 
 

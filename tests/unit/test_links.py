@@ -40,6 +40,38 @@ def test_configurable_drive_and_soft_spherical_limit():
     assert np.allclose(g, [[1.0, -2.0, 0.0]]) and np.allclose(D[0], np.eye(3))  # inside: isotropic, no dead zone
 
 
+def test_soft_limit_damper_ramps_in_continuously():
+    """Beyond the limit the damper grows linearly to c_lim over 1% of the limit (links.LIMIT_DAMPER_RAMP):
+    no jump at the limit, the full damper past the ramp, and the springs untouched."""
+    from springmesh.links import LIMIT_DAMPER_RAMP
+
+    limit = 0.4
+    ramp = LIMIT_DAMPER_RAMP * limit
+    cases = [(limit - 1e-9, 0.0), (limit + 1e-9, 0.0), (limit + 0.25 * ramp, 2.5), (limit + ramp, 10.0), (limit + 5 * ramp, 10.0)]
+    for length, c_extra in cases:
+        g, H, D = configurable_law(np.array([[0.0, -length, 0.0]]), one(10.0), one(1.0), one(limit), one(100.0), one(10.0))
+        assert D[0, 1, 1] == pytest.approx(1.0 + c_extra, abs=1e-5), length
+        assert g[0, 1] == pytest.approx(-(10 * length + 100 * max(length - limit, 0.0)))
+
+
+def test_implicit_step_factorization_solves_with_and_without_diagonal_pivots():
+    """native._factor tries diagonal pivots first; a matrix they cannot factor accurately (a zero
+    diagonal) falls back to threshold pivoting, and both give the solution."""
+    import scipy.sparse as sp
+
+    from springmesh.solvers.native import _factor
+
+    rng = np.random.default_rng(1)
+    B = sp.random(40, 40, density=0.1, random_state=2)
+    spd = (B @ B.T + sp.eye(40) * 5.0).tocsc()
+    swap = sp.csc_matrix(np.array([[0.0, 2.0, 0.0], [3.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+    for A in (spd, swap):
+        r = rng.standard_normal(A.shape[0])
+        x = _factor(A, r).solve(r)
+        np.testing.assert_allclose(A @ x, r, atol=1e-10)
+    assert _factor(sp.csc_matrix((3, 3)), np.ones(3)) is None  # singular
+
+
 def test_distance_rest_length():
     g, _, _ = distance_law(np.array([[1.2, 0.0, 0.0], [0.0, 0.0, 0.7]]), np.array([5.0, 5.0]), np.zeros(2), np.ones(2))
     assert np.allclose(g, [[1.0, 0.0, 0.0], [0.0, 0.0, -1.5]])

@@ -111,6 +111,28 @@ class _Assembly:
         self.vals.append(self.dt * self.dt * B[keep])
 
 
+def _factor(A, r):
+    """Sparse LU of the implicit step's matrix, or None if it is singular.
+
+    The matrix (M + h C + h^2 K) has a symmetric pattern and a strong diagonal, so the diagonal is
+    tried as the pivot first (SuperLU's symmetric mode): with SuperLU's default threshold pivoting,
+    off-diagonal pivots on a 961-node rigid cloth hitting a sphere made 100x the fill and took up to
+    1.3 s instead of 0.02 s per factorization. Where the diagonal pivots lose accuracy (the solve
+    misses its own right-hand side by more than 1e-8), the factorization is redone with pivoting.
+    """
+    try:
+        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        x = lu.solve(r)
+        if np.all(np.isfinite(x)) and np.linalg.norm(A @ x - r) <= 1e-8 * max(np.linalg.norm(r), 1e-300):
+            return lu
+    except RuntimeError:
+        pass
+    try:
+        return spla.splu(A, permc_spec="MMD_AT_PLUS_A")
+    except RuntimeError:
+        return None
+
+
 class NativeSolver:
     """Reference solver: float64, implicit, every law and contact; see the module docstring."""
 
@@ -603,9 +625,8 @@ class NativeSolver:
                     ),
                     shape=(self.dof_count, self.dof_count),
                 ).tocsc()
-                try:
-                    lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")  # A has a symmetric pattern
-                except RuntimeError:  # exactly singular
+                lu = _factor(A, r)
+                if lu is None:  # exactly singular
                     self._lu = None
                     return None
             du = lu.solve(-r)

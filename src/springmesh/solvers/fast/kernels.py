@@ -34,6 +34,7 @@ DYNAMIC = wp.constant(0)
 KINEMATIC = wp.constant(1)
 
 EPS_LENGTH = wp.constant(1.0e-9)
+LIMIT_RAMP = wp.constant(0.01)  # springmesh.links.LIMIT_DAMPER_RAMP
 
 
 @wp.func
@@ -148,7 +149,8 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
         kr = k_lim[e]
         if length > limit[e]:
             ext = length - limit[e]
-            c_u = c_lim[e]
+            # ramped in over 1% of the limit beyond it (springmesh.links.LIMIT_DAMPER_RAMP)
+            c_u = c_lim[e] * wp.min(ext / (LIMIT_RAMP * limit[e]), 1.0)
     if ext != 0.0 and length > EPS_LENGTH:
         # the radial spring k e along u: k u u^T, plus the tension part k e / L across (dropped in compression)
         trans = wp.max(kr * ext / length, 0.0)
