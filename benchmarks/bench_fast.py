@@ -8,8 +8,8 @@
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
 settle test holds and compares its D_mean with the native solver's (float64, converged to 1e-4 of the load),
-which is what "equal or better accuracy" is measured against. The native solve of the 50x50 CJ sheet does
-not converge (t = 1.3 s), so CJ accuracy is measured at 20x20 by default.
+which is what "equal or better accuracy" is measured against. The native solve of the 50x50 CJ sheet takes
+hours to settle (benchmarks/native_hard_cases.py cj50), so CJ accuracy is measured at 20x20 by default.
 """
 
 from __future__ import annotations

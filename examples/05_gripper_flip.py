@@ -23,9 +23,6 @@ import numpy as np
 import springmesh as sm
 from springmesh.viewer import sheet_picture
 
-MILESTONES = {8.0: "sequence starts", 12.0: "jaws over the edge", 14.0: "closed", 15.0: "turn starts",
-              17.0: "20 deg into the turn", 24.0: "90 deg", 33.0: "turn done", 35.0: "open"}
-
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -40,6 +37,9 @@ def main() -> None:
     ends = gripper.start + np.cumsum([step.duration for step in gripper.sequence])
     k = [step.action for step in gripper.sequence].index("turn")
     turn = (ends[k - 1], ends[k])  # the flip: both jaws must touch the cloth all through it
+    milestones = {gripper.start: "sequence starts", **{float(t): f"{step.action} done"
+                                                       for t, step in zip(ends, gripper.sequence)},
+                  float(np.mean(turn)): "half way through the turn"}
     sim = sm.simulator(model, "fast")
     rows, held = [], {"lost": None, "checked": 0}
 
@@ -51,9 +51,9 @@ def main() -> None:
             held["checked"] += 1
             if held["lost"] is None and not all(n > 0 for n in normal):
                 held["lost"] = s.time
-        for t, what in MILESTONES.items():
+        for t, what in milestones.items():
             if abs(s.time - t) < 0.5 * model.dt:
-                print(f"t = {t:5.1f} s  {what:22s} normal {normal[0]:7.1f} / {normal[1]:7.1f} N   "
+                print(f"t = {t:5.1f} s  {what:26s} normal {normal[0]:7.1f} / {normal[1]:7.1f} N   "
                       f"friction {friction[0]:7.1f} / {friction[1]:7.1f} N")
 
     result = sim.run(17.0 if args.quick else None, on_step=log)

@@ -689,9 +689,12 @@ def grasp(
 
     try:
         model = build(load_scene(scene))
-        tgt = robotiq.default_target(model) if target is None else tuple(float(v) for v in target.split(","))
+        try:
+            tgt = robotiq.default_target(model) if target is None else tuple(float(v) for v in target.split(","))
+        except ValueError:
+            tgt = ()
         if len(tgt) != 3:
-            _fail(f"--target {target!r}: give three numbers x,y,z [m]")
+            _fail(f"--target {target!r}: give three numbers x,y,z [m], such as --target 0,0,0.115")
         plan = robotiq.GraspPlan(target=tgt, lift=lift, hold=hold)
         bar = _LazyProgress(f"{model.scene.name} [mujoco + Robotiq 2F-85]", enabled=True)
         try:

@@ -69,21 +69,11 @@ def keyframes(g: GripperSpec) -> list[Keyframe]:
     return frames
 
 
-def _euler_xyz(q: np.ndarray) -> np.ndarray:
-    """Quaternions (P, 4) -> Euler angles about x, y, z [deg] (P, 3), the inverse of rot.from_euler_xyz."""
-    R = rot.matrices(q)
-    # from_euler_xyz composes R = Rz Ry Rx (x applied first)
-    ry = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
-    rx = np.arctan2(R[:, 2, 1], R[:, 2, 2])
-    rz = np.arctan2(R[:, 1, 0], R[:, 0, 0])
-    return np.degrees(np.stack([rx, ry, rz], axis=1))
-
-
 def jaw_bodies(g: GripperSpec) -> list[BodySpec]:
     """(gripper) -> its two kinematic box jaws, `<name>-jaw1` (+y side) and `<name>-jaw2` (-y side)."""
     frames = keyframes(g)
     quats = np.array([f.rotation for f in frames])
-    euler = np.unwrap(np.radians(_euler_xyz(quats)), axis=0)
+    euler = np.unwrap(np.radians(rot.to_euler_xyz(quats)), axis=0)
     euler = np.degrees(euler)
     thickness = g.jaw_size[1]
     out = []

@@ -77,6 +77,15 @@ def from_euler_xyz(deg: np.ndarray) -> np.ndarray:
     return multiply(qs[2], multiply(qs[1], qs[0]))
 
 
+def to_euler_xyz(q: np.ndarray) -> np.ndarray:
+    """(quaternions (n, 4)) -> Euler angles [deg] about x, then y, then z (n, 3): the inverse of from_euler_xyz."""
+    R = matrices(np.atleast_2d(q))  # from_euler_xyz composes R = Rz Ry Rx
+    ry = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
+    rx = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    rz = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    return np.degrees(np.stack([rx, ry, rz], axis=1))
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """(v) -> [v]x, the matrix with [v]x u = v x u, shape (n, 3, 3)."""
     z = np.zeros(v.shape[:-1])

@@ -120,7 +120,7 @@ class GraspResult:
     """How far the nodes held at the lift's start rose by the end, mean [m]."""
     positions: np.ndarray | None = None
     pads: list = field(default_factory=list)
-    """(centre, rotation matrix, half sizes) of the four pad boxes at the end."""
+    """(centre, quaternion (w, x, y, z), half sizes) of the four pad boxes at the end."""
     wall_time: float = 0.0
     mujoco: tuple | None = None
     """(MjModel, MjData) at the end, to inspect further."""
@@ -228,7 +228,9 @@ def run(model: Model, plan: GraspPlan, *, progress=None) -> GraspResult:
     for side in ("left", "right"):
         for k in (1, 2):
             g = mjm.geom(f"{PREFIX}{side}_pad{k}").id
-            res.pads.append((d.geom_xpos[g].copy(), d.geom_xmat[g].reshape(3, 3).copy(), mjm.geom_size[g].copy()))
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, d.geom_xmat[g])
+            res.pads.append((d.geom_xpos[g].copy(), quat, mjm.geom_size[g].copy()))
     res.wall_time = time.perf_counter() - t_start
     res.mujoco = (mjm, d)
     return res
@@ -249,7 +251,7 @@ def picture(model: Model, res: GraspResult, path: str | Path, *, title: str = ""
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from ..viewer.picture import _cmap
+    from ..viewer.picture import _box_faces, _cmap
 
     X = res.positions
     tri = model.topology.triangles
@@ -258,12 +260,9 @@ def picture(model: Model, res: GraspResult, path: str | Path, *, title: str = ""
     h = X[tri, 2].mean(axis=1)
     norm = plt.Normalize(float(X[:, 2].min()), float(X[:, 2].max()))
     ax.add_collection3d(Poly3DCollection(X[tri], facecolors=_cmap()(norm(h)), edgecolor="k", linewidths=0.1))
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-    faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
-    for c, R, half in res.pads:
-        corners = c + (signs * half) @ R.T
-        ax.add_collection3d(Poly3DCollection([[corners[k] for k in f] for f in faces], facecolors="0.35",
-                                             edgecolor="k", linewidths=0.3))
+    for c, quat, half in res.pads:
+        ax.add_collection3d(Poly3DCollection(_box_faces(c, quat, half), facecolors="0.35", edgecolor="k",
+                                             linewidths=0.3))
     lo, hi = X.min(axis=0) - 0.02, X.max(axis=0) + 0.02
     ax.set_xlim(lo[0], hi[0]), ax.set_ylim(lo[1] - 0.05, hi[1] + 0.05), ax.set_zlim(lo[2] - 0.03, hi[2])
     ax.set_box_aspect((hi[0] - lo[0], hi[1] - lo[1] + 0.1, hi[2] - lo[2] + 0.03))

@@ -116,8 +116,8 @@ def _factor(A, r):
 
     The matrix (M + h C + h^2 K) has a symmetric pattern and a strong diagonal, so the diagonal is
     tried as the pivot first (SuperLU's symmetric mode): with SuperLU's default threshold pivoting,
-    off-diagonal pivots on a 961-node rigid cloth hitting a sphere made 100x the fill and took up to
-    1.3 s instead of 0.02 s per factorization. Where the diagonal pivots lose accuracy (the solve
+    off-diagonal pivots on a 961-node rigid cloth hitting a sphere made 15x the fill and took up to
+    1.9 s instead of 0.03 s per factorization (benchmarks/native_hard_cases.py factor). Where the diagonal pivots lose accuracy (the solve
     misses its own right-hand side by more than 1e-8), the factorization is redone with pivoting.
     """
     try:
