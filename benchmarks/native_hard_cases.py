@@ -3,6 +3,7 @@
     python benchmarks/native_hard_cases.py impact [--steps 10]   # Scene 2's cloth meeting the sphere
     python benchmarks/native_hard_cases.py factor [--steps 3]    # the same steps' LUs, both pivot rules
     python benchmarks/native_hard_cases.py cj50 [--until 1.5]    # the 50x50 CJ sheet under the 10 kg cube
+    python benchmarks/native_hard_cases.py protocol [--cells 40] [--until 3]   # a paper protocol CJ case
 
 impact: the unity-scene2-gripper cloth (961 rigid nodes, k = 1000 N/m; no gripper, newton_tolerance
 1e-3 N) run to t = 0.66 s, when it reaches the sphere, then per step: wall time, Newton iterations and
@@ -12,6 +13,8 @@ first) and by SuperLU's default threshold pivoting: time and fill of each (the r
 cj50: springmesh.experiments.bench.sheet("CJ", 50) stepped until --until [s] or a failure: the time
 reached and the wall seconds per simulated second (the native solver used to fail here at t = 1.33 s,
 before links.LIMIT_DAMPER_RAMP).
+protocol: the paper protocol's CJ case at --cells (10 kg, 1 m cube, dt 0.05 s as `springmesh experiment
+paper` runs it) stepped to --until [s]: wall time, Newton iterations and halved steps, every 0.5 s.
 """
 
 from __future__ import annotations
@@ -95,9 +98,32 @@ def cj50(until: float) -> None:
           f"({wall / max(t, 1e-9):.0f} s per simulated second)" + (f"; FAILED: {error}" if error else ""))
 
 
+def protocol(cells: int, until: float) -> None:
+    from springmesh.experiments.paper import paper_scene
+
+    sim = sm.simulator(sm.build(paper_scene("CJ", cells, 10.0, 1.0)))
+    native = sim.solver
+    print(f"CJ {cells}x{cells}, 10 kg, 1 m cube, dt {sim.model.dt} s on native")
+    print("t [s]  wall [s]  Newton iterations  halved steps  cube height [m]")
+    t0 = time.perf_counter()
+    iterations = halved = 0
+    every = round(0.5 / sim.model.dt)
+    k = 0
+    while sim.state().time < until - 1e-9:
+        sim.step()
+        k += 1
+        iterations += native.newton_iterations
+        halved += native.substeps > 0
+        if k % every == 0:
+            s = sim.state()
+            print(f"{s.time:5.2f}  {time.perf_counter() - t0:8.1f}  {iterations:17d}  {halved:12d}  {s.body_positions[0, 1]:15.3f}",
+                  flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["impact", "factor", "cj50"])
+    ap.add_argument("mode", choices=["impact", "factor", "cj50", "protocol"])
+    ap.add_argument("--cells", type=int, default=40)
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--until", type=float, default=1.5)
     args = ap.parse_args()
@@ -106,8 +132,10 @@ def main() -> None:
         impact(args.steps or 10)
     elif args.mode == "factor":
         factor(args.steps or 3)
-    else:
+    elif args.mode == "cj50":
         cj50(args.until)
+    else:
+        protocol(args.cells, args.until)
 
 
 if __name__ == "__main__":

@@ -114,8 +114,16 @@ sits on the limit cannot converge at any step size (the native solver failed the
 t = 1.33 s that way; benchmarks/native_hard_cases.py cj50 runs it). Rest states are unchanged: at rest no damper acts."""
 
 
-def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None):
-    """(Delta, k, c, limit, k_lim, c_lim) -> g, H, D for the Unity ConfigurableJoint's linear part."""
+def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None, ramp_length=None):
+    """(Delta, k, c, limit, k_lim, c_lim) -> g, H, D for the Unity ConfigurableJoint's linear part.
+
+    `ramp_length` (default |Delta|) is the length at which the limit's damper ramp is read. The native
+    solver passes the length at the start of the step, as it fixes the damper's `axis` there: the
+    damper is then linear in the step's velocities. Read at the current length, the ramp's slope
+    (c_lim / (LIMIT_DAMPER_RAMP limit) times the link's speed, 4000 N/m for the paper's CJ links at
+    2 m/s against their k = 10 N/m) is a stiffness the step's matrix does not hold, and Newton
+    converged only linearly wherever a link sat in the ramp.
+    """
     length, unit, _ = _direction(delta)
     eye = np.eye(3)[None]
     g = stiffness[:, None] * delta
@@ -124,7 +132,8 @@ def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_da
     over = length > limit
     e = np.where(over, length - limit, 0.0)
     g_lim, H_lim = _radial_spring(unit, length, limit_stiffness, e)
-    ramp = np.clip(e / np.maximum(LIMIT_DAMPER_RAMP * limit, 1e-300), 0.0, 1.0)
+    e_ramp = e if ramp_length is None else np.maximum(ramp_length - limit, 0.0)
+    ramp = np.clip(e_ramp / np.maximum(LIMIT_DAMPER_RAMP * limit, 1e-300), 0.0, 1.0)
     D = D + _damper(limit_damping * ramp, unit, axis)
     return g + g_lim, H + H_lim, D
 

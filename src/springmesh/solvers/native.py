@@ -5,9 +5,10 @@ velocities of every unlocked DOF),
 
     M (u+ - u) = dt F(x + dt u+, u+)              (backward Euler; Baraff & Witkin 1998)
 
-by Newton's method with the matrix  A = M + dt C + dt^2 K  (C damping, K stiffness; both kept
-symmetric positive semi-definite by the link laws, so A is SPD and a sparse direct solve is
-safe). Backward Euler is stable for any stiffness at any dt, which is what the original's
+by Newton's method with the matrix  A = M + dt C + dt^2 K  (C damping, K stiffness; the link laws
+keep their parts symmetric positive semi-definite; friction's dependence on the normal force adds
+a small unsymmetric coupling, so A is factored by sparse LU). Each Newton direction is searched
+along the step's incremental potential, whose slope is r . du (see NativeSolver._line_search). Backward Euler is stable for any stiffness at any dt, which is what the original's
 stiffest settings need (k = 1000 N/m on 0.01 kg nodes at dt = 0.01: omega*dt = 3.2, where
 explicit integration diverges); its numerical damping only affects the path, never the rest
 state, because at rest F(x) = 0 is solved exactly.
@@ -19,6 +20,9 @@ the forces and J^T (dt D + dt^2 H) J to A. Rotations update as R+ = exp(dt w+) R
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -39,6 +43,8 @@ REFACTOR_RATIO = 0.5
 ACCEPT_FACTOR = 10.0
 MAX_HALVINGS = 5
 MAX_VELOCITY_WEIGHT = 10.0  # largest tightening of a light node's force tolerance (see _advance)
+WOLFE_SLOPE = 0.5  # a line search ends where the potential's slope is within this fraction of its start
+LINE_SEARCH_STEPS = 8  # most trial points a line search evaluates after the full step
 DIVERGED = 1e4  # a Newton residual this many times the first one means the step is diverging
 
 
@@ -81,22 +87,30 @@ class _Assembly:
             _scatter(view, body, -_apply_t(J, f))
         if self.matrix:
             S = self.dt * D + self.dt * self.dt * H if self.damping else self.dt * self.dt * H
-            for bp, cp, Jp in groups:
-                rp = self.dof[bp, cp : cp + 3]
-                if not np.any(rp >= 0):
-                    continue
-                for bq, cq, Jq in groups:
-                    rq = self.dof[bq, cq : cq + 3]
-                    if not np.any(rq >= 0):
-                        continue
-                    block = _jt_s_j(Jp, S, Jq)
-                    r = np.broadcast_to(rp[:, :, None], block.shape)
-                    q = np.broadcast_to(rq[:, None, :], block.shape)
-                    keep = (r >= 0) & (q >= 0)
-                    self.rows.append(r[keep])
-                    self.cols.append(q[keep])
-                    self.vals.append(block[keep])
+            self._blocks(groups, groups, S)
         return f
+
+    def coupling(self, rows, cols, H):
+        """Add dt^2 J_rows^T H J_cols: a stiffness between two elements (H (E, 3, 3) = d g_rows / d Delta_cols)."""
+        if self.matrix:
+            self._blocks(rows, cols, self.dt * self.dt * H)
+
+    def _blocks(self, rows, cols, S):
+        for bp, cp, Jp in rows:
+            rp = self.dof[bp, cp : cp + 3]
+            if not np.any(rp >= 0):
+                continue
+            for bq, cq, Jq in cols:
+                rq = self.dof[bq, cq : cq + 3]
+                if not np.any(rq >= 0):
+                    continue
+                block = _jt_s_j(Jp, S, Jq)
+                r = np.broadcast_to(rp[:, :, None], block.shape)
+                q = np.broadcast_to(rq[:, None, :], block.shape)
+                keep = (r >= 0) & (q >= 0)
+                self.rows.append(r[keep])
+                self.cols.append(q[keep])
+                self.vals.append(block[keep])
 
     def block(self, body, c, B):
         """Add dt^2 * B (E, 3, 3) to the (body, c) diagonal block: stiffness terms outside J^T H J."""
@@ -131,6 +145,18 @@ def _factor(A, r):
         return spla.splu(A, permc_spec="MMD_AT_PLUS_A")
     except RuntimeError:
         return None
+
+
+@dataclass(frozen=True)
+class _System:
+    """One implicit step's nonlinear system (NativeSolver._system)."""
+
+    u0: np.ndarray
+    residual: Callable
+    matrix: Callable
+    translation_mass: np.ndarray  # mass of each free translation DOF [kg]
+    translation_dof: np.ndarray  # their indices
+    time: float  # the step's end
 
 
 class NativeSolver:
@@ -176,24 +202,29 @@ class NativeSolver:
         self._anchor_node = np.zeros((n, nb, 3))  # anchor arm in the node's frame [m]
         self._anchor_body = np.zeros((n, nb, 3))  # anchor point in the body's frame [m]
         self._slip_dir = np.zeros((n, nb, 3))  # sliding direction of the node on the body
-        self._fn = np.zeros((n, nb))  # normal force at the end of the last step [N]
         self._start = None
         self._lu = None  # LU of the implicit matrix, reused while it converges
         self._dt = m.dt  # the (sub)step being solved
         self.substeps = 0
         self.newton_iterations = 0
         self.newton_residual = 0.0
+        self.history = []  # the last (sub)step's Newton iterations: (residual [N], step length, refactored)
         self._skin = 1e-3  # contact onset region, as a fraction of the node radius
         self._axis = None  # damper directions, fixed at the start of each step
+        self._length0 = None  # link lengths at the start of the step (where the soft limit's damper ramps)
 
     def link_directions(self, X, Q):
         """(positions, rotations) -> unit Delta per link, zeros where a link has no direction, (link_count, 3)."""
+        return self._link_geometry(X, Q)[0]
+
+    def _link_geometry(self, X, Q):
+        """(positions, rotations) -> (unit Delta per link or zeros, |Delta| per link)."""
         m = self.model
         a, b = m.link_ends.T
         arm = rot.rotate(Q[b], m.link_rest_offset)
         delta = np.where((m.link_law == LinkLaw.DISTANCE)[:, None], X[a] - X[b], X[a] - X[b] - arm)
         length = np.linalg.norm(delta, axis=1)
-        return np.where((length > 1e-12)[:, None], delta / np.maximum(length, 1e-12)[:, None], 0.0)
+        return np.where((length > 1e-12)[:, None], delta / np.maximum(length, 1e-12)[:, None], 0.0), length
 
     # ------------------------------------------------------------------ state packing
     def _unpack(self, s: State):
@@ -260,6 +291,7 @@ class NativeSolver:
                         g, H, D = configurable_law(
                             delta, m.link_stiffness[sel], m.link_damping[sel], m.link_limit[sel],
                             m.link_limit_stiffness[sel], m.link_limit_damping[sel], axis,
+                            None if self._length0 is None else self._length0[sel],
                         )
                     groups = [(a, 0, 1.0), (b, 0, -1.0)]
                     if turning:
@@ -331,12 +363,12 @@ class NativeSolver:
                 X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
             )
             if i.size:
-                fn, _ = self._normal(asm, i, j + n, normal, depth, point, X, vel, body_f, node_f)
-                self._stick_friction(asm, i, j, normal, depth, fn, X, Q, vel, body_f, node_f)
+                fn, kn, normal_groups = self._normal(asm, i, j + n, normal, depth, point, X, vel, body_f, node_f)
+                self._stick_friction(asm, i, j, normal, depth, fn, kn, normal_groups, X, Q, vel, body_f, node_f)
         if self._contact.self_collision:
             i, j, normal, depth, point = contacts.node_node(X[:n], m.node_radius)
             if i.size:
-                fn, groups = self._normal(asm, i, j, normal, depth, point, X, vel, None, node_f)
+                fn, _, groups = self._normal(asm, i, j, normal, depth, point, X, vel, None, node_f)
                 mu_s = combine(m.node_friction_static[i], m.node_friction_static[j], self._contact.friction_combine)
                 mu_d = combine(m.node_friction_dynamic[i], m.node_friction_dynamic[j], self._contact.friction_combine)
                 rel = sum(_apply(J, vel[b, c : c + 3]) for b, c, J in groups)
@@ -354,7 +386,10 @@ class NativeSolver:
         return body_f, node_f
 
     def _normal(self, asm, i, j, normal, depth, point, X, vel, body_f, node_f):
-        """Normal contact element between node i and body-or-node j -> (elastic normal force [N], element groups)."""
+        """Normal contact element between node i and body-or-node j -> (elastic normal force [N], its stiffness [N/m], element groups).
+
+        The element's Delta is the node's contact point less the body's; depth = -n . Delta + const.
+        """
         m = self.model
         k = m.contact_stiffness
         arm_a = -m.node_radius[i][:, None] * normal
@@ -377,26 +412,28 @@ class NativeSolver:
         else:
             _scatter(node_f, j, f)
         _scatter(node_f, i, -f)
-        return fn, groups
+        return fn, kn, groups
 
-    def _stick_friction(self, asm, i, j, normal, depth, fn, X, Q, vel, body_f, node_f):
+    def _stick_friction(self, asm, i, j, normal, depth, fn, kn, normal_groups, X, Q, vel, body_f, node_f):
         """Coulomb friction between node i and body j, in two regimes fixed for the whole step.
 
-        Sticking: a tangential spring (stiffness = contact stiffness) to the anchor, the point
-        where the node first touched the body; it turns to sliding after a step whose spring
-        force exceeded mu_s * fn. Sliding: a force mu_d * fn against the slip direction of the
-        previous step; it turns back to sticking, with a fresh anchor, once the slip speed falls
-        below contact.slip_speed or reverses. Keeping the regime fixed inside a step keeps the
-        Newton iteration smooth; the cone may be exceeded for at most one step.
+        Sticking: a tangential spring (stiffness = contact stiffness) between anchors on the node and
+        the body: where the node's contact point was at the start of the step in which it arrived,
+        then at the contact point at the end of each step (_update_anchors). It turns to sliding
+        after a step whose spring force exceeded mu_s * fn. Sliding: a force mu_d * fn (the normal
+        force of the current iterate) along the slip direction of the previous step; it turns back
+        to sticking, with a fresh anchor, once the slip speed falls below contact.slip_speed or
+        reverses. Keeping the regime fixed inside a step keeps the Newton iteration smooth; the cone
+        may be exceeded for at most one step.
         """
         m = self.model
         n = self.n
         b = j + n
         known = self._stick[i, j]
+        new = ~known
         sliding = known & self._sliding[i, j]
         arm_node = np.where(known[:, None], self._anchor_node[i, j], 0.0)
         local_body = self._anchor_body[i, j].copy()
-        new = ~known
         if np.any(new):
             # a new contact anchors where the node's contact point was at the start of the step
             X0, Q0, _ = self._start
@@ -408,15 +445,16 @@ class NativeSolver:
         arm_b = rot.rotate(Q[b], local_body)
         delta = X[i] + arm_a - X[b] - arm_b
         s = delta - np.sum(delta * normal, axis=1)[:, None] * normal
-        kt = m.contact_stiffness
+        k = m.contact_stiffness
         tang = np.eye(3) - normal[:, :, None] * normal[:, None, :]
         mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
         slip_dir = self._slip_dir[i, j]
         slip_dir = slip_dir - np.sum(slip_dir * normal, axis=1)[:, None] * normal
         # the spring fades in over the contact skin, so a node arriving mid-iteration adds no jump
-        kt = kt * np.minimum(depth / (self._skin * m.node_radius[i]), 1.0)
+        skin = self._skin * m.node_radius[i]
+        kt = k * np.minimum(depth / skin, 1.0)
+        dkt = np.where(depth < skin, k / skin, 0.0)  # d kt / d depth
         groups = [(i, 0, 1.0), (i, 3, -rot.skew(arm_a)), (b, 0, -1.0), (b, 3, rot.skew(arm_b))]
-        fn_slide = self._fn[i, j]
         if np.any(new):
             # a contact that arrives sliding (faster than slip_speed at the start of the step) slides
             rel0 = sum(_apply(J, self._start[2][bb, c : c + 3]) for bb, c, J in groups)
@@ -425,25 +463,40 @@ class NativeSolver:
             arrive = new & (speed0 > self._contact.slip_speed)
             sliding = sliding | arrive
             slip_dir = np.where(arrive[:, None], vt0 / np.maximum(speed0, 1e-300)[:, None], slip_dir)
-            fn_slide = np.where(arrive, fn, fn_slide)
-        g = np.where(sliding[:, None], (mu_d * fn_slide)[:, None] * slip_dir, kt[:, None] * s)
+        # sliding: mu_d times the normal force now, along the slip direction fixed for the step
+        g = np.where(sliding[:, None], (mu_d * fn)[:, None] * slip_dir, kt[:, None] * s)
         H = np.where(sliding[:, None, None], 0.0, kt[:, None, None] * tang)
         f = asm.element(groups, g, H, np.zeros_like(H), vel)
+        # Both forces grow with the depth (the spring's kt, the sliding force's fn): their change with
+        # the normal element's Delta (d depth = -n . d Delta) goes into the matrix as well. Without it
+        # a node wedged against a body's edge (tens of N inside the skin) converged only linearly.
+        dg = np.where(sliding[:, None], (mu_d * kn)[:, None] * slip_dir, dkt[:, None] * s)
+        asm.coupling(groups, normal_groups, -dg[:, :, None] * normal[:, None, :])
         _scatter(body_f, j, f)
         _scatter(asm.body_friction, j, f)
         _scatter(node_f, i, -f)
         rel = sum(_apply(J, vel[bb, c : c + 3]) for bb, c, J in groups)
         vt = rel - np.sum(rel * normal, axis=1)[:, None] * normal
-        asm.friction = (i, j, arm_node, arm_b, s, fn, sliding, vt, kt)
+        asm.friction = (i, j, normal, s, fn, sliding, vt, kt)
 
-    def _update_anchors(self, asm, Q):
-        """After a step: switch stick/slip regimes, keep anchors of lasting contacts, drop the rest."""
+    def _update_anchors(self, asm, X, Q):
+        """After a step: switch stick/slip regimes, keep anchors of lasting contacts, drop the rest.
+
+        A lasting contact is re-anchored at its contact point every step: the node's anchor moves to
+        where its surface now touches the body (-r n), and the body's anchor to that point less the
+        spring's tangential stretch s, so the stick force carries over unchanged. Left where the node
+        first touched, the node's anchor drifts off the contact as the node rolls or wraps round an
+        edge; the spring then joins two points a normal gap apart, and the turning of the normal
+        (which the step's matrix leaves out) changed its tangential stiffness by up to a quarter, so
+        Newton converged only linearly (the 40x40 CJ sheet under the cube, where nodes wedge against
+        its edges).
+        """
         self._stick[:] = False
         fr = getattr(asm, "friction", None)
         if fr is None:
             return
         m = self.model
-        i, j, arm_node, arm_b, s, fn, sliding, vt, kt = fr
+        i, j, normal, s, fn, sliding, vt, kt = fr
         mu_s = combine(m.node_friction_static[i], m.body_friction_static[j], self._contact.friction_combine)
         mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
         # A contact holds up to max(mu_s, mu_d) * fn: with mu_d > mu_s (the original's node material
@@ -457,15 +510,17 @@ class NativeSolver:
         now_sliding = start_slide | keep_slide
         direction = np.where(start_slide[:, None], s / np.maximum(stretch, 1e-300)[:, None],
                              vt / np.maximum(speed, 1e-300)[:, None])
-        # a contact that sticks (again) after sliding anchors where it is now
+        # a contact that sticks (again) after sliding anchors where it is now, without stretch
         fresh = sliding & ~now_sliding
-        arm_b = np.where(fresh[:, None], arm_b + s, arm_b)
+        s = np.where(fresh[:, None], 0.0, s)
+        b = self.n + j
+        arm_a = -m.node_radius[i][:, None] * normal
+        arm_b = X[i] + arm_a - X[b] - s
         self._stick[i, j] = True
-        self._anchor_node[i, j] = arm_node
-        self._anchor_body[i, j] = rot.rotate(rot.conjugate(Q[self.n + j]), arm_b)
+        self._anchor_node[i, j] = rot.rotate(rot.conjugate(Q[i]), arm_a)
+        self._anchor_body[i, j] = rot.rotate(rot.conjugate(Q[b]), arm_b)
         self._sliding[i, j] = now_sliding
         self._slip_dir[i, j] = np.where(now_sliding[:, None], direction, 0.0)
-        self._fn[i, j] = fn
 
     # ------------------------------------------------------------------ time stepping
     def _kinematic_poses(self, t):
@@ -534,8 +589,14 @@ class NativeSolver:
         mid = self._substep(s, dt / 2, depth + 1)
         return self._substep(mid, dt / 2, depth + 1)
 
-    def _advance(self, s: State, dt: float) -> State | None:
-        """(state at t, dt) -> state at t + dt, or None when Newton did not converge (nothing is changed then)."""
+    def _system(self, s: State, dt: float) -> "_System":
+        """(state at t, dt) -> the step's nonlinear system: r(u) = M (u - u0) - dt F(x + dt u, u) and its matrix.
+
+        Sets the step's fixed data (kinematic velocities, restitution, damper axes, the start state
+        that friction anchors refer to). `residual(u, matrix)` -> (r, assembly, (X, Q, V, W, body
+        and node contact forces) at u); `matrix(assembly)` -> M + dt C + dt^2 K from an assembly
+        made with matrix=True.
+        """
         m = self.model
         n = self.n
         self._dt = dt
@@ -548,7 +609,7 @@ class NativeSolver:
             V[kin] = (Xk1[self._kinematic] - Xk0[self._kinematic]) / dt
             W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic], rot.conjugate(Qk0[self._kinematic]))) / dt
         self._bounce(X, Q, V, W, dt)
-        self._axis = self.link_directions(X, Q)
+        self._axis, self._length0 = self._link_geometry(X, Q)
         self._start = (X.copy(), Q.copy(), np.concatenate([V, W], axis=1))
 
         u0 = self._gather(V, W)
@@ -587,6 +648,26 @@ class NativeSolver:
             r = Mmat @ (u_try - u0) - dt * F
             return r, asm, (Xn, Qn, Vn, Wn, body_f, node_f)
 
+        def matrix(asm):
+            return sp.coo_matrix(
+                (
+                    np.concatenate([mass_vals, *asm.vals]),
+                    (np.concatenate([mass_rows, *asm.rows]), np.concatenate([mass_cols, *asm.cols])),
+                ),
+                shape=(self.dof_count, self.dof_count),
+            ).tocsc()
+
+        return _System(u0=u0, residual=residual, matrix=matrix, translation_mass=m_t, translation_dof=tdof[tfree], time=t1)
+
+
+    def _advance(self, s: State, dt: float) -> State | None:
+        """(state at t, dt) -> state at t + dt, or None when Newton did not converge (nothing is changed then)."""
+        m = self.model
+        n = self.n
+        sys_ = self._system(s, dt)
+        u0, residual, t1 = sys_.u0, sys_.residual, sys_.time
+        u = u0.copy()
+        m_t = sys_.translation_mass
         tol = m.scene.solver.newton_tolerance or 0.1 * m.settle_force
         # A residual r leaves a velocity error of about r / m on a DOF of mass m. The settle test asks
         # for speeds under settle_speed, so a light node's residual is held to 0.1 settle_speed m / dt
@@ -598,7 +679,7 @@ class NativeSolver:
         # paper's SJ 10x10, 8 m cube case drifting inside its dead zones past 90 s (the anchor's damper
         # acts along the link only, so a node sagging inside all its dead zones drifts sideways freely).
         weight = np.ones(self.dof_count)
-        weight[tdof[tfree]] = np.clip(tol * dt / (0.1 * m.settle_speed * m_t), 1.0, MAX_VELOCITY_WEIGHT)
+        weight[sys_.translation_dof] = np.clip(tol * dt / (0.1 * m.settle_speed * m_t), 1.0, MAX_VELOCITY_WEIGHT)
 
         def size(r_):
             return float(np.max(np.abs(r_) * weight)) / dt if r_.size else 0.0
@@ -608,23 +689,22 @@ class NativeSolver:
         err = size(r)  # unbalanced force [N] (torque for rotations), weighted as above
         err0 = err
         self.newton_iterations = 0
+        self.history = [(err, 0.0, False)]  # (residual [N], step length, refactored) per Newton iteration
         # A factorization carries over from a step that converged at once (free flight, rest): the
         # matrix changes slowly there. A chord step that does not cut the residual enough refactors.
         lu = self._lu
         fresh = True  # asm holds matrix triplets for the current u
         for it in range(max_it):
-            if err <= tol:
+            # At least one iteration, even where the start already meets the tolerance: forces under it
+            # (a damper on a node drifting slowly inside its dead zones) would otherwise never act, and
+            # such a node kept its speed through every step that took no iteration (SJ 10x10, 8 m cube).
+            if err <= tol and it > 0:
                 break
+            factored = lu is None
             if lu is None:
                 if not fresh:
                     r, asm, out = residual(u, True)
-                A = sp.coo_matrix(
-                    (
-                        np.concatenate([mass_vals, *asm.vals]),
-                        (np.concatenate([mass_rows, *asm.rows]), np.concatenate([mass_cols, *asm.cols])),
-                    ),
-                    shape=(self.dof_count, self.dof_count),
-                ).tocsc()
+                A = sys_.matrix(asm)
                 lu = _factor(A, r)
                 if lu is None:  # exactly singular
                     self._lu = None
@@ -633,23 +713,11 @@ class NativeSolver:
             if not np.all(np.isfinite(du)):
                 self._lu = None
                 return None
-            # The first iterations take the full step (a contact arriving needs it); later ones
-            # back off while the residual grows.
-            alpha = 1.0
-            best = None
-            while True:
-                u_try = u + alpha * du
-                r_try, asm_try, out_try = residual(u_try, False)
-                err_try = size(r_try)
-                if best is None or err_try < best[0]:
-                    best = (err_try, alpha, u_try, r_try, asm_try, out_try)
-                if it < 4 or err_try < err or alpha < 1.0 / 32:
-                    break
-                alpha *= 0.5
-            err_try, alpha, u_try, r_try, asm_try, out_try = best
+            alpha, u_try, r_try, asm_try, out_try, err_try = self._line_search(residual, size, u, r, du, err)
             # Chord steps reuse the factorization while they converge fast; otherwise refactor.
             if err_try > REFACTOR_RATIO * err:
                 lu = None
+            self.history.append((err_try, alpha, factored))
             u, r, asm, out, err = u_try, r_try, asm_try, out_try, err_try
             fresh = False
             self.newton_iterations = it + 1
@@ -668,7 +736,7 @@ class NativeSolver:
             return None
         self._lu = lu if self.newton_iterations <= 2 else None
         Qn = Qn / np.linalg.norm(Qn, axis=1, keepdims=True)
-        self._update_anchors(asm, Qn)
+        self._update_anchors(asm, Xn, Qn)
         ns = State(
             time=t1,
             step=s.step + 1,
@@ -685,6 +753,62 @@ class NativeSolver:
             body_friction_force=asm.body_friction,
         )
         return ns
+
+    def _line_search(self, residual, size, u, r, du, err):
+        """(residual function, weighted size, iterate, its residual, Newton direction, its size) -> accepted trial.
+
+        The step's residual r(u) = M (u - u0) - dt F is the gradient of its incremental potential
+        (kinetic term plus the elastic and contact energies at x + dt u; dampers and friction with
+        their directions fixed for the step add quadratic and linear terms), so phi(a) = r(u + a du) . du
+        is the potential's slope along the direction. The full Newton step is taken while the slope
+        is still negative at a = 1 or has not turned by more than WOLFE_SLOPE of its start; otherwise
+        (typically nodes that were free at u driven deep into a body they had not touched yet: the
+        linearization knew no contact there) the slope's zero is bracketed in (0, 1) and found by
+        regula falsi, which puts those nodes on the body's surface instead of 0.3 radii inside it.
+        Where du is not a descent direction (a stale chord matrix), the residual's size decides.
+        Returns (a, u, r, assembly, outputs, size).
+        """
+        slope0 = float(r @ du)
+
+        def trial(a):
+            u_a = u + a * du
+            r_a, asm_a, out_a = residual(u_a, False)
+            return (a, u_a, r_a, asm_a, out_a, size(r_a)), float(r_a @ du)
+
+        full, slope1 = trial(1.0)
+        if not slope0 < 0.0:
+            best = full
+            a = 1.0
+            while best[5] >= err and a > 1.0 / 32:
+                a *= 0.5
+                cand, _ = trial(a)
+                best = min(best, cand, key=lambda c: c[5])
+            return best
+        if slope1 <= WOLFE_SLOPE * -slope0 or not np.isfinite(slope1):
+            if np.isfinite(slope1):
+                return full
+            slope1 = np.inf
+        lo, s_lo, hi, s_hi = 0.0, slope0, 1.0, slope1
+        best = full
+        side = 0
+        for _ in range(LINE_SEARCH_STEPS):
+            a = lo + (hi - lo) * (-s_lo / (s_hi - s_lo)) if np.isfinite(s_hi) else 0.5 * (lo + hi)
+            a = min(max(a, lo + 0.01 * (hi - lo)), hi - 0.01 * (hi - lo))
+            cand, s_a = trial(a)
+            best = cand
+            if abs(s_a) <= WOLFE_SLOPE * -slope0:
+                break
+            if s_a < 0.0:
+                lo, s_lo = a, s_a
+                if side == -1:  # Illinois: the end that stays put is halved
+                    s_hi *= 0.5
+                side = -1
+            else:
+                hi, s_hi = a, s_a
+                if side == 1:
+                    s_lo *= 0.5
+                side = 1
+        return best
 
     def static_residual(self, s: State) -> tuple[float, float]:
         """(state) -> (largest unbalanced force on a free translation [N], largest torque / lever [N])."""
