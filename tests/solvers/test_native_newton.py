@@ -22,16 +22,15 @@ def test_matrix_matches_the_residual_where_nodes_touch_the_cube():
     A CJ sheet after the 10 kg cube has landed: at the step's first iterate, every column of the matrix
     for a touching node's translation is compared with central differences of the residual.
     The matrix leaves out only small terms (the turning of the normal round the cube's edges, the
-    normal damper's growth over the skin), so 3% is the tolerance; without the friction's coupling to
-    the normal force, nodes wedged against the cube's edges were 25% off, and with friction anchors left
-    where a node first touched, as much again.
+    normal damper's growth over the skin), so 3% is the tolerance; with the friction's coupling to the
+    normal force taken out of the matrix this check finds 39%.
     """
     sim = _landed_cube_sheet(10, 40)
     sol, m = sim.solver, sim.model
     s = sim.state()
     system = sol._system(s, m.dt)
     u = system.u0
-    r, asm, out = system.residual(u, True)
+    _, asm, out = system.residual(u, True)
     A = system.matrix(asm).tocsc()
     X, Q = out[0], out[1]
     n = sol.n

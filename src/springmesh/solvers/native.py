@@ -213,10 +213,6 @@ class NativeSolver:
         self._axis = None  # damper directions, fixed at the start of each step
         self._length0 = None  # link lengths at the start of the step (where the soft limit's damper ramps)
 
-    def link_directions(self, X, Q):
-        """(positions, rotations) -> unit Delta per link, zeros where a link has no direction, (link_count, 3)."""
-        return self._link_geometry(X, Q)[0]
-
     def _link_geometry(self, X, Q):
         """(positions, rotations) -> (unit Delta per link or zeros, |Delta| per link)."""
         m = self.model
