@@ -238,10 +238,96 @@ def test_material_sheet_rests_where_native_does(scheme):
     assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
 
 
-def test_self_collision_is_refused_with_the_fix():
-    model = build(sheet(contact={"self_collision": True}))
-    with pytest.raises(SceneError, match="native"):
-        FastSolver(model)
+@pytest.mark.parametrize("moving", [False, True])
+def test_self_contact_forces_match_native(moving):
+    """Rigid node spheres overlapping their neighbours (radius 0.6 of the spacing, positions shaken, spinning):
+    the node-node normal force, its damper and the viscous-Coulomb friction, with their torques, as the native
+    solver computes them. 1e-5 of the largest force: float32 sums of a few terms (links alone meet this too)."""
+    data = sheet(mesh__nodes__kind="rigid", mesh__nodes__radius=0.6, mesh__nodes__angular_drag=0.0,
+                 mesh__nodes__friction_static=0.6, mesh__nodes__friction_dynamic=0.4,
+                 contact={"self_collision": True, "stiffness": 50.0, "slip_speed": 0.5})
+    data["freeze"] = [{"select": "perimeter", "lock": "position"}]
+    model = build(data)
+    s = _random_state(model, np.random.default_rng(11))
+    no_contact = build({**data, "contact": {"self_collision": False, "stiffness": 50.0}})
+    ref = _native_forces(model, s, static=not moving)
+    got = _fast_forces(model, s, 1.0 if moving else 0.0)
+    links_only = _native_forces(no_contact, s, static=not moving)
+    scale = np.abs(ref).max()
+    # the contacts carry a good part of the forces; moving, their friction turns the nodes too
+    # (a normal force acts along the arm and has no torque)
+    assert np.abs(ref - links_only)[:, :3].max() > 0.2 * scale
+    if moving:
+        assert np.abs(ref - links_only)[:, 3:].max() > 0.01 * scale
+    np.testing.assert_allclose(got, ref, atol=1e-5 * scale)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_self_collision_rests_a_node_on_another_at_the_penalty_depth(scheme):
+    """Node 3 of a 1x1 square (negligible springs) dropped 0.5 m onto frozen node 0 rests where the C1
+    penalty carries its weight: k (d - s/2) = m g, s = 0.001 r, so its centre sits 2r - d above node 0.
+    Within 2% of d (d = 1.2 mm; float32 positions near 1 m round at 1e-7 m). Without self-collision it
+    falls past."""
+    k, m, r, g = 100.0, 0.01, 0.5, 9.81
+    data = sheet(
+        simulation={"dt": 0.01, "duration": 3.0, "stop_when_settled": False},
+        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.0, "connectivity": 4,
+              "nodes": {"kind": "point", "mass": m, "radius": r, "gravity": True}},
+        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
+        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
+        contact={"self_collision": True, "stiffness": k},
+        fast={"scheme": scheme},
+    )
+    depth = m * g / k + 0.5 * 1e-3 * r
+    for on in (True, False):
+        data["contact"]["self_collision"] = on
+        sim = sm.Simulator(build(data), "fast")
+        s = sim.state()
+        s.positions[3] = [0.0, 1.5, 0.0]
+        sim.set_state(s)
+        sim.run(3.0, until_settled=False)
+        y = sim.state().positions[3, 1]
+        if on:
+            assert y == pytest.approx(2 * r - depth, abs=0.02 * depth)
+        else:
+            assert y < -5.0
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_sheet_pressed_by_its_own_spheres_rests_where_native_does(scheme):
+    """A frozen-perimeter sheet sagging under its weight whose node spheres overlap their four neighbours by
+    0.1 of the spacing (frictionless): the contacts' in-plane push (8 N per pair, against 10 N/m links) is a
+    compression that softens the sheet, so it sags about 38% more than without self-collision. D_mean within
+    0.5% of native (the float32 rest-state tolerance of the other fast-solver tests; measured 1e-5); the runs
+    without self-collision show that the tolerance separates the two."""
+    data = sheet(mesh__cells=[8, 8], mesh__nodes__radius=0.55, mesh__nodes__gravity=True,
+                 mesh__nodes__friction_static=0.0, mesh__nodes__friction_dynamic=0.0,
+                 contact={"self_collision": True, "stiffness": 80.0}, fast={"scheme": scheme})
+    out = {}
+    for on in (True, False):
+        data["contact"]["self_collision"] = on
+        model = build(data)
+        fast = sm.Simulator(model, "fast").run()
+        native = sm.Simulator(model, "native").run()
+        assert fast.settled and native.settled, (fast.error, native.error)
+        out[on] = metrics.d_mean(model, fast.state), metrics.d_mean(model, native.state)
+    (d_f, d_n), (_, d_off) = out[True], out[False]
+    assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
+    assert 1.25 < d_n / d_off < 1.5, (d_n, d_off)
+
+
+def test_batched_self_collision_keeps_scenes_apart():
+    """Two copies of one sheet at the same coordinates in one batch: their spheres overlap in space but
+    belong to different scenes, so each rests as it does alone (the grid's groups)."""
+    data = sheet(mesh__nodes__radius=0.55, mesh__nodes__gravity=True, contact={"self_collision": True, "stiffness": 80.0})
+    model = build(data)
+    alone = FastSolver(model)
+    alone.advance(200)
+    pair = FastSolver([model, model])
+    pair.advance(200)
+    a, (b0, b1) = alone.states()[0], pair.states()
+    np.testing.assert_allclose(b0.positions, a.positions, atol=1e-6)
+    np.testing.assert_allclose(b1.positions, a.positions, atol=1e-6)
 
 
 def test_nan_mid_run_is_reported_and_keeps_the_last_good_state():
@@ -330,3 +416,37 @@ def test_turning_grasp_friction_stays_near_native(tmp_path):
         sim.run(on_step=lambda s: peak.__setitem__(0, max(peak[0], float(np.linalg.norm(s.body_friction_force[0])))))
         peaks[solver] = peak[0]
     assert peaks["fast"] < 5.0 * max(peaks["native"], 1.0), peaks
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_self_collision_grid_follows_the_nodes_in_a_captured_step(scheme, monkeypatch):
+    """Two free nodes 10 m apart run head-on at 1 m/s (gravity off, negligible springs): they meet 4.5 s
+    later, 4.5 m from where the hash grid first saw them, and bounce there. The step runs as a captured
+    Warp graph; replayed, it must rebuild the grid as launching the kernels one by one does (a grid left
+    as captured sees the nodes 10 m apart, and they pass through each other). The pair's momentum stays
+    zero: each thread writes its own side of the pair, and the two balance."""
+    data = sheet(
+        simulation={"dt": 0.01, "duration": 8.0, "stop_when_settled": False, "gravity": [0.0, 0.0, 0.0]},
+        mesh={"topology": "grid", "cells": [1, 1], "spacing": 10.0, "connectivity": 4,
+              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5}},
+        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
+        freeze=[{"select": "indices", "indices": [2, 3], "lock": "all"}],
+        contact={"self_collision": True, "stiffness": 100.0}, fast={"scheme": scheme},
+    )
+    ends = []
+    for capture in (True, False):
+        if not capture:
+            monkeypatch.setattr(FastSolver, "_can_capture", lambda self: False)
+        sim = sm.Simulator(build(data), "fast")
+        s = sim.state()
+        s.velocities[0] = [1.0, 0.0, 0.0]
+        s.velocities[1] = [-1.0, 0.0, 0.0]
+        sim.set_state(s)
+        sim.run(8.0, until_settled=False)
+        assert (sim.solver._graph is not None) == capture
+        ends.append(sim.state())
+    end, direct = ends
+    assert end.positions[1, 0] - end.positions[0, 0] > 1.0  # apart again, in their first order
+    assert end.velocities[0, 0] < 0.0 < end.velocities[1, 0]  # moving away (the damped contact keeps little)
+    assert abs(end.velocities[0, 0] + end.velocities[1, 0]) < 1e-5
+    np.testing.assert_allclose(end.positions, direct.positions, atol=1e-6)

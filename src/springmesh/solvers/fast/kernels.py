@@ -386,6 +386,123 @@ def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.arra
     spring[i, jl] = st
 
 
+AVERAGE = wp.constant(0)
+MINIMUM = wp.constant(1)
+MULTIPLY = wp.constant(2)
+MAXIMUM = wp.constant(3)
+COMBINE_RULES = ("average", "minimum", "multiply", "maximum")
+"""Unity's friction combine rules in the order of the constants above (springmesh.model.combine)."""
+
+
+@wp.func
+def combine(a: float, b: float, rule: int):
+    if rule == AVERAGE:
+        return 0.5 * (a + b)
+    if rule == MINIMUM:
+        return wp.min(a, b)
+    if rule == MULTIPLY:
+        return a * b
+    return wp.max(a, b)
+
+
+@wp.kernel
+def absolute(x0: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+    """Positions from displacements, for the self-collision grid (float32 coordinates are exact enough to bucket)."""
+    i = wp.tid()
+    out[i] = x0[i] + x[i]
+
+
+@wp.kernel
+def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.array(dtype=int), reach: float,
+                  nodes_per: int, radius: wp.array(dtype=float), node_mass: wp.array(dtype=float),
+                  spin: wp.array(dtype=int), tfree: wp.array(dtype=int), mu_static: wp.array(dtype=float),
+                  mu_dynamic: wp.array(dtype=float), rule: int, k_scene: wp.array(dtype=float),
+                  damping_ratio: float, skin: float, slip_speed: float,
+                  x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                  w: wp.array(dtype=wp.vec3), h: float, moving: float, majorant: float, store: int,
+                  pair_j: wp.array2d(dtype=int), pair_S: wp.array2d(dtype=wp.mat33),
+                  pair_arm_i: wp.array2d(dtype=wp.vec3), pair_arm_j: wp.array2d(dtype=wp.vec3),
+                  pair_count: wp.array(dtype=int), overflow: wp.array(dtype=int),
+                  F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
+                  Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), contact: wp.array(dtype=wp.vec3)):
+    """Node sphere i against every overlapping node sphere j of its scene (the native solver's node-node law).
+
+    The same C1 penalty normal force and depth-faded normal damper as against bodies, with the skin and
+    the damper's mass of the pair's lower-numbered node, as the native solver takes them; friction is the
+    native solver's smooth viscous-Coulomb law without anchors: a drag mu fn / sqrt(|v_t|^2 + v_s^2)
+    on the tangential slip, mu sliding from mu_static to mu_dynamic as the slip grows past v_s.
+    Both spheres act at their own surface points (-r_i n on i, r_j n on j, n from j to i).
+
+    Each thread writes node i's side only; j's thread computes the same pair with n reversed, so the
+    forces balance and the CG scheme's matrix stays symmetric without atomics between the two. The
+    candidates come from a hash grid of cell `reach` (twice the largest radius) built from xn.
+    store = 1 keeps each pair's block and arms for the CG scheme's A p (at most pair_j.shape[1] per
+    node; more are counted in overflow[0] and left out of A p, though not out of the forces).
+    """
+    i = wp.tid()
+    ri = radius[i]
+    count = int(0)
+    slots = pair_j.shape[1]
+    if ri > 0.0:
+        k_contact = k_scene[i // nodes_per]
+        eye = wp.identity(n=3, dtype=float)
+        query = wp.hash_grid_query(grid, points[i], reach, groups[i])
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            rj = radius[j]
+            if j != i and rj > 0.0:
+                d = (x0[i] - x0[j]) + (xn[i] - xn[j])
+                dist = wp.length(d)
+                depth = ri + rj - dist
+                if depth > 0.0 and dist > 1.0e-12:
+                    n = d / dist
+                    lo = wp.min(i, j)
+                    s = skin * radius[lo]
+                    fn = float(0.0)
+                    kn = k_contact
+                    fade = float(1.0)
+                    if depth < s:
+                        fn = 0.5 * k_contact * depth * depth / s
+                        kn = k_contact * depth / s
+                        fade = depth / s
+                    else:
+                        fn = k_contact * (depth - 0.5 * s)
+                    cn = 2.0 * damping_ratio * wp.sqrt(k_contact * node_mass[lo]) * fade
+                    arm_i = -ri * n
+                    arm_j = rj * n
+                    rel = (v[i] + wp.cross(w[i], arm_i) - v[j] - wp.cross(w[j], arm_j)) * moving
+                    vn = wp.dot(rel, n)
+                    vt = rel - vn * n
+                    slip = wp.length(vt)
+                    mu_s = combine(mu_static[i], mu_static[j], rule)
+                    mu_d = combine(mu_dynamic[i], mu_dynamic[j], rule)
+                    mu = mu_d + (mu_s - mu_d) * wp.exp(-slip / slip_speed)
+                    ct = mu * fn / wp.sqrt(slip * slip + slip_speed * slip_speed)
+                    f = (fn - cn * vn) * n - ct * vt
+                    wp.atomic_add(F, i, f)
+                    wp.atomic_add(T, i, wp.cross(arm_i, f))
+                    wp.atomic_add(contact, i, f)
+                    nn = wp.outer(n, n)
+                    S = (h * cn + h * h * kn) * nn + (h * ct) * (eye - nn)
+                    # counted once per free group the pair couples (the Jacobi majorant, as for links)
+                    groups_ = tfree[i] + tfree[j] + spin[i] + spin[j]
+                    gm = 1.0 + majorant * (float(wp.max(groups_, 1)) - 1.0)
+                    wp.atomic_add(Dt, i, gm * S)
+                    Ai = wp.skew(arm_i)
+                    wp.atomic_add(Dr, i, gm * (wp.transpose(Ai) * S * Ai))
+                    if store != 0:
+                        if count < slots:
+                            pair_j[i, count] = j
+                            pair_S[i, count] = S
+                            pair_arm_i[i, count] = arm_i
+                            pair_arm_j[i, count] = arm_j
+                            count = count + 1
+                        else:
+                            wp.atomic_add(overflow, 0, 1)
+    if store != 0:
+        pair_count[i] = count
+
+
 @wp.kernel
 def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
            free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
@@ -759,3 +876,19 @@ def cg_apply(motion: wp.array(dtype=int), spin: wp.array(dtype=int), xt: wp.arra
     if spin[i] != 0:
         w[i] = w[i] + xr[i]
         q[i] = turn(q[i], w[i], h)
+
+
+@wp.kernel
+def cg_matvec_self(pair_j: wp.array2d(dtype=int), pair_S: wp.array2d(dtype=wp.mat33),
+                   pair_arm_i: wp.array2d(dtype=wp.vec3), pair_arm_j: wp.array2d(dtype=wp.vec3),
+                   pair_count: wp.array(dtype=int), pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3),
+                   yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3)):
+    """y_i += J_i^T S J p over node i's stored self-contacts (row i only; j's own pass fills row j)."""
+    i = wp.tid()
+    for k in range(pair_count[i]):
+        j = pair_j[i, k]
+        arm_i = pair_arm_i[i, k]
+        rel = pt[i] + wp.cross(pr[i], arm_i) - pt[j] - wp.cross(pr[j], pair_arm_j[i, k])
+        qv = pair_S[i, k] * rel
+        wp.atomic_add(yt, i, qv)
+        wp.atomic_add(yr, i, wp.cross(arm_i, qv))

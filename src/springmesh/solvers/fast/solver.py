@@ -11,14 +11,15 @@ What it models, and how it differs from the float64 reference (springmesh.solver
 * contacts: the same C1 penalty normal law, contact stiffness and damping as the reference;
   friction is a tangential spring capped at the Coulomb cone (Cundall & Strack 1979) rather than
   the reference's per-step stick/slip anchors: the same static law, a different path;
+* node-node self-collision (`contact.self_collision`): the reference's law, normal penalty and smooth
+  viscous-Coulomb friction, with the candidates from a Warp hash grid rebuilt every substep;
 * time stepping: backward Euler linearized once per substep (the reference iterates Newton to
   convergence each step), solved by preconditioned conjugate gradients (scheme "cg", the default:
   the reference's dynamics) or by one block-Jacobi sweep (scheme "jacobi": cheaper, and the rest state
   is the same, but motions run slower where damping and stiffness outweigh a node's mass, about 10x
   on the paper's sheet and 40x on a stiff cloth: for rest states only). docs/fast-solver.md has both;
 * material elements (hinges, areas, volumes) as U = c/2 (M - M0)^2 with damping on dM/dt;
-* not here: node-node self-collision (refused with an error); restitution impulses are not applied
-  (contacts are damped penalties).
+* not here: restitution impulses (contacts are damped penalties).
 """
 
 from __future__ import annotations
@@ -68,9 +69,9 @@ def pick_device(device: str | None) -> str:
     raise SceneError(f"fast.device = '{device}': use cpu, cuda or cuda:N")
 
 
-def _check_supported(m: Model) -> None:
-    if m.scene.contact.self_collision:
-        raise SceneError("contact.self_collision: the fast solver has no node-node contact yet; use --solver native")
+SELF_SLOTS = 16
+"""Self-contacts kept per node for the CG scheme's matrix: more than the 12 equal spheres that can touch
+one without deep overlap. Further ones still push (their forces are exact) but are left out of A p."""
 
 
 def _diagonal_sums(m: Model):
@@ -81,6 +82,8 @@ def _diagonal_sums(m: Model):
     cj = m.link_law == LinkLaw.CONFIGURABLE
     a, b = m.link_ends.T
     kt = np.bincount(a, k, n) + np.bincount(b, k, n)
+    if m.scene.contact.self_collision:  # a node's neighbours push on it through one contact's stiffness at least
+        kt = kt + np.where(m.node_radius > 0, m.contact_stiffness, 0.0)
     ct = np.bincount(a, c, n) + np.bincount(b, c, n)
     from ...elements import measure
 
@@ -165,8 +168,6 @@ class FastSolver:
             if (other.node_count, other.link_count, other.body_count) != (m.node_count, m.link_count, m.body_count) \
                     or not np.array_equal(other.body_shape, m.body_shape) or other.dt != m.dt:
                 raise SceneError("a batch needs scenes of one shape: the same node, link and body counts, body shapes and dt")
-        for mm in models:
-            _check_supported(mm)
         spec = getattr(m.scene, "fast", None)
         self.wp = wp = _wp()
         self.device = pick_device(device if device is not None else (spec.device if spec is not None else "cpu"))
@@ -298,6 +299,7 @@ class FastSolver:
         # the scene of the batch each node or body belongs to
         self.a_scene = arr(np.concatenate([np.repeat(np.arange(B), n), np.repeat(np.arange(B), nb)]), wp.int32)
         self.cg = _CGArrays(wp, B * (n + nb), dev, B) if self.scheme == "cg" else None
+        self._build_self_contacts(models)
 
         # state and scratch
         tot = self.total
@@ -333,6 +335,35 @@ class FastSolver:
         self._kinematic = [(r, j) for r, mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
         self.load(State.initial(models[0]) if B == 1 else None)
 
+    def _build_self_contacts(self, models):
+        """Node-node contact: a hash grid of the node spheres (grouped by scene) and the pair store for CG."""
+        wp = self.wp
+        from . import kernels as K
+
+        m0 = models[0]
+        radius = np.concatenate([mm.node_radius for mm in models])
+        self.self_collide = bool(m0.scene.contact.self_collision) and bool(np.any(radius > 0))
+        self.self_overflow_warned = False
+        if not self.self_collide:
+            return
+        dev, N = self.device, self.N
+        self.s_reach = float(2.0 * radius.max())
+        self.s_grid = wp.HashGrid(128, 128, 128, device=dev)
+        self.s_grid.reserve(N, with_groups=True)
+        self.s_points = wp.zeros(N, dtype=wp.vec3, device=dev)
+        self.s_groups = wp.array(np.repeat(np.arange(self.batch), self.n).astype(np.int32), dtype=wp.int32, device=dev)
+        f32 = lambda get: wp.array(np.concatenate([get(mm) for mm in models]).astype(np.float32), dtype=float, device=dev)  # noqa: E731
+        self.s_mu_static = f32(lambda mm: mm.node_friction_static)
+        self.s_mu_dynamic = f32(lambda mm: mm.node_friction_dynamic)
+        self.s_rule = K.COMBINE_RULES.index(m0.scene.contact.friction_combine)
+        slots = SELF_SLOTS if self.scheme == "cg" else 1
+        self.s_pair_j = wp.zeros((N, slots), dtype=wp.int32, device=dev)
+        self.s_pair_S = wp.zeros((N, slots), dtype=wp.mat33, device=dev)
+        self.s_arm_i = wp.zeros((N, slots), dtype=wp.vec3, device=dev)
+        self.s_arm_j = wp.zeros((N, slots), dtype=wp.vec3, device=dev)
+        self.s_count = wp.zeros(N, dtype=wp.int32, device=dev)
+        self.s_overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+
     # ------------------------------------------------------------------ state in and out
     def load(self, s: State | list[State] | None) -> None:
         """Put a state (or one per scene of a batch; None: the initial states) on the device."""
@@ -356,6 +387,11 @@ class FastSolver:
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
         C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
         reach = float(np.abs(X - self._X0).max(initial=0.0))
+        if self.self_collide and not self.self_overflow_warned and int(self.s_overflow.numpy()[0]) > 0:
+            self.self_overflow_warned = True
+            warnings.warn(f"some nodes touched more than {SELF_SLOTS} others: the CG scheme's matrix left those "
+                          "self-contacts out (their forces still act); node spheres overlap deeply, so check "
+                          "mesh.nodes.radius against the spacing or raise contact.stiffness", RuntimeWarning, stacklevel=2)
         self.speed_floor = self._floor(reach)
         self.force_floor = self._force_floor(reach)
         out = []
@@ -388,8 +424,11 @@ class FastSolver:
                       device=self.device)
 
     def _contacts(self, xn, qn, xb, qb, moving: float, side: int, store: bool = False):
+        """Node-body contacts (side: see kernels.contacts), and node-node ones where side is not 1."""
         from . import kernels as K
 
+        if self.self_collide and side != 1:
+            self._self_contacts(xn, moving, store)
         if not self.collide:
             return
         self.wp.launch(K.contacts, (self.N, self.nb),
@@ -400,6 +439,20 @@ class FastSolver:
                         self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T, self.Dt, self.Dr,
                         self.contact,
                         self.friction], device=self.device)
+
+    def _self_contacts(self, xn, moving: float, store: bool):
+        from . import kernels as K
+
+        wp, dev, N = self.wp, self.device, self.N
+        wp.launch(K.absolute, N, [self.x0, xn, self.s_points], device=dev)
+        self.s_grid.build(self.s_points, self.s_reach, groups=self.s_groups)
+        wp.launch(K.self_contacts, N,
+                  [self.s_grid.id, self.s_points, self.s_groups, self.s_reach, self.n, self.c_radius,
+                   self.c_node_mass, self.a_spin, self.a_tfree, self.s_mu_static, self.s_mu_dynamic, self.s_rule,
+                   self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, self.v, self.w,
+                   self.h, moving, 0.0 if store else 1.0, int(store), self.s_pair_j, self.s_pair_S, self.s_arm_i,
+                   self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T, self.Dt, self.Dr, self.contact],
+                  device=dev)
 
     def _cg_substep(self):
         """One backward Euler step by preconditioned CG (kernels.py, 'The CG scheme'), then the friction springs."""
@@ -430,6 +483,9 @@ class FastSolver:
                           [self.N, self.nb, self.n, self.c_radius, self.p_normal, self.p_force, self.p_point,
                            self.p_depth, self.p_S,
                            c.pt, c.pr, c.yt, c.yr], device=dev)
+            if self.self_collide:
+                wp.launch(K.cg_matvec_self, self.N, [self.s_pair_j, self.s_pair_S, self.s_arm_i, self.s_arm_j,
+                                                     self.s_count, c.pt, c.pr, c.yt, c.yr], device=dev)
             for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
                 wp.launch(K.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
             wp.launch(K.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, self.a_scene, c.s, 1], device=dev)
