@@ -6,6 +6,7 @@ Skipped only when the mujoco extra is absent; .ci/run installs it, so CI runs th
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 mujoco = pytest.importorskip("mujoco")
@@ -72,3 +73,55 @@ def test_agreement_command_writes_the_table(tmp_path):
     text = (tmp_path / "agreement.md").read_text()
     for law in agreement.LAWS:
         assert f"| {law} | mujoco |" in text and f"| {law} | physx | PGS 30/1 |" in text
+
+
+@pytest.mark.parametrize("self_collision", [True, False])
+def test_self_collision_stops_a_node_on_another(self_collision):
+    """The native solver's self-collision test on MuJoCo: node 3 of a 1x1 square (negligible springs) falls
+    0.5 m onto frozen node 0. With contact.self_collision the node spheres collide and it rests on node 0
+    at 2r, within 2% of r (MuJoCo's soft contact sinks it a few millimetres, where native's penalty sinks
+    it 0.1%); without, the nodes pass through each other and it falls on."""
+    from ..conftest import build, sheet
+
+    data = sheet(
+        simulation={"dt": 0.01, "duration": 2.0, "stop_when_settled": False},
+        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.0, "connectivity": 4,
+              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5, "gravity": True}},
+        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
+        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
+        contact={"self_collision": self_collision},
+    )
+    model = build(data)
+    assert ('conaffinity="2"' in to_mjcf(model)) == self_collision
+    sim = sm.simulator(model, "mujoco")
+    s = sim.state()
+    s.positions[3] = [0.0, 1.5, 0.0]
+    sim.set_state(s)
+    sim.run(2.0, until_settled=False)
+    y = sim.state().positions[3, 1]
+    if self_collision:
+        assert y == pytest.approx(1.0, abs=0.02 * 0.5)
+    else:
+        assert y < -5.0
+
+
+def test_set_state_moves_mujoco_data():
+    """A state handed to the Simulator (the viewer's push and kick do this) reaches MuJoCo's own data: a free
+    node moved 0.3 m and thrown at 2 m/s is 0.3 m + 2 m/s x t further on after t (gravity off, springs
+    negligible; 1e-9 m is round-off), and the next step's velocity readout is the throw's."""
+    from ..conftest import build, sheet
+
+    data = sheet(mesh__cells=[1, 1], mesh__connectivity=4, links__stiffness=1e-9, links__damping=0.0,
+                 freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
+                 simulation={"dt": 0.01, "duration": 1.0, "gravity": [0.0, 0.0, 0.0]})
+    model = build(data)
+    sim = sm.simulator(model, "mujoco")
+    s = sim.state()
+    start = s.positions[3].copy()
+    s.positions[3] = start + [0.0, 0.3, 0.0]
+    s.velocities[3] = [0.0, 2.0, 0.0]
+    sim.set_state(s)
+    sim.step(10)
+    end = sim.state()
+    np.testing.assert_allclose(end.positions[3], start + [0.0, 0.3 + 2.0 * 0.1, 0.0], atol=1e-9)
+    np.testing.assert_allclose(end.velocities[3], [0.0, 2.0, 0.0], atol=1e-6)

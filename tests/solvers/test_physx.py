@@ -43,3 +43,71 @@ def test_physx_refuses_what_it_cannot_model():
     scene = sm.load_scene("rubber-sheet-cube")
     with pytest.raises(SceneError, match="hinge, area or volume"):
         sm.simulator(sm.build(scene), "physx")
+
+
+def _two_node_drop(self_collision: bool, gravity, frozen):
+    """A 1x1 square of 1.5 m cells, node spheres of radius 0.5, negligible springs: one free node falls 0.5 m
+    onto a frozen one along `gravity`."""
+    from ..conftest import build, sheet
+
+    return build(sheet(
+        simulation={"dt": 0.01, "duration": 2.0, "stop_when_settled": False, "gravity": gravity},
+        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.5, "connectivity": 4,
+              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5, "gravity": True}},
+        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
+        freeze=[{"select": "indices", "indices": frozen, "lock": "all"}],
+        contact={"self_collision": self_collision},
+    ))
+
+
+@pytest.mark.parametrize("self_collision", [True, False])
+def test_self_collision_stops_a_node_on_another(self_collision):
+    """Node 3 falls along the square's diagonal onto node 0 (the two are not linked). With self-collision it
+    rests on it at 2r, within 2% of r (PhysX's contact offset leaves it about 5 mm deep); without, it falls on."""
+    import numpy as np
+
+    g = 9.81 / np.sqrt(2.0)
+    model = _two_node_drop(self_collision, [-g, 0.0, -g], [0, 1, 2])
+    sim = sm.simulator(model, "physx")
+    sim.run(2.0, until_settled=False)
+    gap = float(np.linalg.norm(sim.state().positions[3] - sim.state().positions[0]))
+    if self_collision:
+        assert gap == pytest.approx(1.0, abs=0.02 * 0.5)
+    else:
+        assert sim.state().positions[3, 0] < -5.0
+
+
+def test_linked_nodes_do_not_collide_on_physx():
+    """Node 1 falls along -x onto node 0, the two joined by a link. PhysX leaves collision off between two actors
+    a joint joins (SAPIEN has no switch for it; Unity's enableCollision = true turns it on), so on PhysX it passes
+    through while native stops it at 2r (docs/engines.md says so)."""
+    model = _two_node_drop(True, [-9.81, 0.0, 0.0], [0, 2, 3])
+    assert [0, 1] in model.link_ends.tolist()
+    physx = sm.simulator(model, "physx")
+    physx.run(2.0, until_settled=False)
+    native = sm.simulator(model)
+    native.run(2.0, until_settled=False)
+    assert native.state().positions[1, 0] == pytest.approx(1.0, abs=0.01)
+    assert physx.state().positions[1, 0] < -5.0
+
+
+def test_set_state_moves_the_engine():
+    """A state handed to the Simulator reaches PhysX: a free node moved 0.3 m and thrown at 2 m/s is
+    0.3 m + 2 m/s x t further on after t (gravity off, springs negligible; float32 positions)."""
+    import numpy as np
+
+    from ..conftest import build, sheet
+
+    model = build(sheet(mesh__cells=[1, 1], mesh__connectivity=4, links__stiffness=1e-9, links__damping=0.0,
+                        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
+                        simulation={"dt": 0.01, "duration": 1.0, "gravity": [0.0, 0.0, 0.0]}))
+    sim = sm.simulator(model, "physx")
+    s = sim.state()
+    start = s.positions[3].copy()
+    s.positions[3] = start + [0.0, 0.3, 0.0]
+    s.velocities[3] = [0.0, 2.0, 0.0]
+    sim.set_state(s)
+    sim.step(10)
+    end = sim.state()
+    np.testing.assert_allclose(end.positions[3], start + [0.0, 0.5, 0.0], atol=1e-5)
+    np.testing.assert_allclose(end.velocities[3], [0.0, 2.0, 0.0], atol=1e-5)

@@ -2,7 +2,8 @@ r"""MuJoCo backend: a springmesh model compiled to MJCF, nodes as bodies and lin
 
 `to_mjcf(model)` writes a self-contained MJCF file (`springmesh export-mjcf`); `MujocoSolver` runs it.
 
-nodes         a body per node with a sphere geom (nodes never collide with each other), one slide
+nodes         a body per node with a sphere geom (touching each other only with contact.self_collision,
+              in MuJoCo's own soft-contact law rather than the native penalty), one slide
               joint per free translation and a ball joint when the node turns; a node frozen in every
               DOF is a fixed body; `gravcomp` cancels gravity where the mesh has none
 anchor        a spatial tendon from a site at a's centre to a site on b at a's rest offset (so it turns
@@ -76,8 +77,6 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
             "orientation of two bodies; set links.angular_stiffness = 0, freeze the nodes' rotation, or use solver "
             "native or physx"
         )
-    if m.scene.contact.self_collision:
-        raise SceneError("contact.self_collision is not supported on the mujoco solver yet; use solver native")
     cfg = m.scene.mujoco
     substeps = substeps or (cfg.substeps if cfg else 4)
     integrator = integrator or (cfg.integrator if cfg else "implicitfast")
@@ -90,6 +89,7 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
         '  <size memory="2000M"/>' if m.node_count > 5000 else "",
         "  <worldbody>",
     ]
+    node_affinity = 2 if m.scene.contact.self_collision else 0
     # the friction MuJoCo uses for a pair is the larger of the two geoms'; give nodes the combined value
     mu_body = float(np.mean(m.body_friction_dynamic)) if m.body_count else 0.0
     mu_node = 0.5 * (m.node_friction_dynamic + mu_body) if m.body_count else m.node_friction_dynamic
@@ -105,7 +105,10 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
                              angular_drag=float(m.node_angular_drag[i])):
                 lines.append("      " + j)
         if m.node_radius[i] > 0:
-            lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" conaffinity="0" '
+            # collision bits: bodies are contype 1 / conaffinity 2, nodes contype 2, so nodes touch bodies;
+            # with self-collision the nodes' conaffinity 2 lets them touch each other too (linked pairs included,
+            # as the original's enableCollision = true joints and the native solver have them)
+            lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" conaffinity="{node_affinity}" '
                          f'friction="{mu_node[i]:.10g} 0.005 0.0001" mass="0"/>')
         lines.append(f'      <site name="s{i}" pos="0 0 0" size="{0.1 * m.topology.spacing:.6g}"/>')
         for k in np.flatnonzero((b_all == i) & (m.link_law != LinkLaw.DISTANCE)):
@@ -192,12 +195,60 @@ class MujocoSolver(EngineSolver):
         self._pushed = np.flatnonzero(np.any(m.node_force != 0, axis=1))
         self._bad = 0
         self._last = self._positions()
+        self._dofs = self._joint_table()
+        self._returned: State | None = None
+
+    def _joint_table(self):
+        """(node or body, its index, kind, axis or -1, qpos address, dof address) for every joint of the model."""
+        mj, mjm, m = self._mj, self.mjm, self.model
+        out = []
+        for kind, prefix, count in (("node", "n", m.node_count), ("body", "b", m.body_count)):
+            for i in range(count):
+                for k in range(3):
+                    jid = mj.mj_name2id(mjm, mj.mjtObj.mjOBJ_JOINT, f"{prefix}{i}t{k}")
+                    if jid >= 0:
+                        out.append((kind, i, k, int(mjm.jnt_qposadr[jid]), int(mjm.jnt_dofadr[jid])))
+                jid = mj.mj_name2id(mjm, mj.mjtObj.mjOBJ_JOINT, f"{prefix}{i}r")
+                if jid >= 0:
+                    out.append((kind, i, -1, int(mjm.jnt_qposadr[jid]), int(mjm.jnt_dofadr[jid])))
+        return out
+
+    def load(self, s: State) -> None:
+        """Put a State into MuJoCo's data: joint positions and velocities relative to the compiled model's
+        rest pose, mocap poses for kinematic bodies (Simulator.set_state, the viewer's push and kick)."""
+        from .. import rotations as rot
+
+        m, d = self.model, self.data
+        for kind, i, k, qa, da in self._dofs:
+            if kind == "node":
+                x, x0, v, q, q0, w = (s.positions[i], m.node_position[i], s.velocities[i], s.rotations[i],
+                                      np.array([1.0, 0.0, 0.0, 0.0]), s.angular_velocities[i])
+            else:
+                x, x0, v, q, q0, w = (s.body_positions[i], m.body_position[i], s.body_velocities[i],
+                                      s.body_rotations[i], m.body_rotation[i], s.body_angular_velocities[i])
+            if k >= 0:
+                d.qpos[qa] = x[k] - x0[k]
+                d.qvel[da] = v[k]
+            else:  # a ball joint: the rotation relative to the body's compiled one; angular velocity in body axes
+                d.qpos[qa:qa + 4] = rot.multiply(rot.conjugate(q0[None]), q[None])[0]
+                d.qvel[da:da + 3] = rot.rotate(rot.conjugate(q[None]), w[None])[0]
+        for i, mid in self._mocap.items():
+            d.mocap_pos[mid] = s.body_positions[i]
+            d.mocap_quat[mid] = s.body_rotations[i]
+        d.time = s.time
+        self._mj.mj_forward(self.mjm, d)
+        X, B = self._positions()
+        self._last = (X - m.dt * s.velocities, B - m.dt * s.body_velocities)
 
     def _positions(self):
         return self.data.xpos[self._node_ids].copy(), self.data.xpos[np.maximum(self._body_ids, 0)].copy()
 
     def step(self, s: State) -> State:
+        """(state at t) -> state at t + dt. MuJoCo keeps its own data; a state other than the one this solver
+        returned last (the initial one, or one given to Simulator.set_state) is loaded into it first."""
         mj, m, d = self._mj, self.model, self.data
+        if s is not self._returned:
+            self.load(s)
         t1 = s.time + m.dt
         for i, path in enumerate(m.body_path):
             if path is not None and i in self._mocap:
@@ -209,6 +260,9 @@ class MujocoSolver(EngineSolver):
             d.xfrc_applied[self._node_ids[self._pushed], :3] = m.node_force[self._pushed]
         for _ in range(self.substeps):
             mj.mj_step(self.mjm, d)
+        # mj_step leaves xpos / xquat at the last substep's start (its kinematics run before it integrates):
+        # bring them to the new qpos, or every position read lags one substep behind
+        mj.mj_kinematics(self.mjm, d)
         bad = int(d.warning[mj.mjtWarning.mjWARN_BADQACC].number)
         if bad > self._bad or not np.all(np.isfinite(d.qpos)):
             raise SimulationError(
@@ -217,7 +271,8 @@ class MujocoSolver(EngineSolver):
                 f"(now {self.substeps}) to {4 * self.substeps}, or lower simulation.dt",
                 step=s.step + 1, time=t1,
             )
-        return self._read(s, t1)
+        self._returned = self._read(s, t1)
+        return self._returned
 
     def _read(self, s: State, t1: float) -> State:
         m, d = self.model, self.data

@@ -94,6 +94,7 @@ class PhysxSolver(EngineSolver):
             self._link(physx, k)
         self._time = 0.0
         self._pushed = np.flatnonzero(np.any(m.node_force != 0, axis=1))
+        self._returned: State | None = None
 
     # ------------------------------------------------------------------ build
     @staticmethod
@@ -103,8 +104,6 @@ class PhysxSolver(EngineSolver):
                 "the physx solver has no hinge, area or volume elements: a [material] scene runs there only with "
                 "material.bending = false and poisson_ratio = 1/3 (distance law; pads 1/4), or use solver native"
             )
-        if m.scene.contact.self_collision:
-            raise SceneError("contact.self_collision is not supported on the physx solver yet; use solver native")
 
     def _node(self, physx, i):
         m = self.model
@@ -113,7 +112,9 @@ class PhysxSolver(EngineSolver):
             mat = physx.PhysxMaterial(float(m.node_friction_static[i]), float(m.node_friction_dynamic[i]),
                                       float(m.node_restitution[i]))
             shape = physx.PhysxCollisionShapeSphere(float(m.node_radius[i]), mat)
-            shape.set_collision_groups([1, 2, 0, 0])  # nodes touch bodies, never each other
+            # SAPIEN's groups: a and b touch where (a0 & b1) or (b0 & a1). Bodies are [2, 1]; nodes [1, 2] touch
+            # them but not each other, nodes [1, 3] (self-collision) each other too
+            shape.set_collision_groups([1, 3 if m.scene.contact.self_collision else 2, 0, 0])
             b.attach(shape)
         lock = m.node_lock[i]
         if self.frozen_kinematic and lock[:3].all():
@@ -216,8 +217,11 @@ class PhysxSolver(EngineSolver):
 
     # ------------------------------------------------------------------ stepping
     def step(self, s: State) -> State:
-        """(state at t) -> state at t + dt. The engine keeps its own state; `s` only supplies the clock."""
+        """(state at t) -> state at t + dt. The engine keeps its own state; a state other than the one this
+        solver returned last (the initial one, or one given to Simulator.set_state) is loaded into it first."""
         m = self.model
+        if s is not self._returned:
+            self.load(s)
         for i in self._pushed:
             self.nodes[i].add_force_torque(_f32(m.node_force[i]), _f32([0, 0, 0]))
         t1 = s.time + m.dt
@@ -233,7 +237,20 @@ class PhysxSolver(EngineSolver):
             raise SimulationError(
                 f"PhysX produced non-finite positions at step {s.step + 1} (t = {t1:.4g} s); reduce simulation.dt "
                 f"or raise [physx] position_iterations (now {self.position_iterations})", step=s.step + 1, time=t1)
+        self._returned = out
         return out
+
+    def load(self, s: State) -> None:
+        """Put a State into the engine: pose and velocities of every node and dynamic body, in one packed write."""
+        rows, body_rows = self._index()
+        system = self.scene.physx_system
+        packed = np.frombuffer(system.pack(), dtype=np.float32).reshape(-1, 13).copy()
+        packed[rows] = np.concatenate([s.rotations, s.positions, s.velocities, s.angular_velocities], axis=1)
+        moving = body_rows >= 0
+        if np.any(moving):
+            packed[body_rows[moving]] = np.concatenate(
+                [s.body_rotations, s.body_positions, s.body_velocities, s.body_angular_velocities], axis=1)[moving]
+        system.unpack(packed.astype(np.float32).tobytes())
 
     def _index(self):
         """Rows of each node and body in the system's packed state (dynamic components in creation order)."""
