@@ -361,7 +361,7 @@ class ContactSpec(_Spec):
     slip_speed: PositiveFloat = 1e-3
     """Sliding speed at which friction reaches its dynamic value [m/s] (smooth Coulomb law)."""
     self_collision: bool = False
-    """Node-node contact between node spheres."""
+    """Node-node contact between node spheres, linked neighbours included (on PhysX, linked pairs excepted: docs/engines.md)."""
 
 
 class MetricsSpec(_Spec):
