@@ -113,7 +113,7 @@ def protocol(cells: int, until: float) -> None:
         sim.step()
         k += 1
         iterations += native.newton_iterations
-        halved += native.substeps > 0
+        halved += native.failures > 0
         if k % every == 0:
             s = sim.state()
             print(f"{s.time:5.2f}  {time.perf_counter() - t0:8.1f}  {iterations:17d}  {halved:12d}  {s.body_positions[0, 1]:15.3f}",

@@ -63,7 +63,7 @@ def test_cube_landing_on_a_cj_sheet_needs_no_halved_steps():
     steps = round(2.0 / sim.model.dt)
     for _ in range(steps):
         sim.step()
-        halved += sim.solver.substeps > 0
+        halved += sim.solver.failures > 0
         iterations += sim.solver.newton_iterations
     assert sim.state().body_positions[0, 1] < -1.0  # the cube has landed and pushed the sheet down
     assert halved <= 2

@@ -46,6 +46,11 @@ MAX_VELOCITY_WEIGHT = 10.0  # largest tightening of a light node's force toleran
 WOLFE_SLOPE = 0.5  # a line search ends where the potential's slope is within this fraction of its start
 LINE_SEARCH_STEPS = 8  # most trial points a line search evaluates after the full step
 DIVERGED = 1e4  # a Newton residual this many times the first one means the step is diverging
+CALM_STEPS = 8
+"""A step that had to be split starts the next ones split as finely (a failed Newton solve costs up to
+newton_iterations residuals and factorizations before it is given up); after this many steps in a row
+without a failure the split is halved again, so the full step is retried. On Scene 2's cloth meeting the
+sphere, 20 steps failed 12 times and took 53 s; see benchmarks/native_hard_cases.py impact."""
 
 
 def _apply(J, v):
@@ -205,7 +210,10 @@ class NativeSolver:
         self._start = None
         self._lu = None  # LU of the implicit matrix, reused while it converges
         self._dt = m.dt  # the (sub)step being solved
-        self.substeps = 0
+        self.substeps = 0  # the last step's substeps beyond one (0: taken whole)
+        self.failures = 0  # Newton solves of the last step that were given up and split
+        self._depth = 0  # the split the next step starts at: 2**depth substeps (CALM_STEPS)
+        self._calm = 0  # steps in a row at that split without a failure
         self.newton_iterations = 0
         self.newton_residual = 0.0
         self.history = []  # the last (sub)step's Newton iterations: (residual [N], step length, refactored)
@@ -564,9 +572,25 @@ class NativeSolver:
         V[n:] += body_dv
 
     def step(self, s: State) -> State:
-        """(state at t) -> state at t + dt; a step whose Newton iteration fails is split in halves."""
+        """(state at t) -> state at t + dt; a step whose Newton iteration fails is split in halves.
+
+        After a failure the following steps start split as finely as the failed one ended, and go back
+        to coarser splits after CALM_STEPS quiet steps (the split is the solver's choice; each substep
+        solves backward Euler to the same tolerance).
+        """
         self.substeps = 0
-        ns = self._substep(s, self.model.dt, 0)
+        self.failures = 0
+        depth = self._depth
+        self._deepest = depth
+        ns = s
+        for _ in range(2**depth):
+            ns = self._substep(ns, self.model.dt / 2**depth, depth)
+        if self.failures:
+            self._depth, self._calm = min(self._deepest, MAX_HALVINGS - 1), 0
+        elif self._depth:
+            self._calm += 1
+            if self._calm >= CALM_STEPS:
+                self._depth, self._calm = self._depth - 1, 0
         ns.step = s.step + 1
         return ns
 
@@ -574,7 +598,9 @@ class NativeSolver:
         ns = self._advance(s, dt)
         if ns is not None:
             self.substeps += depth > 0
+            self._deepest = max(self._deepest, depth)
             return ns
+        self.failures += 1
         if depth == MAX_HALVINGS:
             raise SimulationError(
                 f"the implicit step did not converge at step {s.step + 1} (t = {s.time + dt:.4g} s), not even "
