@@ -209,7 +209,8 @@ def run(model: Model, plan: GraspPlan, *, progress=None) -> GraspResult:
                 nodes.add(node)
             out += [normal, friction]
             touched.append(nodes)
-        res.rows.append([d.time, float(d.site_xpos[pinch, 2]), plan.control(t), *out, len(touched[0]), len(touched[1])])
+        # mj_step computes positions and contacts at the step's start (t) and then integrates: the row is at t
+        res.rows.append([t, float(d.site_xpos[pinch, 2]), plan.control(t), *out, len(touched[0]), len(touched[1])])
         both = bool(touched[0]) and bool(touched[1])
         if d.time >= plan.lift_start:
             if at_lift is None:
@@ -221,6 +222,7 @@ def run(model: Model, plan: GraspPlan, *, progress=None) -> GraspResult:
             res.held_for = 0.0 if held_since is None else d.time - held_since
         if progress is not None and k % 200 == 0:
             progress(d.time, plan.duration)
+    mujoco.mj_kinematics(mjm, d)  # positions at the last step's end, not its start
     res.positions = d.xpos[node_body].copy()
     if at_lift is not None and at_lift[0]:
         ids = at_lift[0]
