@@ -253,7 +253,7 @@ def picture(model: Model, res: GraspResult, path: str | Path, *, title: str = ""
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from ..viewer.picture import _box_faces, _cmap
+    from ..viewer.picture import box_faces, height_cmap
 
     X = res.positions
     tri = model.topology.triangles
@@ -261,9 +261,9 @@ def picture(model: Model, res: GraspResult, path: str | Path, *, title: str = ""
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
     h = X[tri, 2].mean(axis=1)
     norm = plt.Normalize(float(X[:, 2].min()), float(X[:, 2].max()))
-    ax.add_collection3d(Poly3DCollection(X[tri], facecolors=_cmap()(norm(h)), edgecolor="k", linewidths=0.1))
+    ax.add_collection3d(Poly3DCollection(X[tri], facecolors=height_cmap()(norm(h)), edgecolor="k", linewidths=0.1))
     for c, quat, half in res.pads:
-        ax.add_collection3d(Poly3DCollection(_box_faces(c, quat, half), facecolors="0.35", edgecolor="k",
+        ax.add_collection3d(Poly3DCollection(box_faces(c, quat, half), facecolors="0.35", edgecolor="k",
                                              linewidths=0.3))
     lo, hi = X.min(axis=0) - 0.02, X.max(axis=0) + 0.02
     ax.set_xlim(lo[0], hi[0]), ax.set_ylim(lo[1] - 0.05, hi[1] + 0.05), ax.set_zlim(lo[2] - 0.03, hi[2])

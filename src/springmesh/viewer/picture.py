@@ -14,45 +14,74 @@ from .. import rotations as rot
 HEIGHT_COLORS = ["#6a0dad", "#1f3fff", "#e0201b", "#ff8c00", "#ffe600", "#2ecc40", "#0b6623", "#ffffff"]
 
 
-def _box_faces(center, quat, half):
+def box_faces(center, quat, half):
+    """(centre, quaternion, half extents) -> the box's six faces, four corners each [m]."""
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     corners = center + rot.rotate(np.broadcast_to(quat, (8, 4)), signs * half)
     faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
     return [[corners[k] for k in f] for f in faces]
 
 
-def _cmap():
+def height_cmap():
+    """The height colour map: the original's Scene 1 gradient, low to high."""
     from matplotlib.colors import LinearSegmentedColormap
 
     return LinearSegmentedColormap.from_list("springmesh-height", HEIGHT_COLORS)
 
 
+LIGHT = np.array([-0.4, -0.5, 0.77])  # toward the light, in the drawing's axes (x, z, y up)
+
+
+def _shaded(polys, rgb=(0.55, 0.55, 0.6), alpha=0.9):
+    """Grey faces lit from LIGHT (Lambert, either side of a face): solid bodies read as solids."""
+    out = []
+    light = LIGHT / np.linalg.norm(LIGHT)
+    for p in polys:
+        n = np.cross(p[1] - p[0], p[2] - p[0])
+        n = n / max(float(np.linalg.norm(n)), 1e-12)
+        k = 0.45 + 0.55 * abs(float(n @ light))
+        out.append((*(k * np.asarray(rgb)), alpha))
+    return out
+
+
 def draw_frame(ax, triangles, pos, body_shapes, body_half, body_pos, body_quat, *, limits=None, heights=None):
     """Draw one frame on a 3D axis: the triangles coloured by height, boxes and spheres in grey.
 
-    `limits` ((x, z, y) lows, highs) fixes the view for an animation; `heights` (lo, hi) its colour scale.
+    Mesh and bodies go into one polygon collection, so matplotlib sorts all their faces by depth together
+    and a body is hidden where the cloth passes in front of it (drawn as separate collections, one of the
+    two always lay on top). `limits` ((x, z, y) lows, highs) fixes the view for an animation; `heights`
+    (lo, hi) its colour scale.
     """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    cmap = _cmap()
+    cmap = height_cmap()
     verts = pos[:, [0, 2, 1]]  # world y is up; matplotlib's z is up
     tri_h = pos[triangles, 1].mean(axis=1)
     lo, hi = heights if heights is not None else (float(pos[:, 1].min()), float(pos[:, 1].max()))
     norm = np.clip((tri_h - lo) / (hi - lo), 0, 1) if hi > lo else np.full(tri_h.shape, 0.5)
-    ax.add_collection3d(Poly3DCollection(verts[triangles], facecolors=cmap(norm), edgecolors=(0, 0, 0, 0.15),
-                                         linewidths=0.3))
+    polys = list(verts[triangles])
+    faces_rgba = list(cmap(norm))
+    edges_rgba = [(0.0, 0.0, 0.0, 0.15)] * len(polys)
+    widths = [0.3] * len(polys)
+    edge = (0.0, 0.0, 0.0, 1.0)
     for b in range(len(body_shapes)):
         if body_shapes[b] == Shape.BOX:
-            faces = _box_faces(body_pos[b], body_quat[b], body_half[b])
-            faces = [[p[[0, 2, 1]] for p in f] for f in faces]
-            ax.add_collection3d(Poly3DCollection(faces, facecolors=(0.55, 0.55, 0.6, 0.9), edgecolors="k",
-                                                 linewidths=0.5, zorder=10))
+            faces = [np.array([p[[0, 2, 1]] for p in f]) for f in box_faces(body_pos[b], body_quat[b], body_half[b])]
+            polys += faces
+            faces_rgba += _shaded(faces)
+            edges_rgba += [edge] * len(faces)
+            widths += [0.5] * len(faces)
         elif body_shapes[b] == Shape.SPHERE:
             u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
-            r = body_half[b, 0]
-            c = body_pos[b]
-            ax.plot_surface(c[0] + r * np.cos(u) * np.sin(v), c[2] + r * np.sin(u) * np.sin(v), c[1] + r * np.cos(v),
-                            color=(0.55, 0.55, 0.6, 0.9), linewidth=0, zorder=10)
+            r, c = body_half[b, 0], body_pos[b]
+            grid = np.stack([c[0] + r * np.cos(u) * np.sin(v), c[2] + r * np.sin(u) * np.sin(v), c[1] + r * np.cos(v)], axis=-1)
+            quads = [np.array([grid[i, j], grid[i + 1, j], grid[i + 1, j + 1], grid[i, j + 1]])
+                     for i in range(grid.shape[0] - 1) for j in range(grid.shape[1] - 1)]
+            polys += quads
+            faces_rgba += _shaded(quads)
+            edges_rgba += [(0.0, 0.0, 0.0, 0.0)] * len(quads)
+            widths += [0.0] * len(quads)
+    ax.add_collection3d(Poly3DCollection(polys, facecolors=faces_rgba, edgecolors=edges_rgba, linewidths=widths))
     if limits is None:
         lo_xyz, hi_xyz = verts.min(axis=0), verts.max(axis=0)
     else:
@@ -81,7 +110,7 @@ def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | 
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
     lo, hi = draw_frame(ax, model.topology.triangles, state.positions, model.body_shape, model.body_half_extents,
                         state.body_positions, state.body_rotations)
-    sm = plt.cm.ScalarMappable(cmap=_cmap(), norm=plt.Normalize(lo, hi))
+    sm = plt.cm.ScalarMappable(cmap=height_cmap(), norm=plt.Normalize(lo, hi))
     fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.14, label="height y [m]")
     ax.set_title(title or model.scene.name, fontsize=10)
     path = Path(path)

@@ -19,7 +19,7 @@ def render(rec: Recording, out: str | Path, *, fps: int = 20, max_frames: int = 
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
-    from .picture import _cmap, draw_frame
+    from .picture import height_cmap, draw_frame
 
     out = Path(out)
     kind = out.suffix.lower()
@@ -34,7 +34,7 @@ def render(rec: Recording, out: str | Path, *, fps: int = 20, max_frames: int = 
     out.parent.mkdir(parents=True, exist_ok=True)
     fig = plt.figure(figsize=(7, 5.5), dpi=100)
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
-    sm = plt.cm.ScalarMappable(cmap=_cmap(), norm=plt.Normalize(*heights))
+    sm = plt.cm.ScalarMappable(cmap=height_cmap(), norm=plt.Normalize(*heights))
     fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.14, label="height y [m]")
 
     def frame(k):
