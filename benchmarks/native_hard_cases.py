@@ -6,8 +6,9 @@
     python benchmarks/native_hard_cases.py protocol [--cells 40] [--until 3]   # a paper protocol CJ case
 
 impact: the unity-scene2-gripper cloth (961 rigid nodes, k = 1000 N/m; no gripper, newton_tolerance
-1e-3 N) run to t = 0.66 s, when it reaches the sphere, then per step: wall time, Newton iterations and
-how many times the step was halved (docs/grippers.md, "Why on the fast solver").
+1e-3 N) run to t = 0.66 s, when it reaches the sphere, then per step: wall time, Newton iterations (of its
+last substep), its substeps beyond one and its failed Newton solves, and the totals (docs/grippers.md, "On
+the native solver").
 factor: every matrix those steps factor, factored by springmesh.solvers.native._factor (diagonal pivots
 first) and by SuperLU's default threshold pivoting: time and fill of each (the reason _factor exists).
 cj50: springmesh.experiments.bench.sheet("CJ", 50) stepped until --until [s] or a failure: the time
@@ -39,12 +40,17 @@ def _impact_sim():
 def impact(steps: int) -> None:
     sim = _impact_sim()
     native = sim.solver
-    print("t [s]  wall [s]  Newton iterations  substeps")
+    print("t [s]  wall [s]  Newton iterations  substeps  failed solves")
+    total = time.perf_counter()
+    failed = 0
     for _ in range(steps):
         t0 = time.perf_counter()
         sim.step()
-        print(f"{sim.state().time:5.2f}  {time.perf_counter() - t0:8.2f}  {native.newton_iterations:17d}  {native.substeps:8d}",
-              flush=True)
+        fails = getattr(native, "failures", None)  # counted since the split memory (CALM_STEPS)
+        failed += fails or 0
+        print(f"{sim.state().time:5.2f}  {time.perf_counter() - t0:8.2f}  {native.newton_iterations:17d}  {native.substeps:8d}"
+              f"  {fails if fails is not None else '-':>13}", flush=True)
+    print(f"{steps} steps in {time.perf_counter() - total:.1f} s of wall time, {failed} failed Newton solves")
 
 
 def factor(steps: int) -> None:

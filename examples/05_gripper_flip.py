@@ -1,15 +1,16 @@
 """The original's Scene 2: a cloth dropped onto a sphere, then a two-jaw gripper grasps its edge and flips it.
 
-Runs the `unity-scene2-gripper` preset on the fast solver (the gripper's sequence is scripted in the
-scene file's [[grippers]] table; springmesh.grippers turns it into two kinematic box jaws). Every step it
-reads each jaw's normal and friction force from the cloth and writes them to contacts.csv, prints them at
-the sequence's milestones and says when the jaws lost the cloth, if they did; a picture of the last
-state goes to gripper.png. --quick stops after the grasp, 2 s into the flip (17 s simulated).
+Runs the `unity-scene2-gripper` preset on the fast solver, or with --solver native on the float64
+reference (the gripper's sequence is scripted in the scene file's [[grippers]] table; springmesh.grippers
+turns it into two kinematic box jaws). Every step it reads each jaw's normal and friction force from the
+cloth and writes them to contacts.csv, prints them at the sequence's milestones and says when the jaws
+lost the cloth, if they did; a picture of the last state goes to gripper.png. --quick stops after the
+grasp, 2 s into the flip (17 s simulated).
 
-The native solver is too slow for this 961-node cloth (docs/grippers.md); it runs the same kind of
-grasp on a small strip in tests/physics/test_grippers.py.
+The fast solver takes well under a minute for the 40 s; the native one, about 16 minutes on a 2-core
+machine (docs/grippers.md).
 
-    python examples/05_gripper_flip.py [--quick] [--out results/example-05]
+    python examples/05_gripper_flip.py [--quick] [--solver fast|native] [--out results/example-05]
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from springmesh.viewer import sheet_picture
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="stop 2 s into the flip (17 s simulated)")
+    ap.add_argument("--solver", choices=["fast", "native"], default="fast",
+                    help="fast: Warp kernels, float32 (default); native: the float64 implicit reference")
     ap.add_argument("--out", type=Path, default=Path("results/example-05"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -40,7 +43,7 @@ def main() -> None:
     milestones = {gripper.start: "sequence starts", **{float(t): f"{step.action} done"
                                                        for t, step in zip(ends, gripper.sequence)},
                   float(np.mean(turn)): "half way through the turn"}
-    sim = sm.simulator(model, "fast")
+    sim = sm.simulator(model, args.solver)
     rows, held = [], {"lost": None, "checked": 0}
 
     def log(s: sm.State) -> None:
@@ -75,7 +78,7 @@ def main() -> None:
     during = [max(r[1], r[2]) for r in rows if turn[0] <= r[0] <= turn[1]]
     if during:
         print(f"the jaws' largest normal force during the flip: {max(during):.0f} N")
-    print(f"wall time {result.wall_time:.1f} s; wrote {args.out / 'contacts.csv'} and {args.out / 'gripper.png'}")
+    print(f"{args.solver} solver, wall time {result.wall_time:.1f} s; wrote {args.out / 'contacts.csv'} and {args.out / 'gripper.png'}")
 
 
 if __name__ == "__main__":

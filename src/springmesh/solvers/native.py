@@ -50,7 +50,7 @@ CALM_STEPS = 8
 """A step that had to be split starts the next ones split as finely (a failed Newton solve costs up to
 newton_iterations residuals and factorizations before it is given up); after this many steps in a row
 without a failure the split is halved again, so the full step is retried. On Scene 2's cloth meeting the
-sphere, 20 steps failed 12 times and took 53 s; see benchmarks/native_hard_cases.py impact."""
+sphere, 20 steps failed 14 solves without this and 3 with it (docs/grippers.md, benchmarks/native_hard_cases.py impact)."""
 
 
 def _apply(J, v):
