@@ -75,3 +75,24 @@ def test_load_table_means_and_growth():
     assert rows[1.0]["k_mean"] == pytest.approx(100.0) and rows[10.0]["k_mean"] == pytest.approx(200.0)
     assert rows[10.0]["delta_percent"] == pytest.approx(100.0) and rows[10.0]["cases"] == 8
     assert math.isclose(rows[5.0]["delta_percent"], 0.0, abs_tol=1e-9)
+
+
+def test_a_cube_that_went_through_the_sheet_gets_no_k_eq():
+    """A load-growth series where the heaviest cube ended carrying nothing (contact force 0 of its weight: it
+    fell through): the table says so instead of K_eq = m g / |D_mean| with D_mean ~ 0, the fit leaves it out,
+    and the findings name it. The other loads follow F = 50 N/m x d exactly, so the fit must return p = 1."""
+    recs = []
+    for load in (1.0, 2.0, 5.0, 10.0):
+        r = _rec("CJ", 20, load, 1.0, load * 9.81 / 50.0, variant="no-limit")
+        r.update(role="load-growth", load="cube", load_weight_N=load * 9.81, contact_force_N=load * 9.81)
+        recs.append(r)
+    gone = _rec("CJ", 20, 20.0, 1.0, 1e-36, settled=False, variant="no-limit")
+    gone.update(role="load-growth", load="cube", load_weight_N=20 * 9.81, contact_force_N=0.0)
+    recs.append(gone)
+    assert report.fell_through(gone) and not report.fell_through(recs[0])
+    series = report.load_growth(recs)[("CJ", "no-limit")]
+    assert series["loads"] == [1.0, 2.0, 5.0, 10.0] and series["fell"] == [20.0]
+    assert series["fit"]["exponent_p"] == pytest.approx(1.0, abs=1e-6)
+    row = next(line for line in report.load_growth_table(recs).splitlines() if "no-limit" in line)
+    assert "fell through" in row and "e+" not in row
+    assert "under 20 kg the cube went through" in report.growth_findings(recs)

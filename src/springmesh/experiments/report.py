@@ -52,8 +52,16 @@ def write_csv(recs: list[dict], path: Path) -> Path:
 # selection helpers
 
 
+def fell_through(r) -> bool:
+    """A cube that ends carrying less than half its weight on the sheet went through it (or off it): its
+    D_mean and K_eq describe no rest state of a loaded sheet (the CJ sheet without its soft limit under 20 kg)."""
+    w = r.get("load_weight_N")
+    return r.get("load") == "cube" and bool(w) and (r.get("contact_force_N") or 0.0) < 0.5 * w
+
+
 def _ok(r) -> bool:
-    return r["status"] == "ok" and r.get("d_mean_m") is not None and math.isfinite(r["d_mean_m"])
+    return (r["status"] == "ok" and r.get("d_mean_m") is not None and math.isfinite(r["d_mean_m"])
+            and not fell_through(r))
 
 
 def _find(recs, **want) -> dict | None:
@@ -205,13 +213,16 @@ def load_growth(recs: list[dict]) -> dict[tuple[str, str], dict]:
             if cells not in by_grid or len({r["load_kg"] for r in by_grid[cells]}) < 2:
                 continue
             rs = sorted({r["load_kg"]: r for r in by_grid[cells]}.values(), key=lambda r: r["load_kg"])
+            fell = sorted(r["load_kg"] for r in recs if r.get("joint") == joint and r.get("variant") == v.name
+                          and r.get("cube_m") == 1.0 and r.get("cells") == cells and r["status"] == "ok"
+                          and fell_through(r))
             force = [r["load_kg"] * 9.81 for r in rs]
             d = [abs(r["d_mean_m"]) for r in rs]
             out[(joint, v.name)] = {
                 "cells": cells, "loads": [r["load_kg"] for r in rs], "force": force, "d": d,
                 "k": [r["k_eq_N_per_m"] for r in rs], "k_1mm": [r.get("k_eq_1mm_N_per_m") for r in rs],
                 "settled": [bool(r.get("settled")) for r in rs], "fit": paper.power_fit(force, d),
-                "meaning": v.meaning,
+                "meaning": v.meaning, "fell": fell,
             }
     return out
 
@@ -220,7 +231,7 @@ def load_growth_table(recs: list[dict]) -> str:
     series = load_growth(recs)
     if not series:
         return "_No load-growth cases in this run._"
-    loads = sorted({x for s in series.values() for x in s["loads"]})
+    loads = sorted({x for s in series.values() for x in s["loads"] + s["fell"]})
     lines = [
         "**Why K_eq grows with load.** K_eq = F / |D_mean| for the 1 m cube (or its weight as a point load) on one "
         "grid, one effect switched off per row. Growth: K_eq at 10 kg over K_eq at 1 kg (else largest over smallest load). "
@@ -233,7 +244,8 @@ def load_growth_table(recs: list[dict]) -> str:
     for (joint, name), s in series.items():
         ks = dict(zip(s["loads"], s["k"]))
         flags = dict(zip(s["loads"], s["settled"]))
-        cells = [("—" if x not in ks else f"{ks[x]:.1f}" + ("" if flags[x] else "†")) for x in loads]
+        cells = [("fell through" if x in s["fell"] else "—" if x not in ks else f"{ks[x]:.1f}" + ("" if flags[x] else "†"))
+                 for x in loads]
         growth, span = _growth(s["loads"], s["k"])
         f = s["fit"]
         lines.append(
@@ -249,6 +261,10 @@ def load_growth_table(recs: list[dict]) -> str:
             growth, span = _growth(s["loads"], s["k_1mm"])
             lines.append(f"| {joint} | original, 1 mm threshold in D_mean | {s['cells']}x{s['cells']} | "
                          + " | ".join(cells) + f" | {growth:+.0%} ({span}) | | | |")
+    if any(s["fell"] for s in series.values()):
+        lines.append("")
+        lines.append("_fell through_: the cube ended carrying less than half its weight on the sheet (it went "
+                     "through); no K_eq, and the fits leave it out.")
     lines += ["", "Variants:", ""]
     lines += [f"- `{v.name}`: {v.meaning}." for v in paper.VARIANTS if any(k[1] == v.name for k in series)]
     return "\n".join(lines)
@@ -337,6 +353,10 @@ def growth_findings(recs: list[dict]) -> str:
         out.append(f"- CJ: K_eq grows {gc:+.0%}" + (gl or "")
                    + ". The CJ drives have no dead zone; what growth there is comes from the turning nodes "
                    "(angular drives) and, where the stretch reaches the spacing, the limit.")
+    for (joint, name), v in s.items():
+        if v["fell"]:
+            out.append(f"- {joint} {name}: under {', '.join(f'{x:g}' for x in v['fell'])} kg the cube went through "
+                       "the sheet" + (" (no soft limit holds the links' stretch)" if name == "no-limit" else "") + ".")
     s0 = s.get(("SJ", "original"))
     if s0 and all(k is not None for k in s0["k_1mm"]):
         g = _growth(s0["loads"], s0["k_1mm"])[0]
@@ -490,6 +510,17 @@ def picture(rows: list[dict], state_dir: Path, path: Path) -> Path | None:
 # ------------------------------------------------------------------------------------------------
 
 
+
+def _commits(rows) -> str:
+    """The git commits the rows were run at: one, or each with its count when a database holds several
+    sittings (a resumed run records the commit it ran at)."""
+    from collections import Counter
+
+    counts = Counter(str((r.get("info") or {}).get("git_commit")) for r in rows)
+    if len(counts) <= 1:
+        return next(iter(counts), "None")
+    return ", ".join(f"{c} ({n} cases)" for c, n in counts.most_common())
+
 def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | None = None,
                  paper_tables: bool = True, command: str = "") -> dict[str, Path]:
     """Write results.csv, report.md and the plots into `out`; returns what was written."""
@@ -514,7 +545,7 @@ def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | N
         w(f"Produced by `{command}`.")
     w(f"{len(recs)} cases: {len(ok)} finished ({len(unsettled)} of them not settled), {len(failed)} failed. "
       f"Solver {info.get('solver')}, dt {info.get('dt_s')} s; springmesh {info.get('springmesh')}, "
-      f"git {info.get('git_commit')}; machine: {info.get('machine')}. "
+      f"git {_commits(rows)}; machine: {info.get('machine')}. "
       f"Grids are read as {paper.GRID_MEANING} (a 20x20 grid has 21x21 nodes).")
     w()
     if paper_tables and any(r.get("role") in ("protocol", "load-growth") for r in recs):
