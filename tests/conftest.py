@@ -34,6 +34,21 @@ def sheet(**over) -> dict:
     return out
 
 
+def square_of_nodes(*, spacing: float = 1.0, frozen=(0, 1, 2), gravity=(0.0, -9.81, 0.0), duration: float = 2.0,
+                    **over) -> dict:
+    """One 1x1 grid cell of four 10 g point nodes (sphere radius 0.5 m), 4 links with negligible springs and
+    no damping, the `frozen` nodes locked: the free ones move under `gravity` alone, for contact tests.
+    Grid order: node 0 at the origin, 1 at +x, 2 at +z, 3 diagonal; override any section as in sheet()."""
+    base = {
+        "simulation": {"dt": 0.01, "duration": duration, "stop_when_settled": False, "gravity": list(gravity)},
+        "mesh": {"topology": "grid", "cells": [1, 1], "spacing": spacing, "connectivity": 4,
+                 "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5, "gravity": True}},
+        "links": {"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
+        "freeze": [{"select": "indices", "indices": list(frozen), "lock": "all"}],
+    }
+    return sheet(**base, **over)
+
+
 def build(data: dict):
     return sm.build(sm.scene_from_dict(data))
 

@@ -6,7 +6,7 @@ import pytest
 import springmesh as sm
 from springmesh.model import combine
 
-from ..conftest import build, sheet
+from ..conftest import build, sheet, square_of_nodes
 
 
 def test_kinematic_body_follows_waypoints_and_presses_the_sheet():
@@ -40,15 +40,7 @@ def test_kinematic_body_follows_waypoints_and_presses_the_sheet():
 def test_self_collision_stops_a_node_on_another(self_collision):
     """Node 3 of a 1x1 square (negligible springs), placed above frozen node 0, falls under gravity:
     with self-collision it rests on node 0 at 2r; without, it falls past it."""
-    data = sheet(
-        simulation={"dt": 0.01, "duration": 2.0, "stop_when_settled": False},
-        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.0, "connectivity": 4,
-              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5, "gravity": True}},
-        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
-        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
-        contact={"self_collision": self_collision},
-    )
-    model = build(data)
+    model = build(square_of_nodes(contact={"self_collision": self_collision}))
     sim = sm.simulator(model)
     s = sim.state()
     s.positions[3] = [0.0, 1.5, 0.0]

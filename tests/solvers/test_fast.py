@@ -21,7 +21,7 @@ from springmesh.errors import SceneError, SimulationError
 from springmesh.experiments.bench import sj_sheet
 from springmesh.experiments.bench import sheet as sheet_scene
 
-from ..conftest import build, sheet
+from ..conftest import build, sheet, square_of_nodes
 
 pytest.importorskip("warp")
 
@@ -269,15 +269,8 @@ def test_self_collision_rests_a_node_on_another_at_the_penalty_depth(scheme):
     Within 2% of d (d = 1.2 mm; float32 positions near 1 m round at 1e-7 m). Without self-collision it
     falls past."""
     k, m, r, g = 100.0, 0.01, 0.5, 9.81
-    data = sheet(
-        simulation={"dt": 0.01, "duration": 3.0, "stop_when_settled": False},
-        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.0, "connectivity": 4,
-              "nodes": {"kind": "point", "mass": m, "radius": r, "gravity": True}},
-        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
-        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
-        contact={"self_collision": True, "stiffness": k},
-        fast={"scheme": scheme},
-    )
+    data = square_of_nodes(duration=3.0, contact={"self_collision": True, "stiffness": k}, fast={"scheme": scheme})
+    assert (data["mesh"]["nodes"]["mass"], data["mesh"]["nodes"]["radius"]) == (m, r)
     depth = m * g / k + 0.5 * 1e-3 * r
     for on in (True, False):
         data["contact"]["self_collision"] = on
@@ -425,14 +418,8 @@ def test_self_collision_grid_follows_the_nodes_in_a_captured_step(scheme, monkey
     Warp graph; replayed, it must rebuild the grid as launching the kernels one by one does (a grid left
     as captured sees the nodes 10 m apart, and they pass through each other). The pair's momentum stays
     zero: each thread writes its own side of the pair, and the two balance."""
-    data = sheet(
-        simulation={"dt": 0.01, "duration": 8.0, "stop_when_settled": False, "gravity": [0.0, 0.0, 0.0]},
-        mesh={"topology": "grid", "cells": [1, 1], "spacing": 10.0, "connectivity": 4,
-              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5}},
-        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
-        freeze=[{"select": "indices", "indices": [2, 3], "lock": "all"}],
-        contact={"self_collision": True, "stiffness": 100.0}, fast={"scheme": scheme},
-    )
+    data = square_of_nodes(spacing=10.0, frozen=(2, 3), gravity=(0.0, 0.0, 0.0), duration=8.0,
+                           contact={"self_collision": True, "stiffness": 100.0}, fast={"scheme": scheme})
     ends = []
     for capture in (True, False):
         if not capture:

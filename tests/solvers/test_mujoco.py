@@ -17,6 +17,8 @@ from springmesh.experiments import paper  # noqa: E402
 from springmesh.solvers.mujoco import to_mjcf  # noqa: E402
 from springmesh.validation import agreement  # noqa: E402
 
+from ..conftest import build, square_of_nodes  # noqa: E402
+
 
 @pytest.mark.parametrize("law", agreement.LAWS)
 def test_mujoco_agrees_with_native(law):
@@ -81,17 +83,7 @@ def test_self_collision_stops_a_node_on_another(self_collision):
     0.5 m onto frozen node 0. With contact.self_collision the node spheres collide and it rests on node 0
     at 2r, within 2% of r (MuJoCo's soft contact sinks it a few millimetres, where native's penalty sinks
     it 0.1%); without, the nodes pass through each other and it falls on."""
-    from ..conftest import build, sheet
-
-    data = sheet(
-        simulation={"dt": 0.01, "duration": 2.0, "stop_when_settled": False},
-        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.0, "connectivity": 4,
-              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5, "gravity": True}},
-        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
-        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
-        contact={"self_collision": self_collision},
-    )
-    model = build(data)
+    model = build(square_of_nodes(contact={"self_collision": self_collision}))
     assert ('conaffinity="2"' in to_mjcf(model)) == self_collision
     sim = sm.simulator(model, "mujoco")
     s = sim.state()
@@ -109,12 +101,7 @@ def test_set_state_moves_mujoco_data():
     """A state handed to the Simulator (the viewer's push and kick do this) reaches MuJoCo's own data: a free
     node moved 0.3 m and thrown at 2 m/s is 0.3 m + 2 m/s x t further on after t (gravity off, springs
     negligible; 1e-9 m is round-off), and the next step's velocity readout is the throw's."""
-    from ..conftest import build, sheet
-
-    data = sheet(mesh__cells=[1, 1], mesh__connectivity=4, links__stiffness=1e-9, links__damping=0.0,
-                 freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
-                 simulation={"dt": 0.01, "duration": 1.0, "gravity": [0.0, 0.0, 0.0]})
-    model = build(data)
+    model = build(square_of_nodes(gravity=(0.0, 0.0, 0.0), duration=1.0))
     sim = sm.simulator(model, "mujoco")
     s = sim.state()
     start = s.positions[3].copy()

@@ -13,6 +13,8 @@ from springmesh.errors import SceneError  # noqa: E402
 from springmesh.experiments import paper  # noqa: E402
 from springmesh.validation import agreement  # noqa: E402
 
+from ..conftest import build, square_of_nodes  # noqa: E402
+
 
 @pytest.mark.parametrize("law", agreement.LAWS)
 def test_physx_agrees_with_native_once_pgs_converges(law):
@@ -48,16 +50,7 @@ def test_physx_refuses_what_it_cannot_model():
 def _two_node_drop(self_collision: bool, gravity, frozen):
     """A 1x1 square of 1.5 m cells, node spheres of radius 0.5, negligible springs: one free node falls 0.5 m
     onto a frozen one along `gravity`."""
-    from ..conftest import build, sheet
-
-    return build(sheet(
-        simulation={"dt": 0.01, "duration": 2.0, "stop_when_settled": False, "gravity": gravity},
-        mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.5, "connectivity": 4,
-              "nodes": {"kind": "point", "mass": 0.01, "radius": 0.5, "gravity": True}},
-        links={"law": "anchor", "stiffness": 1e-9, "damping": 0.0, "tolerance": 0.0},
-        freeze=[{"select": "indices", "indices": frozen, "lock": "all"}],
-        contact={"self_collision": self_collision},
-    ))
+    return build(square_of_nodes(spacing=1.5, frozen=frozen, gravity=gravity, contact={"self_collision": self_collision}))
 
 
 @pytest.mark.parametrize("self_collision", [True, False])
@@ -96,11 +89,7 @@ def test_set_state_moves_the_engine():
     0.3 m + 2 m/s x t further on after t (gravity off, springs negligible; float32 positions)."""
     import numpy as np
 
-    from ..conftest import build, sheet
-
-    model = build(sheet(mesh__cells=[1, 1], mesh__connectivity=4, links__stiffness=1e-9, links__damping=0.0,
-                        freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}],
-                        simulation={"dt": 0.01, "duration": 1.0, "gravity": [0.0, 0.0, 0.0]}))
+    model = build(square_of_nodes(gravity=(0.0, 0.0, 0.0), duration=1.0))
     sim = sm.simulator(model, "physx")
     s = sim.state()
     start = s.positions[3].copy()

@@ -214,6 +214,7 @@ class NativeSolver:
         self.failures = 0  # Newton solves of the last step that were given up and split
         self._depth = 0  # the split the next step starts at: 2**depth substeps (CALM_STEPS)
         self._calm = 0  # steps in a row at that split without a failure
+        self._deepest = 0  # the finest split a substep of the current step succeeded at
         self.newton_iterations = 0
         self.newton_residual = 0.0
         self.history = []  # the last (sub)step's Newton iterations: (residual [N], step length, refactored)
@@ -619,7 +620,6 @@ class NativeSolver:
         and node contact forces) at u); `matrix(assembly)` -> M + dt C + dt^2 K from an assembly
         made with matrix=True.
         """
-        m = self.model
         n = self.n
         self._dt = dt
         X, Q, V, W = self._unpack(s)
@@ -635,7 +635,6 @@ class NativeSolver:
         self._start = (X.copy(), Q.copy(), np.concatenate([V, W], axis=1))
 
         u0 = self._gather(V, W)
-        u = u0.copy()
         V_fixed = np.where(self.free[:, :3], 0.0, V)
         W_fixed = np.where(self.free[:, 3:], 0.0, W)
         # mass matrix on the free DOFs: translation m, rotation the world-frame inertia
@@ -680,7 +679,6 @@ class NativeSolver:
             ).tocsc()
 
         return _System(u0=u0, residual=residual, matrix=matrix, translation_mass=m_t, translation_dof=tdof[tfree], time=t1)
-
 
     def _advance(self, s: State, dt: float) -> State | None:
         """(state at t, dt) -> state at t + dt, or None when Newton did not converge (nothing is changed then)."""

@@ -256,6 +256,15 @@ def closest(shape: int, c: wp.vec3, qb: wp.quat, half: wp.vec3, normal: wp.vec3,
     return depth, n, point
 
 
+@wp.func
+def penalty(depth: float, s: float, k: float):
+    """The C1 contact law (springmesh.solvers.native._normal) -> (normal force [N], its stiffness [N/m],
+    the fade-in over the skin s of dampers and friction springs [-]): k d^2 / (2 s) below s, k (d - s/2) beyond."""
+    if depth < s:
+        return 0.5 * k * depth * depth / s, k * depth / s, depth / s
+    return k * (depth - 0.5 * s), k, 1.0
+
+
 @wp.kernel
 def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
              node_mass: wp.array(dtype=float), spin: wp.array(dtype=int),
@@ -297,16 +306,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
     depth, n, arm_j = closest(shape[j], wp.vec3(0.0), qb[j], half[j], plane_normal[j], d, r)
     if depth <= 0.0:
         return
-    s = skin * r
-    fn = float(0.0)
-    kn = k_contact
-    fade = float(1.0)
-    if depth < s:
-        fn = 0.5 * k_contact * depth * depth / s
-        kn = k_contact * depth / s
-        fade = depth / s
-    else:
-        fn = k_contact * (depth - 0.5 * s)
+    fn, kn, fade = penalty(depth, skin * r, k_contact)
     cn = 2.0 * damping_ratio * wp.sqrt(k_contact * node_mass[i]) * fade
     # both bodies act at one point, the body's surface point: with a deep squeeze (a gripper's jaws)
     # the node's own surface point lies deeper, and comparing velocities at two different points
@@ -457,16 +457,7 @@ def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.a
                 if depth > 0.0 and dist > 1.0e-12:
                     n = d / dist
                     lo = wp.min(i, j)
-                    s = skin * radius[lo]
-                    fn = float(0.0)
-                    kn = k_contact
-                    fade = float(1.0)
-                    if depth < s:
-                        fn = 0.5 * k_contact * depth * depth / s
-                        kn = k_contact * depth / s
-                        fade = depth / s
-                    else:
-                        fn = k_contact * (depth - 0.5 * s)
+                    fn, kn, fade = penalty(depth, skin * radius[lo], k_contact)
                     cn = 2.0 * damping_ratio * wp.sqrt(k_contact * node_mass[lo]) * fade
                     arm_i = -ri * n
                     arm_j = rj * n

@@ -169,7 +169,7 @@ class FastSolver:
                     or not np.array_equal(other.body_shape, m.body_shape) or other.dt != m.dt:
                 raise SceneError("a batch needs scenes of one shape: the same node, link and body counts, body shapes and dt")
         spec = getattr(m.scene, "fast", None)
-        self.wp = wp = _wp()
+        self.wp = _wp()
         self.device = pick_device(device if device is not None else (spec.device if spec is not None else "cpu"))
         if substeps is None and spec is not None:
             substeps = spec.substeps
