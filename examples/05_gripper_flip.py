@@ -10,7 +10,10 @@ grasp, 2 s into the flip (17 s simulated).
 The fast solver takes well under a minute for the 40 s; the native one, about 16 minutes on a 2-core
 machine (docs/grippers.md).
 
-    python examples/05_gripper_flip.py [--quick] [--solver fast|native] [--out results/example-05]
+--self-collision switches node-node contact on, as in the original (the preset's gripper path was set for
+the drape without it, and then grasps nothing: docs/grippers.md).
+
+    python examples/05_gripper_flip.py [--quick] [--solver fast|native] [--self-collision] [--out results/example-05]
 """
 
 from __future__ import annotations
@@ -30,11 +33,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="stop 2 s into the flip (17 s simulated)")
     ap.add_argument("--solver", choices=["fast", "native"], default="fast",
                     help="fast: Warp kernels, float32 (default); native: the float64 implicit reference")
+    ap.add_argument("--self-collision", action="store_true", help="node-node contact on, as in the original")
     ap.add_argument("--out", type=Path, default=Path("results/example-05"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
-    model = sm.build(sm.load_scene("unity-scene2-gripper"))
+    scene = sm.load_scene("unity-scene2-gripper")
+    if args.self_collision:
+        scene = scene.with_updates({"contact.self_collision": True})
+    model = sm.build(scene)
     jaws = [i for i, name in enumerate(model.body_name) if "-jaw" in name]
     gripper = model.scene.grippers[0]
     ends = gripper.start + np.cumsum([step.duration for step in gripper.sequence])
