@@ -4,6 +4,7 @@
     python benchmarks/bench_fast.py accuracy [--size 20] [--laws SJ,CJ]       # D_mean at rest vs the converged native solve
     python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
     python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
+    python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
@@ -59,9 +60,29 @@ def accuracy(size: int, laws: list[str], out: Path) -> None:
     print(f"wrote {out / 'accuracy.csv'}")
 
 
+def subnormals(size: int, laws: list[str], steps: int = 300, rounds: int = 3) -> None:
+    """The first `steps` steps from rest on the jacobi scheme, with subnormal floats flushed to zero and kept,
+    alternating: wall time per step (the mean, since subnormals come and go as the first wave crosses the sheet)."""
+    from springmesh.solvers.fast import FastSolver, solver as fast_solver
+
+    for law in laws:
+        model = sm.build(bench.sheet(law, size))
+        for _ in range(rounds):
+            for flush in (True, False):
+                fast_solver.FLUSH_SUBNORMALS = flush
+                fs = FastSolver(model, device="cpu", scheme="jacobi")
+                fs.advance(1)  # compile and capture
+                t0 = time.perf_counter()
+                fs.advance(steps)
+                ms = (time.perf_counter() - t0) / steps * 1e3
+                print(f"{law} {size}x{size} jacobi, subnormals {'flushed' if flush else 'kept   '}: {ms:.3f} ms per step "
+                      f"over the first {steps} steps, D_mean {fs.metrics()[0][0]:+.6f} m")
+    fast_solver.FLUSH_SUBNORMALS = True
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals"])
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--size", type=int, default=20)
     ap.add_argument("--laws", default="SJ,CJ")
@@ -79,7 +100,11 @@ def main() -> None:
                        "--out", str(out / "1M")])
         sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
                                  "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
-    accuracy(a.size, [v.strip().upper() for v in a.laws.split(",")], out)
+    laws = [v.strip().upper() for v in a.laws.split(",")]
+    if a.mode == "subnormals":
+        subnormals(a.size if a.size != 20 else 50, laws)
+        return
+    accuracy(a.size, laws, out)
 
 
 if __name__ == "__main__":

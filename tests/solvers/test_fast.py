@@ -10,6 +10,7 @@ the settle tolerance (a residual of 1e-3 of the load, about 0.1% of D_mean).
 
 from __future__ import annotations
 
+import platform
 import warnings
 
 import numpy as np
@@ -122,6 +123,24 @@ def test_free_fall_is_the_semi_implicit_sequence():
     g = -9.81
     np.testing.assert_allclose(s.velocities[:, 1], k * h * g, rtol=1e-5)
     np.testing.assert_allclose(s.positions[:, 1] - model.node_position[:, 1], h * h * g * k * (k + 1) / 2, rtol=1e-5)
+
+
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="subnormal flushing is x86-64 only")
+def test_subnormals_are_flushed_while_stepping_and_the_caller_mode_is_restored():
+    """Subnormal float32 values (below 1.2e-38) cost x86 CPUs about a hundred cycles an operation
+    (kernels.flush_subnormals): the solver flushes them to zero while it steps, and leaves the
+    caller's floating-point mode as it found it. A node at rest, 1e-39 m from its start and moving at
+    1e-39 m/s, with no force on it: flushed, both are exactly 0 after a step; kept, x would stay 1e-39."""
+    tiny = np.float32(1e-39)
+    assert tiny * np.float32(1.0) != 0.0  # this process keeps subnormals before the solver runs
+    model = build(sheet(mesh__nodes__radius=0.0, freeze=[]))
+    fs = FastSolver(model, scheme="jacobi")
+    fs.x.numpy()[5] = (tiny, 0.0, 0.0)  # on the CPU, views of the device arrays: the displacement itself
+    fs.v.numpy()[5] = (0.0, tiny, 0.0)
+    assert fs.x.numpy()[5, 0] == tiny
+    fs.advance(1)
+    assert fs.x.numpy()[5, 0] == 0.0 and fs.v.numpy()[5, 1] == 0.0
+    assert tiny * np.float32(1.0) == tiny  # the caller's mode is back
 
 
 def test_hanging_spring_rest_length_is_exact():

@@ -22,6 +22,46 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: halves the compile time
 
+# Subnormal float32 values (below 1.2e-38) cost x86 CPUs about a hundred cycles an operation. They
+# appear in every run: the displacement of a node the cube's first wave has barely reached, a velocity
+# decaying to rest. On the paper's 50x50 sheet, 50 steps after the start, they made the link pass five
+# times slower (0.95 ms against 0.18 ms). So while the fast solver steps on an x86-64 CPU it sets the
+# SSE control register's flush-to-zero and denormals-are-zero bits, and then puts the caller's register
+# back (FastSolver.advance): physics below 1e-38 is noise. Elsewhere (CUDA, other CPUs) these are no-ops.
+_FP_ENTER = """
+#if !defined(__CUDA_ARCH__) && (defined(__x86_64__) || defined(_M_X64))
+    unsigned int csr = __builtin_ia32_stmxcsr();
+    saved[0] = (int)csr;
+    __builtin_ia32_ldmxcsr(csr | 0x8040u);
+#endif
+"""
+_FP_LEAVE = """
+#if !defined(__CUDA_ARCH__) && (defined(__x86_64__) || defined(_M_X64))
+    __builtin_ia32_ldmxcsr((unsigned int)saved[0]);
+#endif
+"""
+
+
+@wp.func_native(_FP_ENTER)
+def _fp_enter(saved: wp.array(dtype=int)): ...
+
+
+@wp.func_native(_FP_LEAVE)
+def _fp_leave(saved: wp.array(dtype=int)): ...
+
+
+@wp.kernel
+def flush_subnormals(saved: wp.array(dtype=int)):
+    """Keep the caller's floating-point control register in saved[0], then flush subnormals to zero."""
+    _fp_enter(saved)
+
+
+@wp.kernel
+def restore_subnormals(saved: wp.array(dtype=int)):
+    """Put back the control register flush_subnormals kept."""
+    _fp_leave(saved)
+
+
 DISTANCE = wp.constant(0)
 ANCHOR = wp.constant(1)
 CONFIGURABLE = wp.constant(2)

@@ -147,6 +147,12 @@ K_eq 232.1 N/m; CJ at 66.2 s, 87.06 N/m); a stiff cloth (k = 1000, c = 100 on 10
 native solver's drop at 10 and within 15% at 20, hence auto_cg_iterations."""
 CG_MAX_ITERATIONS = 100
 
+FLUSH_SUBNORMALS = True
+"""On the CPU, flush subnormal floats to zero while stepping (kernels.flush_subnormals). Over the first 300
+steps of the 50x50 SJ sheet on the jacobi scheme: 0.68-0.69 ms per step against 0.82-0.87 ms kept, the same
+D_mean to 6 digits; on the CJ sheet no difference beyond the noise (`python benchmarks/bench_fast.py
+subnormals`, three alternating rounds on the project's 2-core Xeon). False keeps IEEE subnormals."""
+
 SCHEMES = ("cg", "jacobi")
 """cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
 solver's dynamics; jacobi: one block-Jacobi sweep per substep, cheaper, exact rest states, slowed dynamics."""
@@ -198,6 +204,7 @@ class FastSolver:
         threshold is never below this (0.023 N on the paper's 10x10 sheet, whose cube falls 2.9 m onto a
         4.9e4 N/m contact); updated with speed_floor."""
         self._build_arrays(models)
+        self._fp_saved = self.wp.zeros(1, dtype=int, device=self.device)
         self._graph = None
         self._host_state: State | None = None
         self.time = 0.0
@@ -566,18 +573,31 @@ class FastSolver:
                 arr_.assign(host)
 
     def advance(self, steps: int = 1) -> None:
-        """Run `steps` steps of dt on the device without copying the state back (benchmarks, batches)."""
+        """Run `steps` steps of dt on the device without copying the state back (benchmarks, batches).
+
+        On the CPU, subnormal floats are flushed to zero while the steps run, and the caller's
+        floating-point mode is put back afterwards, whatever happens (kernels.flush_subnormals).
+        """
         wp = self.wp
-        for _ in range(steps):
-            self._set_kinematic()
-            if self._graph is None and self._can_capture():
-                self._capture()
-            if self._graph is not None:
-                wp.capture_launch(self._graph)
-            else:
-                self._one_step()
-            self._finish_step()
-        self._host_state = None
+        from . import kernels as K
+
+        cpu = self.device == "cpu" and FLUSH_SUBNORMALS
+        if cpu:
+            wp.launch(K.flush_subnormals, 1, [self._fp_saved], device=self.device)
+        try:
+            for _ in range(steps):
+                self._set_kinematic()
+                if self._graph is None and self._can_capture():
+                    self._capture()
+                if self._graph is not None:
+                    wp.capture_launch(self._graph)
+                else:
+                    self._one_step()
+                self._finish_step()
+        finally:
+            if cpu:
+                wp.launch(K.restore_subnormals, 1, [self._fp_saved], device=self.device)
+            self._host_state = None
 
     def _capture(self):
         """Record one step's launches as a graph; the state is restored afterwards (CPU capture runs them)."""
