@@ -143,6 +143,69 @@ def test_subnormals_are_flushed_while_stepping_and_the_caller_mode_is_restored()
     assert tiny * np.float32(1.0) == tiny  # the caller's mode is back
 
 
+def _rotation_kernels():
+    import warp as wp
+
+    from springmesh.solvers.fast import kernels as K
+
+    @wp.kernel
+    def log_maps(q: wp.array(dtype=wp.quat), out: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        out[i] = K.log_map(q[i])
+
+    @wp.kernel
+    def turns(q: wp.array(dtype=wp.quat), w: wp.array(dtype=wp.vec3), h: float, out: wp.array(dtype=wp.quat)):
+        i = wp.tid()
+        out[i] = K.turn(q[i], w[i], h)
+
+    return wp, log_maps, turns
+
+
+def _turns_and_axes(rng, count):
+    """Rotation angles from 1e-7 rad to pi, log-spaced, about random axes; both sides of the kernels'
+    series branches (90 degrees for log_map, 0.2 rad a substep for turn) are inside the range."""
+    axes = rng.standard_normal((count, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    return np.geomspace(1e-7, np.pi * 0.999, count), axes
+
+
+def test_rotation_vector_of_a_quaternion_is_exact_to_float32():
+    """kernels.log_map (used by the angular drives) against scipy's float64 rotation vector: within
+    4e-7 rad + 4e-7 of the angle, a few float32 round-offs (6e-8 each), on both of its branches."""
+    from scipy.spatial.transform import Rotation
+
+    wp, log_maps, _ = _rotation_kernels()
+    rng = np.random.default_rng(3)
+    angles, axes = _turns_and_axes(rng, 400)
+    rv = axes * angles[:, None]
+    quats = Rotation.from_rotvec(rv).as_quat()  # x, y, z, w: Warp's order
+    quats[::2] *= -1.0  # either sign of a quaternion is the same rotation
+    out = wp.zeros(len(rv), dtype=wp.vec3, device="cpu")
+    wp.launch(log_maps, len(rv), [wp.array(quats.astype(np.float32), dtype=wp.quat, device="cpu"), out], device="cpu")
+    err = np.linalg.norm(out.numpy() - rv, axis=1)
+    assert np.all(err <= 4e-7 + 4e-7 * angles), err.max()
+
+
+def test_turning_a_quaternion_is_exact_to_float32():
+    """kernels.turn (every spinning node, every substep) against scipy's composition exp(h w) q in float64:
+    within 3e-7 in each component (five float32 round-offs of 6e-8), on both sides of its series branch."""
+    from scipy.spatial.transform import Rotation
+
+    wp, _, turns = _rotation_kernels()
+    rng = np.random.default_rng(4)
+    angles, axes = _turns_and_axes(rng, 400)
+    h = 0.004
+    w = axes * (angles / h)[:, None]
+    q0 = Rotation.random(len(w), random_state=5)
+    want = (Rotation.from_rotvec(h * w) * q0).as_quat()
+    out = wp.zeros(len(w), dtype=wp.quat, device="cpu")
+    wp.launch(turns, len(w), [wp.array(q0.as_quat().astype(np.float32), dtype=wp.quat, device="cpu"),
+                              wp.array(w.astype(np.float32), dtype=wp.vec3, device="cpu"), h, out], device="cpu")
+    got = out.numpy()
+    got *= np.sign(np.sum(got * want, axis=1))[:, None]
+    assert np.abs(got - want).max() <= 3e-7
+
+
 def test_hanging_spring_rest_length_is_exact():
     """A node hanging from two distance springs (drag damps its swing): the fast and the native solver's rest positions agree."""
     data = sheet(mesh__cells=[1, 1], mesh__nodes__gravity=True, mesh__nodes__radius=0.0, mesh__nodes__mass=0.5, mesh__nodes__drag=2.0,
