@@ -281,7 +281,9 @@ def closest(shape: int, c: wp.vec3, qb: wp.quat, half: wp.vec3, normal: wp.vec3,
         if dist > 1.0e-12:
             n = d / dist
         point = c + half[0] * n
-    else:
+    elif wp.dot(p - c, p - c) <= 2.0 * (wp.dot(half, half) + r * r):
+        # a box, and the node inside its bounding sphere ((|half| + r)^2 <= 2 (|half|^2 + r^2) needs no
+        # square root): the nodes far from it are spared the rotation into the box frame
         loc = wp.quat_rotate_inv(qb, p - c)
         if wp.abs(loc[0]) < half[0] + r and wp.abs(loc[1]) < half[1] + r and wp.abs(loc[2]) < half[2] + r:
             cl = wp.vec3(wp.clamp(loc[0], -half[0], half[0]), wp.clamp(loc[1], -half[1], half[1]),
