@@ -125,6 +125,8 @@ def log_map(q: wp.quat):
 @wp.func
 def masked(A: wp.mat33, free: wp.vec3):
     """A restricted to the free axes (locked rows and columns replaced by the identity)."""
+    if free[0] + free[1] + free[2] == 3.0:  # most nodes: nothing to mask
+        return A
     return wp.cw_mul(A, wp.outer(free, free)) + wp.identity(n=3, dtype=float) - wp.diag(free)
 
 
@@ -330,7 +332,7 @@ def penalty(depth: float, s: float, k: float):
 
 
 @wp.kernel
-def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
+def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp.array(dtype=float),
              node_mass: wp.array(dtype=float), spin: wp.array(dtype=int),
              shape: wp.array(dtype=int), half: wp.array(dtype=wp.vec3),
              plane_normal: wp.array(dtype=wp.vec3), mu_hold: wp.array2d(dtype=float),
@@ -363,8 +365,9 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
         pair_force[i, jl] = 0.0
     if r <= 0.0:
         return
-    j = nodes + (i // nodes_per) * bodies_per + jl
-    k_contact = k_scene[i // nodes_per]
+    # the scene's number from an array: i // nodes_per was an integer division a node, a tenth of this pass
+    j = nodes + scene[i] * bodies_per + jl
+    k_contact = k_scene[scene[i]]
     # the node's centre relative to the body's: initial offset plus the displacements (see links)
     d = (x0[i] - x0[j]) + (xn[i] - xb[j])
     depth, n, arm_j = closest(shape[j], wp.vec3(0.0), qb[j], half[j], plane_normal[j], d, r)
@@ -423,7 +426,7 @@ def contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype
 
 
 @wp.kernel
-def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
+def friction_update(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp.array(dtype=float),
                     mu_hold: wp.array2d(dtype=float), mu_slide: wp.array2d(dtype=float), k_scene: wp.array(dtype=float),
                     skin: float, v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float,
                     pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
@@ -435,8 +438,8 @@ def friction_update(nodes: int, bodies_per: int, nodes_per: int, radius: wp.arra
     if fn <= 0.0:
         spring[i, jl] = wp.vec3(0.0)
         return
-    j = nodes + (i // nodes_per) * bodies_per + jl
-    k_contact = k_scene[i // nodes_per]
+    j = nodes + scene[i] * bodies_per + jl
+    k_contact = k_scene[scene[i]]
     n = pair_normal[i, jl]
     r = radius[i]
     depth = pair_depth[i, jl]
@@ -830,7 +833,7 @@ def cg_matvec_links(a: wp.array(dtype=int), b: wp.array(dtype=int), st_u: wp.arr
 
 
 @wp.kernel
-def cg_matvec_contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.array(dtype=float),
+def cg_matvec_contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp.array(dtype=float),
                        pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
                        pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
                        pair_S: wp.array2d(dtype=wp.mat33),
@@ -839,7 +842,7 @@ def cg_matvec_contacts(nodes: int, bodies_per: int, nodes_per: int, radius: wp.a
     i, jl = wp.tid()
     if pair_force[i, jl] <= 0.0:
         return
-    j = nodes + (i // nodes_per) * bodies_per + jl
+    j = nodes + scene[i] * bodies_per + jl
     arm_i = -(radius[i] - pair_depth[i, jl]) * pair_normal[i, jl]
     arm_j = pair_point[i, jl]
     rel = pt[i] + wp.cross(pr[i], arm_i) - pt[j] - wp.cross(pr[j], arm_j)

@@ -439,7 +439,7 @@ class FastSolver:
         if not self.collide:
             return
         self.wp.launch(K.contacts, (self.N, self.nb),
-                       [self.N, self.nb, self.n, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
+                       [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
                         self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side,
                         0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
@@ -487,7 +487,7 @@ class FastSolver:
                                                       c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.collide:
                 wp.launch(K.cg_matvec_contacts, (self.N, self.nb),
-                          [self.N, self.nb, self.n, self.c_radius, self.p_normal, self.p_force, self.p_point,
+                          [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
                            self.p_depth, self.p_S,
                            c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.self_collide:
@@ -509,7 +509,7 @@ class FastSolver:
 
         if self.collide:
             self.wp.launch(K.friction_update, (self.N, self.nb),
-                           [self.N, self.nb, self.n, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
+                           [self.N, self.nb, self.a_scene, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
                             self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point,
                             self.p_depth, self.p_spring],
                            device=self.device)
