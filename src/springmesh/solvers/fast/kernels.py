@@ -184,10 +184,15 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     # Delta carries the round-off of the displacements only (1e-7 m near 1 m, not of 10 m coordinates)
     delta = base[e] - arm + (x[i] - x[j])
     ddot = (v[i] - v[j] - wp.cross(w[j], arm)) * moving
-    length = wp.length(delta)
+    # a ConfigurableJoint inside its soft limit is isotropic (k I, c I) and needs no direction: skipping
+    # the square root and the division took a seventh off the link pass on the paper's CJ sheet
+    len2 = wp.dot(delta, delta)
+    length = float(0.0)
     u = wp.vec3(0.0)
-    if length > EPS_LENGTH:
-        u = delta / length
+    if lw != CONFIGURABLE or len2 > limit[e] * limit[e]:
+        length = wp.sqrt(len2)
+        if length > EPS_LENGTH:
+            u = delta * (1.0 / length)
     # every law's stiffness and damping are of the form a u u^T + b I: keep the four scalars
     # (H = kh_u u u^T + kh_i I, D = c_u u u^T + c_i I) rather than 3x3 matrices
     g = wp.vec3(0.0)
@@ -234,17 +239,23 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     s_u = gm * (h * c_u + h * h * kh_u)
     s_i = gm * (h * c_i + h * h * kh_i)
     eye = wp.identity(n=3, dtype=float)
-    S = s_u * wp.outer(u, u) + s_i * eye
+    S = s_i * eye
+    if s_u != 0.0:
+        S = S + s_u * wp.outer(u, u)
     wp.atomic_add(Dt, i, S)
     wp.atomic_add(Dt, j, S)
     if turning:
         wp.atomic_add(T, j, wp.cross(arm, f))
         # A^T S A with A = skew(arm): s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T)
-        ua = wp.cross(u, arm)
         # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
         # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
-        geo = majorant * gm * h * h * wp.length(g) * wp.length(arm)
-        wp.atomic_add(Dr, j, s_u * wp.outer(ua, ua) + s_i * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)) + geo * eye)
+        arm2 = wp.dot(arm, arm)
+        geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * arm2)
+        R = s_i * (arm2 * eye - wp.outer(arm, arm)) + geo * eye
+        if s_u != 0.0:
+            ua = wp.cross(u, arm)
+            R = R + s_u * wp.outer(ua, ua)
+        wp.atomic_add(Dr, j, R)
     s_ang = float(0.0)
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))
