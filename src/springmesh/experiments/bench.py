@@ -54,23 +54,46 @@ CHUNKS = 10
 """Timed steps are run in this many chunks: a row keeps the median chunk's cost per step and the best one's."""
 
 
+class Prepared:
+    """A solver set up on a scene, its first step and warm-up done: `advance(k)` runs k more steps, `row` holds
+    what is known before timing (build time, first step, substeps), `finish()` adds what is read after it."""
+
+    def __init__(self, row: dict, advance, finish=None):
+        self.row = row
+        self.advance = advance
+        self.finish = finish or (lambda: {})
+
+
 def _timed(advance, steps: int) -> tuple[float, float]:
     """(advance(k) runs k steps, steps) -> (median, best) wall seconds per step over CHUNKS chunks.
 
     The best chunk is the figure least disturbed by other work on the machine (as timeit advises); the
     median says how typical it is.
     """
-    chunk = max(1, steps // CHUNKS)
-    times = []
-    for _ in range(max(1, steps // chunk)):
-        t0 = time.perf_counter()
-        advance(chunk)
-        times.append((time.perf_counter() - t0) / chunk)
+    times = _chunks({"one": advance}, steps)["one"]
     return float(np.median(times)), float(min(times))
 
 
-def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
-    """(scene, solver) -> one benchmark row.
+def _chunks(advances: dict, steps: int) -> dict[str, list[float]]:
+    """{name: advance} -> {name: wall seconds per step of each chunk}, chunk by chunk in turn.
+
+    Each round runs one chunk of every solver, starting with a different one each round, so a slow spell of
+    the machine (this one's timings drift by up to 2x over seconds) falls on all of them alike, and the chunks
+    of one round can be compared pair by pair.
+    """
+    chunk = max(1, steps // CHUNKS)
+    names = list(advances)
+    times: dict[str, list[float]] = {n: [] for n in names}
+    for r in range(max(1, steps // chunk)):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0 = time.perf_counter()
+            advances[name](chunk)
+            times[name].append((time.perf_counter() - t0) / chunk)
+    return times
+
+
+def prepare(scene: Scene, solver: str, *, warmup: int, device: str = "cpu") -> Prepared:
+    """(scene, solver) -> the solver built, stepped once and warmed up, ready to be timed.
 
     The fast solver is timed with its state kept on the device (FastSolver.advance), as batches and
     GPU runs use it; `springmesh run` copies the state back every step on top of that.
@@ -78,7 +101,7 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
     if solver.startswith("newton"):
         from . import newton_peer
 
-        return newton_peer.measure(scene, solver, steps=steps, warmup=warmup, device=device)
+        return newton_peer.prepare(scene, solver, warmup=warmup, device=device)
     t0 = time.perf_counter()
     model = build(scene)
     if solver in ("fast", "fast-jacobi"):
@@ -92,9 +115,8 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
         t_first = time.perf_counter() - t0
         fs.advance(warmup)
         fs.metrics()  # waits for the device
-        per_step, best = _timed(lambda k: (fs.advance(k), fs.metrics()), steps)
-        device_name, substeps = fs.device, fs.substeps
-        scheme = fs.scheme
+        advance = lambda k: (fs.advance(k), fs.metrics())  # noqa: E731
+        device_name, substeps, scheme = fs.device, fs.substeps, fs.scheme
     else:
         sim = simulator(model, solver)
         t_build = time.perf_counter() - t0
@@ -102,17 +124,26 @@ def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str =
         sim.step()
         t_first = time.perf_counter() - t0
         sim.step(warmup)
-        per_step, best = _timed(sim.step, steps)
-        device_name, substeps = "cpu", ""
-        scheme = ""
-    return {
-        "scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps, "scheme": scheme,
-        "nodes": model.node_count, "links": model.link_count,
-        "dt_s": model.dt, "build_s": t_build, "first_step_s": t_first, "step_s": per_step, "step_best_s": best,
-        "wall_s_per_sim_s": per_step / model.dt, "best_wall_s_per_sim_s": best / model.dt,
-        "node_steps_per_s": model.node_count / per_step,
-        "steps": steps, "warmup": warmup,
-    }
+        advance = sim.step
+        device_name, substeps, scheme = "cpu", "", ""
+    return Prepared({"scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps, "scheme": scheme,
+                     "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,
+                     "first_step_s": t_first, "warmup": warmup}, advance)
+
+
+def timed_row(prep: Prepared, times: list[float]) -> dict:
+    """A prepared run and its chunks' seconds per step -> its benchmark row."""
+    per_step, best = float(np.median(times)), float(min(times))
+    dt = prep.row["dt_s"]
+    return {**prep.row, "step_s": per_step, "step_best_s": best, "wall_s_per_sim_s": per_step / dt,
+            "best_wall_s_per_sim_s": best / dt, "node_steps_per_s": prep.row["nodes"] / per_step,
+            "chunk_step_s": ";".join(f"{t:.6g}" for t in times), **prep.finish()}
+
+
+def measure(scene: Scene, solver: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
+    """(scene, solver) -> one benchmark row, the solver timed alone (run() times a case's solvers in turn)."""
+    prep = prepare(scene, solver, warmup=warmup, device=device)
+    return {**timed_row(prep, _chunks({solver: prep.advance}, steps)[solver]), "steps": steps}
 
 
 def measure_batch(scene: Scene, count: int, *, steps: int, warmup: int, device: str = "cpu") -> dict:
@@ -152,8 +183,9 @@ def installed_peers() -> list[str]:
 
 def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int = 100, device: str = "cpu",
         out: Path | None = None, progress=None, laws=("SJ",), solvers=None, batch: int = 0) -> list[dict]:
-    """Every law and size on native and fast (and, with peers, on each installed engine), alternating solver by
-    solver within a case; with batch > 0 also `batch` copies in one fast launch. Rows go to out/bench.csv as they finish."""
+    """Every law and size on native and fast (and, with peers, on each installed engine): each case's solvers are
+    set up and warmed up, then timed chunk by chunk in turn (_chunks); with batch > 0 also `batch` copies in one
+    fast launch. Rows go to out/bench.csv as each case finishes."""
     if solvers is None:
         solvers = ["native", "fast", "fast-jacobi"] + (installed_peers() if peers else [])
     info = {"machine": cpu_model(), "git_commit": git_commit()}
@@ -165,18 +197,23 @@ def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int
     for law in laws:
         for n in sizes:
             scene = sheet(law, n)
+            prepared: dict[str, Prepared] = {}
             for solver in solvers:
                 if progress is not None:
-                    progress(f"{scene.name} on {solver}")
+                    progress(f"{scene.name} on {solver}: build and warm-up")
                 try:
-                    row = {**measure(scene, solver, steps=steps, warmup=warmup, device=device), **versions(solver), **info}
+                    prepared[solver] = prepare(scene, solver, warmup=warmup, device=device)
                 except SpringmeshError as err:  # an engine that cannot express the scene (MuJoCo and CJ drives)
                     if progress is not None:
                         progress(f"  skipped: {err}")
-                    continue
-                rows.append(row)
-                if path is not None:
-                    write_csv(rows, path)
+            if progress is not None and prepared:
+                progress(f"{scene.name}: timing {', '.join(prepared)} chunk by chunk in turn")
+            times = _chunks({k: p.advance for k, p in prepared.items()}, steps)
+            for solver, prep in prepared.items():
+                rows.append({**timed_row(prep, times[solver]), "steps": steps, **versions(solver), **info})
+            del prepared
+            if path is not None and rows:
+                write_csv(rows, path)
             if batch:
                 if not any(r["solver"] == "fast" and r["device"] == "cpu" and r["scene"] == scene.name for r in rows):
                     # the batch speed-up is against one scene after another on the CPU: measure that too
@@ -263,6 +300,17 @@ def read_csv(path: Path) -> list[dict]:
     return out
 
 
+def paired_ratio(fast: dict, peer: dict) -> float:
+    """How many times less wall time per step `fast` took than `peer`: the median over the rounds of their chunks'
+    ratio (chunks of one round ran one after the other, _chunks), or the ratio of medians for rows without chunks."""
+    a, b = str(fast.get("chunk_step_s", "")), str(peer.get("chunk_step_s", ""))
+    if a and b and a.count(";") == b.count(";"):
+        ta = np.array([float(x) for x in a.split(";")])
+        tb = np.array([float(x) for x in b.split(";")])
+        return float(np.median(tb / ta))
+    return peer["step_s"] / fast["step_s"]
+
+
 def markdown(rows: list[dict]) -> str:
     lines = ["| scene | nodes | solver | device | step [ms], median | wall s per simulated s, median | best | node-steps/s |",
              "|---|---|---|---|---|---|---|---|"]
@@ -277,8 +325,8 @@ def markdown(rows: list[dict]) -> str:
             continue
         for q in rows:
             if q["scene"] == r["scene"] and q["solver"] not in ("fast", "fast-jacobi", "fast-batch"):
-                ratios.append(f"{r['scene']}: {r['solver']} {q['step_s'] / r['step_s']:.3g}x faster than {q['solver']} "
-                              f"(best chunks {q['step_best_s'] / r['step_best_s']:.3g}x)")
+                ratios.append(f"{r['scene']}: {r['solver']} {paired_ratio(r, q):.3g}x faster than {q['solver']} "
+                              f"(median of the rounds' ratios; best chunks {q['step_best_s'] / r['step_best_s']:.3g}x)")
     if ratios:
         out += "\n" + "\n".join(f"- {x}" for x in ratios) + "\n"
     solvers = dict.fromkeys(r["solver"] for r in rows)
@@ -296,5 +344,5 @@ def markdown(rows: list[dict]) -> str:
     return out
 
 
-__all__ = ["LAWS", "PEERS", "cj_sheet", "markdown", "measure", "measure_batch", "plot", "run", "scaling_slope", "sheet",
-           "sj_sheet"]
+__all__ = ["LAWS", "PEERS", "Prepared", "cj_sheet", "markdown", "measure", "measure_batch", "paired_ratio", "plot",
+           "prepare", "run", "scaling_slope", "sheet", "sj_sheet", "timed_row"]

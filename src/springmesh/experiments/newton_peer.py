@@ -36,11 +36,9 @@ VBD_ITERATIONS = 10
 
 
 def installed() -> bool:
-    try:
-        import newton  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    import importlib.util
+
+    return importlib.util.find_spec("newton") is not None
 
 
 def contact_damping(model) -> float:
@@ -90,12 +88,12 @@ def _build(model, variant: str, device: str):
     return nm, solver, substeps
 
 
-def measure(scene, variant: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
-    """(scene, 'newton-semi' | 'newton-vbd') -> one benchmark row, timed as springmesh.experiments.bench.measure."""
+def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
+    """(scene, 'newton-semi' | 'newton-vbd') -> a springmesh.experiments.bench.Prepared run, timed as the others."""
     import warp as wp
 
     from .. import build
-    from .bench import _timed
+    from .bench import Prepared
 
     t0 = time.perf_counter()
     model = build(scene)
@@ -134,36 +132,48 @@ def measure(scene, variant: str, *, steps: int, warmup: int, device: str = "cpu"
             solver.step(a, b_, control, contacts, h)
             states.reverse()
 
-    # an even number of solver steps per graph keeps the ping-pong of states consistent
-    per_graph = 1 if substeps % 2 == 0 else 2
+    # with an odd number of substeps one dt swaps the two states: capture one graph per parity and
+    # alternate them, so that every graph is exactly one dt
+    parities = 1 if substeps % 2 == 0 else 2
     t0 = time.perf_counter()
-    for _ in range(per_graph):
+    for _ in range(parities):
         one_dt()  # compiles the kernels
     wp.synchronize_device(dev)
     t_first = time.perf_counter() - t0
-    with wp.ScopedCapture(device=dev) as cap:
-        for _ in range(per_graph):
+    graphs = []
+    for _ in range(parities):
+        with wp.ScopedCapture(device=dev) as cap:
             one_dt()
-    graph = cap.graph
+        graphs.append(cap.graph)
+    done = [0]
 
     def advance(k):
-        for _ in range(max(1, k // per_graph)):
-            wp.capture_launch(graph)
+        """k steps of dt."""
+        for _ in range(k):
+            wp.capture_launch(graphs[done[0] % parities])
+            done[0] += 1
         wp.synchronize_device(dev)
 
     advance(warmup)
-    per_step, best = _timed(advance, max(steps, per_graph * 10))
-    per_step, best = per_step / per_graph if per_graph > 1 else per_step, best / per_graph if per_graph > 1 else best
-    y = states[0].particle_q.numpy()[:, 1]
-    finite = bool(np.all(np.isfinite(y)))
-    return {
-        "scene": scene.name, "solver": variant, "device": dev, "substeps": substeps,
-        "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,
-        "first_step_s": t_first, "step_s": per_step, "step_best_s": best,
-        "wall_s_per_sim_s": per_step / model.dt, "best_wall_s_per_sim_s": best / model.dt,
-        "node_steps_per_s": model.node_count / per_step, "steps": steps, "warmup": warmup,
-        "finite": finite, "d_mean_m": float(np.mean((y - model.node_position[:, 1])[~model.node_frozen])) if finite else float("nan"),
-    }
+
+    def finish():
+        latest = s1 if done[0] % parities else s0  # graph 0 reads s0 and writes s1, graph 1 the other way
+        y = latest.particle_q.numpy()[:, 1]
+        finite = bool(np.all(np.isfinite(y)))
+        return {"finite": finite,
+                "d_mean_m": float(np.mean((y - model.node_position[:, 1])[~model.node_frozen])) if finite else float("nan")}
+
+    row = {"scene": scene.name, "solver": variant, "device": dev, "substeps": substeps, "scheme": "",
+           "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,
+           "first_step_s": t_first, "warmup": warmup}
+    return Prepared(row, advance, finish)
 
 
-__all__ = ["VARIANTS", "installed", "measure"]
+def measure(scene, variant: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
+    """(scene, variant) -> one benchmark row, timed alone (springmesh.experiments.bench.measure)."""
+    from .bench import measure as bench_measure
+
+    return bench_measure(scene, variant, steps=steps, warmup=warmup, device=device)
+
+
+__all__ = ["VARIANTS", "installed", "measure", "prepare"]
