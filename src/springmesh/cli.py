@@ -612,7 +612,7 @@ def replay(
 
 @app.command()
 def bench(
-    peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) and Newton (particles + springs: semi-implicit and VBD), where installed, alternating case by case."),
+    peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) and Newton (particles + springs: semi-implicit and VBD), where installed, timed chunk by chunk in turn with the others."),
     sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
     device: str = typer.Option("cpu", help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a warning)."),
     laws: str = typer.Option("SJ", help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ (configurable, Table 4)."),

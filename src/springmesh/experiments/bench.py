@@ -1,10 +1,11 @@
 """Cost of a simulated second, solver beside solver: figures, not assertions (`springmesh bench`).
 
-Each case is the paper's SJ protocol sheet (20 m, collider radius = spacing, a 10 kg 1 m cube) at one
-size, run on each solver in turn, alternating solver by solver within a case so that slow drifts of
-the machine fall on all of them alike. Per run: build time, first step, the steady cost per step
-after `warmup` steps (the cube landing and pressing), wall seconds per simulated second and
-node-steps per second; every row carries the versions, the CPU, the device and the git commit.
+Each case is one of the paper's sheets (20 m, collider radius = spacing, a 10 kg 1 m cube; SJ or CJ) at
+one size. Every solver of a case is built and run for `warmup` steps (the cube landing and pressing),
+then the solvers are timed chunk by chunk in turn, so that slow drifts of the machine fall on all of
+them alike, and ratios are taken round by round (paired_ratio). Per run: build time, first step, the
+steady cost per step (median and best chunk), wall seconds per simulated second and node-steps per
+second; every row carries the versions, the CPU, the device and the git commit.
 """
 
 from __future__ import annotations

@@ -334,6 +334,17 @@ def closest(shape: int, c: wp.vec3, qb: wp.quat, half: wp.vec3, normal: wp.vec3,
 
 
 @wp.func
+def pair_index(t: int, bodies_per: int):
+    """Launch index t over (node, body of its scene) pairs -> (node, the body's number in its scene). A
+    one-dimensional launch: with one body per scene (most scenes) no integer division at all, where
+    Warp's two-dimensional index costs a 64-bit division per pair (a tenth of the contact pass)."""
+    if bodies_per == 1:
+        return t, 0
+    i = t // bodies_per
+    return i, t - i * bodies_per
+
+
+@wp.func
 def penalty(depth: float, s: float, k: float):
     """The C1 contact law (springmesh.solvers.native._normal) -> (normal force [N], its stiffness [N/m],
     the fade-in over the skin s of dampers and friction springs [-]): k d^2 / (2 s) below s, k (d - s/2) beyond."""
@@ -370,7 +381,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     heavy body follows it, and the body feels what the material transmits); side 2: both, for
     the static residual.
     """
-    i, jl = wp.tid()
+    i, jl = pair_index(wp.tid(), bodies_per)
     r = radius[i]
     if side != 1:
         pair_force[i, jl] = 0.0
@@ -444,7 +455,7 @@ def friction_update(nodes: int, bodies_per: int, scene: wp.array(dtype=int), rad
                     pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
                     spring: wp.array2d(dtype=wp.vec3)):
     """After the velocity update: stretch each friction spring by the substep's slip, capped at the cone."""
-    i, jl = wp.tid()
+    i, jl = pair_index(wp.tid(), bodies_per)
     fn = pair_force[i, jl]
     if fn <= 0.0:
         spring[i, jl] = wp.vec3(0.0)
@@ -850,7 +861,7 @@ def cg_matvec_contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), 
                        pair_S: wp.array2d(dtype=wp.mat33),
                        pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3),
                        yr: wp.array(dtype=wp.vec3)):
-    i, jl = wp.tid()
+    i, jl = pair_index(wp.tid(), bodies_per)
     if pair_force[i, jl] <= 0.0:
         return
     j = nodes + scene[i] * bodies_per + jl

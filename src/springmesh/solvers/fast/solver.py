@@ -438,7 +438,7 @@ class FastSolver:
             self._self_contacts(xn, moving, store)
         if not self.collide:
             return
-        self.wp.launch(K.contacts, (self.N, self.nb),
+        self.wp.launch(K.contacts, self.N * self.nb,
                        [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
                         self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side,
@@ -486,7 +486,7 @@ class FastSolver:
                 wp.launch(K.cg_matvec_links, self.L, [self.l_a, self.l_b, self.st_u, self.st_s, self.st_arm,
                                                       c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.collide:
-                wp.launch(K.cg_matvec_contacts, (self.N, self.nb),
+                wp.launch(K.cg_matvec_contacts, self.N * self.nb,
                           [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
                            self.p_depth, self.p_S,
                            c.pt, c.pr, c.yt, c.yr], device=dev)
@@ -508,7 +508,7 @@ class FastSolver:
         from . import kernels as K
 
         if self.collide:
-            self.wp.launch(K.friction_update, (self.N, self.nb),
+            self.wp.launch(K.friction_update, self.N * self.nb,
                            [self.N, self.nb, self.a_scene, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
                             self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point,
                             self.p_depth, self.p_spring],
