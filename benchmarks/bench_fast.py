@@ -5,6 +5,7 @@
     python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
     python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
+    python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ]       # where a substep's time goes, kernel by kernel
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
@@ -80,11 +81,57 @@ def subnormals(size: int, laws: list[str], steps: int = 300, rounds: int = 3) ->
     fast_solver.FLUSH_SUBNORMALS = True
 
 
+def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 50, rounds: int = 6) -> None:
+    """Each kernel launch of one substep, after 200 steps (the cube resting on the sheet), replayed alone in a
+    captured graph of `repeats` launches: the best of `rounds` replays, per launch, summed per kernel. A
+    kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
+    kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x)."""
+    import warp as wp
+
+    from springmesh.solvers.fast import FastSolver
+    from springmesh.solvers.fast import kernels as K
+
+    for law in laws:
+        fs = FastSolver(sm.build(bench.sheet(law, size)), device="cpu", scheme=scheme)
+        fs.advance(200)
+        launches = []
+        real = wp.launch
+
+        def record(kernel, dim, inputs=None, **kw):
+            launches.append((kernel, dim, inputs, kw))
+            return real(kernel, dim, inputs, **kw)
+
+        wp.launch = record
+        try:
+            (fs._cg_substep if scheme == "cg" else fs._substep)()
+        finally:
+            wp.launch = real
+        saved = wp.zeros(1, dtype=int, device="cpu")
+        wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
+        cost: dict[str, float] = {}
+        for kernel, dim, inputs, kw in launches:
+            with wp.ScopedCapture(device="cpu") as cap:
+                for _ in range(repeats):
+                    real(kernel, dim, inputs, **kw)
+            best = float("inf")
+            for _ in range(rounds):
+                t0 = time.perf_counter()
+                wp.capture_launch(cap.graph)
+                best = min(best, (time.perf_counter() - t0) / repeats)
+            cost[kernel.key] = cost.get(kernel.key, 0.0) + best
+        wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
+        total = sum(cost.values())
+        print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} nodes:")
+        for name, t in sorted(cost.items(), key=lambda kv: -kv[1]):
+            print(f"  {name:20s} {t * 1e6:8.1f} us  {100 * t / total:4.0f}%")
+        print(f"  {'a substep':20s} {total * 1e6:8.1f} us")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile"])
     ap.add_argument("--sizes", default=None)
-    ap.add_argument("--size", type=int, default=20)
+    ap.add_argument("--size", type=int, default=None, help="grid cells per side (accuracy: 20, subnormals and profile: 50)")
     ap.add_argument("--laws", default="SJ,CJ")
     ap.add_argument("--out", type=Path, default=Path("results/bench-fast"))
     a = ap.parse_args()
@@ -93,7 +140,7 @@ def main() -> None:
         sys.exit(_bench(["--peers", "--laws", a.laws, "--sizes", a.sizes or "50", "--steps", "100", "--warmup", "100",
                          "--out", str(out)]))
     if a.mode == "scaling":
-        sys.exit(_bench(["--solvers", "fast", "--sizes", a.sizes or "10,32,100,316,1000", "--steps", "20",
+        sys.exit(_bench(["--solvers", "fast,fast-jacobi", "--sizes", a.sizes or "10,32,100,316,1000", "--steps", "20",
                          "--warmup", "20", "--out", str(out)]))
     if a.mode == "gpu":
         code = _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "1000", "--steps", "100", "--warmup", "20",
@@ -101,10 +148,10 @@ def main() -> None:
         sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
                                  "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
     laws = [v.strip().upper() for v in a.laws.split(",")]
-    if a.mode == "subnormals":
-        subnormals(a.size if a.size != 20 else 50, laws)
+    if a.mode in ("subnormals", "profile"):
+        (subnormals if a.mode == "subnormals" else profile)(a.size or 50, laws)
         return
-    accuracy(a.size, laws, out)
+    accuracy(a.size or 20, laws, out)
 
 
 if __name__ == "__main__":
