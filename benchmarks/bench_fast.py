@@ -6,6 +6,7 @@
     python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
     python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ]       # where a substep's time goes, kernel by kernel
+    python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
@@ -127,14 +128,32 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         print(f"  {'a substep':20s} {total * 1e6:8.1f} us")
 
 
+def friction(size: int, laws: list[str]) -> None:
+    """Rest states of both fast schemes with the scene's friction and with none: where friction holds the load,
+    the rest state depends on the path the scheme takes to it; without friction the statics alone decide."""
+    off = {"mesh.nodes.friction_static": 0.0, "mesh.nodes.friction_dynamic": 0.0,
+           "bodies.0.friction_static": 0.0, "bodies.0.friction_dynamic": 0.0}
+    for law in laws:
+        for with_friction in (True, False):
+            for scheme in ("cg", "jacobi"):
+                updates = {"fast": {"scheme": scheme}, "simulation.duration": 200.0, **({} if with_friction else off)}
+                model = sm.build(bench.sheet(law, size).with_updates(updates))
+                res = sm.Simulator(model, "fast").run()
+                at = f"settled at {res.settle_time:.1f} s" if res.settled else "not settled at 200 s"
+                print(f"{law} {size}x{size}, friction {'on ' if with_friction else 'off'}, {scheme:6s}: "
+                      f"D_mean {metrics.d_mean(model, res.state):+.5f} m, {at}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction"])
     ap.add_argument("--sizes", default=None)
-    ap.add_argument("--size", type=int, default=None, help="grid cells per side (accuracy: 20, subnormals and profile: 50)")
-    ap.add_argument("--laws", default="SJ,CJ")
+    ap.add_argument("--size", type=int, default=None,
+                    help="grid cells per side (accuracy and friction: 20, subnormals and profile: 50)")
+    ap.add_argument("--laws", default=None, help="SJ, CJ or both, comma-separated (friction: CJ, the others: SJ,CJ)")
     ap.add_argument("--out", type=Path, default=Path("results/bench-fast"))
     a = ap.parse_args()
+    a.laws = a.laws or ("CJ" if a.mode == "friction" else "SJ,CJ")
     out = a.out / a.mode
     if a.mode == "speed":
         sys.exit(_bench(["--peers", "--laws", a.laws, "--sizes", a.sizes or "50", "--steps", "100", "--warmup", "100",
@@ -148,6 +167,9 @@ def main() -> None:
         sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
                                  "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
     laws = [v.strip().upper() for v in a.laws.split(",")]
+    if a.mode == "friction":
+        friction(a.size or 20, laws)
+        return
     if a.mode in ("subnormals", "profile"):
         (subnormals if a.mode == "subnormals" else profile)(a.size or 50, laws)
         return
