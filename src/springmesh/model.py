@@ -7,6 +7,7 @@ Nodes and links are structure-of-arrays; nothing here changes during a run. What
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,7 +33,9 @@ class Motion(enum.IntEnum):
 
 @dataclass(frozen=True)
 class BodyPath:
-    """Scripted pose of a kinematic body: waypoints, linearly interpolated, held after the last."""
+    """Scripted pose of a kinematic body: waypoints, held before the first and after the last. Between two
+    waypoints the centre moves along the straight line and the body turns at a constant rate about one
+    axis, the shortest turn from one orientation to the next (spherical linear interpolation)."""
 
     times: np.ndarray
     """Waypoint times [s], shape (P,)."""
@@ -41,11 +44,50 @@ class BodyPath:
     euler: np.ndarray
     """Euler angles about x, y, z [deg], shape (P, 3)."""
 
+    @functools.cached_property
+    def rotations(self) -> np.ndarray:
+        """Waypoint orientations as quaternions (w, x, y, z), shape (P, 4)."""
+        return rot.from_euler_xyz(np.asarray(self.euler, dtype=float))
+
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(time [s]) -> (position [m] (3,), quaternion (4,))."""
+        """(time [s]) -> (position [m] (3,), quaternion (4,)).
+
+        Interpolating the Euler angles one by one would not turn about one axis, and near a pitch of
+        90 degrees (gimbal lock) two nearby orientations can differ by tens of degrees in the other two
+        angles: a gripper turning through that pose swung far off its path between waypoints.
+        """
         p = np.array([np.interp(t, self.times, self.positions[:, k]) for k in range(3)])
-        e = np.array([np.interp(t, self.times, self.euler[:, k]) for k in range(3)])
-        return p, rot.from_euler_xyz(e)[0]
+        q = self.rotations
+        if t <= self.times[0] or len(self.times) == 1:
+            return p, q[0].copy()
+        if t >= self.times[-1]:
+            return p, q[-1].copy()
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        span = float(self.times[k + 1] - self.times[k])
+        if span <= 0.0:
+            return p, q[k + 1].copy()
+        q0, q1 = q[k], q[k + 1]
+        if np.dot(q0, q1) < 0.0:
+            q1 = -q1  # the same orientation: the shorter way round
+        turn = rot.to_rotation_vector(rot.multiply(q1[None], rot.conjugate(q0[None])))
+        step = rot.from_rotation_vector(turn * ((t - self.times[k]) / span))
+        return p, rot.multiply(step, q0[None])[0]
+
+
+def _body_path(bs: BodySpec, index: int) -> BodyPath:
+    """A body's [[bodies.path]] -> its BodyPath; a turn between two waypoints must be the shortest one."""
+    path = BodyPath(times=np.array([w.t for w in bs.path]), positions=np.array([w.position for w in bs.path]),
+                    euler=np.array([w.rotation for w in bs.path], dtype=float))
+    q = path.rotations
+    for k in range(len(q) - 1):
+        angle = np.degrees(np.linalg.norm(rot.to_rotation_vector(rot.multiply(q[k + 1][None], rot.conjugate(q[k][None])))))
+        swing = float(np.max(np.abs(path.euler[k + 1] - path.euler[k])))
+        if angle >= 179.999 or swing > 180.0:
+            raise SceneError(
+                f"bodies.{index}.path: waypoints {k} and {k + 1} (t = {path.times[k]:g} s and {path.times[k + 1]:g} s) "
+                f"turn by {max(angle, swing):.1f} degrees; between two waypoints a body takes the shortest turn, "
+                "so a turn of 180 degrees or more needs a waypoint in between")
+    return path
 
 
 @dataclass(frozen=True)
@@ -395,13 +437,7 @@ def build(scene: Scene) -> Model:
         else:
             block[i] = True
         if bs.path:
-            paths.append(
-                BodyPath(
-                    times=np.array([w.t for w in bs.path]),
-                    positions=np.array([w.position for w in bs.path]),
-                    euler=np.array([w.rotation for w in bs.path]),
-                )
-            )
+            paths.append(_body_path(bs, i))
             bpos[i], bquat[i] = paths[-1].pose(0.0)
         else:
             paths.append(None)

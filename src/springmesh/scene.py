@@ -253,7 +253,9 @@ class BodySpec(_Spec):
     angular_drag: NonNegFloat = 0.05
     """Angular drag [1/s]."""
     path: list[Waypoint] = []
-    """kinematic: waypoints, linearly interpolated (held after the last)."""
+    """kinematic: waypoints (held after the last). Between two waypoints the centre moves in a straight line and
+    the body takes the shortest turn at a constant rate (spherical interpolation of the orientations, not of the
+    Euler angles); a turn of 180 degrees or more needs a waypoint in between."""
 
     @model_validator(mode="after")
     def _shape_fields(self):
