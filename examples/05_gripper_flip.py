@@ -10,8 +10,8 @@ grasp, 2 s into the flip (17 s simulated).
 The fast solver takes well under a minute for the 40 s; the native one, about 16 minutes on a 2-core
 machine (docs/grippers.md).
 
---self-collision switches node-node contact on, as in the original (the preset's gripper path was set for
-the drape without it, and then grasps nothing: docs/grippers.md).
+--self-collision switches node-node contact on, as in the original (the cloth drapes wider; the grasp
+holds, and the run takes about twice as long: docs/grippers.md).
 
     python examples/05_gripper_flip.py [--quick] [--solver fast|native] [--self-collision] [--out results/example-05]
 """

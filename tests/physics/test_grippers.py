@@ -182,13 +182,11 @@ def test_scene2_gripper_reaches_the_cloth_and_turns_on_its_path_on_the_fast_solv
     np.testing.assert_allclose(pinch, [-0.14, 9.885, 7.1 + 2 * 5.73], atol=1e-6)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "the grasp depends on where the cloth's edge lands after its chaotic fall onto the sphere: moving the sphere "
-    "by a micrometre (benchmarks/scene2_grasp.py) keeps it in some runs and loses it in others, at every commit "
-    "measured; the preset's gripper path needs an approach that closes on the cloth whatever the drape"))
 def test_scene2_grasp_holds_through_the_flip_on_the_fast_solver(scene2_on_fast):
     """Both jaws squeeze several nodes all through the 180-degree turn (each 200 N) and the grasped edge
-    comes along to the far end of the arc."""
+    comes along to the far end of the arc. Where the falling cloth's edge lands is chaotic (a micrometre's
+    shift of the sphere moves it); the preset's jaws open 3 m wide so that they close on it wherever it lands:
+    benchmarks/scene2_grasp.py runs ten such drapes, and all held (docs/grippers.md)."""
     _, _, _, least, _, near = scene2_on_fast
     assert least > 3 * 200.0
     assert near >= 6
