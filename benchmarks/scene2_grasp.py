@@ -1,6 +1,6 @@
 """Does Scene 2's grasp survive a tiny change? The preset run with its sphere moved by a few micrometres.
 
-    python benchmarks/scene2_grasp.py [--runs 5] [--step 1e-6] [--solver fast]
+    python benchmarks/scene2_grasp.py [--runs 5] [--step 1e-6] [--solver fast] [--self-collision]
 
 The cloth falls 7 m onto the sphere (friction 1) and folds over it; where its edge ends up is chaotic, so
 a change far below anything physical (a micrometre, or float32 round-off in a kernel) moves the edge the
@@ -19,10 +19,11 @@ import numpy as np
 import springmesh as sm
 
 
-def one_run(shift: float, solver: str) -> tuple[float, int, float]:
+def one_run(shift: float, solver: str, self_collision: bool = False) -> tuple[float, int, float]:
     scene = sm.load_scene("unity-scene2-gripper")
     x, y, z = scene.bodies[0].position
-    model = sm.build(scene.with_updates({"bodies.0.position": [x + shift, y, z]}))
+    model = sm.build(scene.with_updates({"bodies.0.position": [x + shift, y, z],
+                                         "contact.self_collision": self_collision}))
     sim = sm.simulator(model, solver)
     jaws = [model.body_name.index("gripper-jaw1"), model.body_name.index("gripper-jaw2")]
     least = [np.inf]
@@ -44,14 +45,16 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--step", type=float, default=1e-6, help="sphere shift between runs [m]")
     ap.add_argument("--solver", default="fast")
+    ap.add_argument("--self-collision", action="store_true", help="node-node contact on, as in the original")
     a = ap.parse_args()
     held = 0
     for k in range(a.runs):
-        least, near, wall = one_run(k * a.step, a.solver)
+        least, near, wall = one_run(k * a.step, a.solver, a.self_collision)
         held += least > 0.0
         print(f"sphere moved {k * a.step * 1e6:5.1f} um along x: least jaw force in the flip {least:7.0f} N, "
               f"{near:3d} nodes near the pinch at 33 s ({wall:.0f} s)", flush=True)
-    print(f"the grasp held through the flip in {held} of {a.runs} runs ({a.solver} solver)")
+    extra = ", self-collision on" if a.self_collision else ""
+    print(f"the grasp held through the flip in {held} of {a.runs} runs ({a.solver} solver{extra})")
 
 
 if __name__ == "__main__":
