@@ -63,7 +63,7 @@ def _fast_forces(model, s, moving):
     fs = FastSolver(model)
     fs.load(s)
     fs._links(fs.x, fs.q, moving)
-    fs._contacts(fs.x, fs.q, fs.x, fs.q, moving, 2)
+    fs._contacts(fs.x, fs.x, fs.q, moving, 2)
     F = fs.F.numpy().astype(float) + fs.a_weight.numpy()
     T = fs.T.numpy().astype(float)
     out = np.concatenate([F, T], axis=1)

@@ -359,7 +359,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
              shape: wp.array(dtype=int), half: wp.array(dtype=wp.vec3),
              plane_normal: wp.array(dtype=wp.vec3), mu_hold: wp.array2d(dtype=float),
              mu_slide: wp.array2d(dtype=float), k_scene: wp.array(dtype=float), damping_ratio: float,
-             skin: float, slip_speed: float, x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3), qn: wp.array(dtype=wp.quat),
+             skin: float, slip_speed: float, x0: wp.array(dtype=wp.vec3), xn: wp.array(dtype=wp.vec3),
              xb: wp.array(dtype=wp.vec3), qb: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
              w: wp.array(dtype=wp.vec3), h: float, moving: float, side: int, majorant: float, store: int,
              pair_S: wp.array2d(dtype=wp.mat33), spring: wp.array2d(dtype=wp.vec3),

@@ -430,7 +430,7 @@ class FastSolver:
                                                    self.h, moving, majorant, self.F, self.Dt, int(store), st_g, st_c],
                       device=self.device)
 
-    def _contacts(self, xn, qn, xb, qb, moving: float, side: int, store: bool = False):
+    def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False):
         """Node-body contacts (side: see kernels.contacts), and node-node ones where side is not 1."""
         from . import kernels as K
 
@@ -441,7 +441,7 @@ class FastSolver:
         self.wp.launch(K.contacts, self.N * self.nb,
                        [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
-                        self.slip_speed, self.x0, xn, qn, xb, qb, self.v, self.w, self.h, moving, side,
+                        self.slip_speed, self.x0, xn, xb, qb, self.v, self.w, self.h, moving, side,
                         0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
                         self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T, self.Dt, self.Dr,
                         self.contact,
@@ -470,7 +470,7 @@ class FastSolver:
         c = self.cg
         wp.launch(K.predict, tot, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp], device=dev)
         self._links(self.xp, self.qp, 1.0, store=True)
-        self._contacts(self.xp, self.qp, self.xp, self.qp, 1.0, 2, store=True)
+        self._contacts(self.xp, self.xp, self.qp, 1.0, 2, store=True)
         wp.launch(K.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
                                     self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
                                     self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
@@ -531,9 +531,9 @@ class FastSolver:
         dev = self.device
         wp.launch(K.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp], device=dev)
         self._links(self.xp, self.qp, 1.0)
-        self._contacts(self.xp, self.qp, self.xp, self.qp, 1.0, 0)
+        self._contacts(self.xp, self.xp, self.qp, 1.0, 0)
         self._update(0, self.N)
-        self._contacts(self.x, self.q, self.xp, self.qp, 1.0, 1)
+        self._contacts(self.x, self.xp, self.qp, 1.0, 1)
         self._update(self.N, self.total - self.N)
         self._friction_update()
 
@@ -661,7 +661,7 @@ class FastSolver:
 
         keep = [a.numpy().copy() for a in (self.contact, self.friction)]
         self._links(self.x, self.q, 0.0)
-        self._contacts(self.x, self.q, self.x, self.q, 0.0, 2)
+        self._contacts(self.x, self.x, self.q, 0.0, 2)
         self.norms.zero_()
         self.wp.launch(K.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
                                                     self.a_lever, self.F, self.T, self.a_scene, self.norms],
