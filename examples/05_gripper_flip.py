@@ -7,7 +7,7 @@ cloth and writes them to contacts.csv, prints them at the sequence's milestones 
 lost the cloth, if they did; a picture of the last state goes to gripper.png. --quick stops after the
 grasp, 2 s into the flip (17 s simulated).
 
-The fast solver takes well under a minute for the 40 s; the native one, about 16 minutes on a 2-core
+The fast solver takes well under a minute for the 40 s; the native one, 16 to 18 minutes on a 2-core
 machine (docs/grippers.md).
 
 --self-collision switches node-node contact on, as in the original (the cloth drapes wider; the grasp
