@@ -5,7 +5,7 @@
     python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
     python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
-    python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ]       # where a substep's time goes, kernel by kernel
+    python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]  # kernel by kernel
     python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
@@ -82,19 +82,24 @@ def subnormals(size: int, laws: list[str], steps: int = 300, rounds: int = 3) ->
     fast_solver.FLUSH_SUBNORMALS = True
 
 
-def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 50, rounds: int = 6) -> None:
-    """Each kernel launch of one substep, after 200 steps (the cube resting on the sheet), replayed alone in a
+def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 50, rounds: int = 6, *,
+            after: int = 200, keep_subnormals: bool = False) -> None:
+    """Each kernel launch of one substep, after `after` steps (200: the cube resting on the sheet), replayed alone in a
     captured graph of `repeats` launches: the best of `rounds` replays, per launch, summed per kernel. A
     kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
-    kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x)."""
+    kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x).
+    keep_subnormals: the run and the replays keep IEEE subnormals (FLUSH_SUBNORMALS off), to see what they cost."""
     import warp as wp
 
     from springmesh.solvers.fast import FastSolver
     from springmesh.solvers.fast import kernels as K
+    from springmesh.solvers.fast import solver as fast_solver
 
     for law in laws:
+        fast_solver.FLUSH_SUBNORMALS = not keep_subnormals
         fs = FastSolver(sm.build(bench.sheet(law, size)), device="cpu", scheme=scheme)
-        fs.advance(200)
+        fs.advance(after)
+        fast_solver.FLUSH_SUBNORMALS = True
         launches = []
         real = wp.launch
 
@@ -108,7 +113,8 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         finally:
             wp.launch = real
         saved = wp.zeros(1, dtype=int, device="cpu")
-        wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
+        if not keep_subnormals:
+            wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
         cost: dict[str, float] = {}
         for kernel, dim, inputs, kw in launches:
             with wp.ScopedCapture(device="cpu") as cap:
@@ -120,9 +126,12 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
                 wp.capture_launch(cap.graph)
                 best = min(best, (time.perf_counter() - t0) / repeats)
             cost[kernel.key] = cost.get(kernel.key, 0.0) + best
-        wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
+        if not keep_subnormals:
+            wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
         total = sum(cost.values())
-        print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} nodes:")
+        kept = ", subnormals kept" if keep_subnormals else ""
+        print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} nodes, "
+              f"after {after} steps{kept}:")
         for name, t in sorted(cost.items(), key=lambda kv: -kv[1]):
             print(f"  {name:20s} {t * 1e6:8.1f} us  {100 * t / total:4.0f}%")
         print(f"  {'a substep':20s} {total * 1e6:8.1f} us")
@@ -152,6 +161,8 @@ def main() -> None:
                     help="grid cells per side (accuracy and friction: 20, subnormals and profile: 50)")
     ap.add_argument("--laws", default=None, help="SJ, CJ or both, comma-separated (friction: CJ, the others: SJ,CJ)")
     ap.add_argument("--out", type=Path, default=Path("results/bench-fast"))
+    ap.add_argument("--after", type=int, default=200, help="profile: steps run before the kernels are timed")
+    ap.add_argument("--keep-subnormals", action="store_true", help="profile: run and time with IEEE subnormals")
     a = ap.parse_args()
     a.laws = a.laws or ("CJ" if a.mode == "friction" else "SJ,CJ")
     out = a.out / a.mode
@@ -170,8 +181,11 @@ def main() -> None:
     if a.mode == "friction":
         friction(a.size or 20, laws)
         return
-    if a.mode in ("subnormals", "profile"):
-        (subnormals if a.mode == "subnormals" else profile)(a.size or 50, laws)
+    if a.mode == "subnormals":
+        subnormals(a.size or 50, laws)
+        return
+    if a.mode == "profile":
+        profile(a.size or 50, laws, after=a.after, keep_subnormals=a.keep_subnormals)
         return
     accuracy(a.size or 20, laws, out)
 

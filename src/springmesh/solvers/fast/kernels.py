@@ -25,7 +25,8 @@ wp.set_module_options({"enable_backward": False})  # no gradients: halves the co
 # Subnormal float32 values (below 1.2e-38) cost x86 CPUs about a hundred cycles an operation. They
 # appear in every run: the displacement of a node the cube's first wave has barely reached, a velocity
 # decaying to rest. On the paper's 50x50 sheet, 50 steps after the start, they made the link pass five
-# times slower (0.95 ms against 0.18 ms). So while the fast solver steps on an x86-64 CPU it sets the
+# times slower (0.94 ms against 0.20 ms: python benchmarks/bench_fast.py profile --laws SJ --after 50, with
+# and without --keep-subnormals). So while the fast solver steps on an x86-64 CPU it sets the
 # SSE control register's flush-to-zero and denormals-are-zero bits, and then puts the caller's register
 # back (FastSolver.advance): physics below 1e-38 is noise. Elsewhere (CUDA, other CPUs) these are no-ops.
 _FP_ENTER = """
