@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 import springmesh as sm
+from springmesh import metrics
 
 
 def one_run(shift: float, solver: str, self_collision: bool = False) -> tuple[float, int, float]:
@@ -30,8 +31,7 @@ def one_run(shift: float, solver: str, self_collision: bool = False) -> tuple[fl
 
     def watch(s):
         if 15.0 <= s.time <= 33.0:
-            least[0] = min(least[0], *(float(np.linalg.norm(s.body_contact_force[j] - s.body_friction_force[j]))
-                                       for j in jaws))
+            least[0] = min(least[0], *(float(np.linalg.norm(metrics.normal_force(s, j))) for j in jaws))
 
     t0 = time.perf_counter()
     result = sim.run(33.0, on_step=watch)

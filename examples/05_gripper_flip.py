@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import springmesh as sm
+from springmesh import metrics
 from springmesh.viewer import sheet_picture
 
 
@@ -54,7 +55,7 @@ def main() -> None:
     rows, held = [], {"lost": None, "checked": 0}
 
     def log(s: sm.State) -> None:
-        normal = [float(np.linalg.norm(s.body_contact_force[j] - s.body_friction_force[j])) for j in jaws]
+        normal = [float(np.linalg.norm(metrics.normal_force(s, j))) for j in jaws]
         friction = [float(np.linalg.norm(s.body_friction_force[j])) for j in jaws]
         rows.append([s.time, *normal, *friction])
         if turn[0] <= s.time <= turn[1] + 1e-9:

@@ -110,7 +110,7 @@ def run(
     def log(st):
         fr = st.body_friction_force
         for b, name in enumerate(model.body_name):
-            normal = st.body_contact_force[b] - fr[b]
+            normal = metrics.normal_force(st, b)
             log_rows.append([st.time, name, *normal, *fr[b], float(np.linalg.norm(normal)), float(np.linalg.norm(fr[b]))])
 
     try:

@@ -68,6 +68,12 @@ def contact_force(model: Model, state: State) -> np.ndarray:
     return state.body_contact_force[model.load_index].copy()
 
 
+def normal_force(state: State, body: int) -> np.ndarray:
+    """The part of the mesh's contact force on a body that is not friction [N], (3,): what a gripper's jaw
+    squeezes with (each node squeezed d deep adds contact.stiffness x d)."""
+    return state.body_contact_force[body] - state.body_friction_force[body]
+
+
 def penetration(model: Model, state: State) -> float:
     """Deepest overlap of a node sphere into any body [m] (0 when none)."""
     from .solvers import contacts

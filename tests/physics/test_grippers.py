@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import springmesh as sm
+from springmesh import metrics
 from springmesh.errors import SceneError
 from springmesh.grippers import jaw_bodies, keyframes
 
@@ -157,7 +158,7 @@ def scene2_on_fast():
     least, touch = [np.inf], [0.0]
 
     def watch(s):
-        normal = [np.linalg.norm(s.body_contact_force[j] - s.body_friction_force[j]) for j in jaws]
+        normal = [np.linalg.norm(metrics.normal_force(s, j)) for j in jaws]
         if 15.0 <= s.time <= 33.0:
             least[0] = min(least[0], *normal)
         if 12.0 <= s.time < 15.0:

@@ -169,11 +169,4 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
     return Prepared(row, advance, finish)
 
 
-def measure(scene, variant: str, *, steps: int, warmup: int, device: str = "cpu") -> dict:
-    """(scene, variant) -> one benchmark row, timed alone (springmesh.experiments.bench.measure)."""
-    from .bench import measure as bench_measure
-
-    return bench_measure(scene, variant, steps=steps, warmup=warmup, device=device)
-
-
-__all__ = ["VARIANTS", "installed", "measure", "prepare"]
+__all__ = ["VARIANTS", "installed", "prepare"]

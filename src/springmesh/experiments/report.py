@@ -510,7 +510,6 @@ def picture(rows: list[dict], state_dir: Path, path: Path) -> Path | None:
 # ------------------------------------------------------------------------------------------------
 
 
-
 def _commits(rows) -> str:
     """The git commits the rows were run at: one, or each with its count when a database holds several
     sittings (a resumed run records the commit it ran at)."""
@@ -520,6 +519,7 @@ def _commits(rows) -> str:
     if len(counts) <= 1:
         return next(iter(counts), "None")
     return ", ".join(f"{c} ({n} cases)" for c, n in counts.most_common())
+
 
 def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | None = None,
                  paper_tables: bool = True, command: str = "") -> dict[str, Path]:
