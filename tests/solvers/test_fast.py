@@ -266,6 +266,24 @@ def test_device_metrics_match_host_metrics():
     assert d_max == pytest.approx(abs(metrics.d_max(model, s)), rel=1e-5)
 
 
+def test_every_kernel_compiles_for_an_h100(tmp_path):
+    """The CUDA build of the fast solver's kernels, made here without a GPU: Warp ships NVRTC, which compiles
+    for sm_90 (H100) with no driver. A kernel that builds for the CPU but not for CUDA (a native snippet
+    left unguarded, an intrinsic the GPU lacks) fails here instead of on the first GPU run."""
+    import warp as wp
+
+    from springmesh.solvers.fast import kernels as K
+
+    if 90 not in wp.get_cuda_supported_archs():
+        pytest.skip("this Warp build has no NVRTC for sm_90")
+    (ptx,) = wp.compile_aot_module(K, arch=90, module_dir=tmp_path, use_ptx=True)
+    entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines() if line.startswith(".visible .entry")}
+    kernels = {k.key for k in vars(K).values() if isinstance(k, wp.Kernel)}
+    assert len(kernels) > 20
+    built = {key for key in kernels if any(e.startswith(key + "_") and e.endswith("_cuda_kernel_forward") for e in entries)}
+    assert built == kernels
+
+
 def test_cuda_request_falls_back_to_cpu_with_a_warning():
     import warp as wp
 
