@@ -142,6 +142,19 @@ def predict(x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(
 
 
 @wp.kernel
+def set_poses(index: wp.array(dtype=int), x_new: wp.array(dtype=wp.vec3), q_new: wp.array(dtype=wp.quat),
+              v_new: wp.array(dtype=wp.vec3), w_new: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+              q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3)):
+    """Kinematic bodies: their pose and velocities at the step's start, written where they are kept."""
+    t = wp.tid()
+    i = index[t]
+    x[i] = x_new[t]
+    q[i] = q_new[t]
+    v[i] = v_new[t]
+    w[i] = w_new[t]
+
+
+@wp.kernel
 def clear(F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
           Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), contact: wp.array(dtype=wp.vec3),
           friction: wp.array(dtype=wp.vec3)):

@@ -340,6 +340,11 @@ class FastSolver:
                                   wp.zeros((idx.shape[0], 4), dtype=wp.vec3, device=dev),
                                   wp.zeros(idx.shape[0], dtype=float, device=dev)))
         self._kinematic = [(r, j) for r, mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
+        if self._kinematic:  # their poses, computed on the host each step, go up in these (a few values, not the state)
+            k = len(self._kinematic)
+            self.k_index = arr([B * n + r * nb + j for r, j in self._kinematic], wp.int32)
+            self.k_x, self.k_v, self.k_w = (wp.zeros(k, dtype=wp.vec3, device=dev) for _ in range(3))
+            self.k_q = wp.zeros(k, dtype=wp.quat, device=dev)
         self.load(State.initial(models[0]) if B == 1 else None)
 
     def _build_self_contacts(self, models):
@@ -547,9 +552,10 @@ class FastSolver:
         if not self._kinematic:
             return
         from ... import rotations as rot
+        from . import kernels as K
 
         t0, dt = self.time, self.model.dt
-        idx, X, Q, V, W = [], [], [], [], []
+        X, Q, V, W = [], [], [], []
         for r, j in self._kinematic:
             mm = self.models[r]
             path = mm.body_path[j]
@@ -560,17 +566,14 @@ class FastSolver:
                 x0 = mm.body_position[j] + t0 * mm.body_velocity[j]
                 x1 = x0 + dt * mm.body_velocity[j]
                 q0 = q1 = mm.body_rotation[j]
-            idx.append(self.N + r * self.nb + j)
-            X.append(x0)
-            Q.append(q0)
+            X.append(x0 - self._X0[self.N + r * self.nb + j])
+            Q.append(q0[[1, 2, 3, 0]])  # Warp quaternions are (x, y, z, w)
             V.append((x1 - x0) / dt)
             W.append(rot.to_rotation_vector(rot.multiply(q1[None], rot.conjugate(q0[None])))[0] / dt)
-        X = np.asarray(X) - self._X0[idx]
-        for arr_, vals in ((self.x, X), (self.v, V), (self.w, W), (self.q, [q[[1, 2, 3, 0]] for q in Q])):
-            host = arr_.numpy()  # on the CPU a view of the device array: written in place
-            host[idx] = np.asarray(vals, dtype=np.float32)
-            if self.device != "cpu":
-                arr_.assign(host)
+        for device_array, values in ((self.k_x, X), (self.k_q, Q), (self.k_v, V), (self.k_w, W)):
+            device_array.assign(np.asarray(values, dtype=np.float32))
+        self.wp.launch(K.set_poses, len(self._kinematic), [self.k_index, self.k_x, self.k_q, self.k_v, self.k_w,
+                                                          self.x, self.q, self.v, self.w], device=self.device)
 
     def advance(self, steps: int = 1) -> None:
         """Run `steps` steps of dt on the device without copying the state back (benchmarks, batches).
