@@ -291,6 +291,10 @@ class FastSolver:
         normal = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_normal)])
         self.c_shape, self.c_half, self.c_normal = arr(shape, wp.int32), arr(half, wp.vec3), arr(normal, wp.vec3)
         self.k_contact = arr([mm.contact_stiffness for mm in models], f32)  # per scene: its default follows its load
+        self._stiffest = float(max(max(mm.contact_stiffness for mm in models),
+                                   max(float(mm.link_stiffness.max(initial=0.0)) for mm in models)))
+        """[N/m] the stiffest contact or link of the batch (the settle test's force floor), kept on the host:
+        read from the device it was a copy and a wait each step on a GPU"""
         if any(mm.scene.contact != m0.scene.contact for mm in models[1:]):
             raise SceneError("a batch needs one [contact] table (damping ratio, slip speed, combine rules) in all its scenes")
         self.damping_ratio = float(m0.scene.contact.damping_ratio)
@@ -647,8 +651,7 @@ class FastSolver:
         """Four float32 steps of a displacement of `reach` [m] across the stiffest contact or link [N]: a body
         resting on several contacts rounds its position once for all of them (the residual was seen to hop
         between 0.2 and 2 steps' worth on the paper's 10x10 sheet)."""
-        k = max(float(self.k_contact.numpy().max(initial=0.0)), float(self.l_k.numpy().max(initial=0.0)) if self.L else 0.0)
-        return 4.0 * k * float(np.spacing(np.float32(max(reach, 1.0))))
+        return 4.0 * self._stiffest * float(np.spacing(np.float32(max(reach, 1.0))))
 
     def static_residual(self, s: State) -> tuple[float, float]:
         """(state) -> (largest unbalanced force on a free translation [N], largest torque / lever [N])."""
