@@ -35,16 +35,20 @@ def _bench(args: list[str]) -> int:
 
 
 def accuracy(size: int, laws: list[str], out: Path) -> None:
-    solvers = ["native", "fast"] + [s for s in ("physx", "mujoco") if s in installed_solvers()]
+    solvers = ["native", "fast", "fast-jacobi"] + [s for s in ("physx", "mujoco") if s in installed_solvers()]
     rows = []
     for law in laws:
         scene = bench.sheet(law, size).with_updates({"simulation.duration": 120.0})
         model = sm.build(scene)
+        jacobi = sm.build(scene.with_updates({"fast": {"scheme": "jacobi"}}))  # the scheme of the speed figures
         ref = None
         for solver in solvers:
             t0 = time.perf_counter()
             try:
-                res = sm.Simulator(model, solver).run()
+                if solver == "fast-jacobi":
+                    res = sm.Simulator(jacobi, "fast").run()
+                else:
+                    res = sm.Simulator(model, solver).run()
             except sm.SpringmeshError as err:  # an engine that cannot express the scene
                 print(f"{scene.name} on {solver}: {err}")
                 continue
