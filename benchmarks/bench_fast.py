@@ -5,7 +5,8 @@
     python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
     python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
-    python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]  # kernel by kernel
+    python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]
+                                             [--links-in-one-kernel]      # kernel by kernel
     python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
@@ -87,12 +88,13 @@ def subnormals(size: int, laws: list[str], steps: int = 300, rounds: int = 3) ->
 
 
 def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 50, rounds: int = 6, *,
-            after: int = 200, keep_subnormals: bool = False) -> None:
+            after: int = 200, keep_subnormals: bool = False, one_kernel: bool = False) -> None:
     """Each kernel launch of one substep, after `after` steps (200: the cube resting on the sheet), replayed alone in a
     captured graph of `repeats` launches: the best of `rounds` replays, per launch, summed per kernel. A
     kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
     kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x).
-    keep_subnormals: the run and the replays keep IEEE subnormals (FLUSH_SUBNORMALS off), to see what they cost."""
+    keep_subnormals: the run and the replays keep IEEE subnormals (FLUSH_SUBNORMALS off), to see what they cost.
+    one_kernel: every link goes through kernels.links (RADIAL_ARRAYS off), to compare with radial.py's pass."""
     import warp as wp
 
     from springmesh.solvers.fast import FastSolver
@@ -101,7 +103,9 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
 
     for law in laws:
         fast_solver.FLUSH_SUBNORMALS = not keep_subnormals
+        fast_solver.RADIAL_ARRAYS = not one_kernel
         fs = FastSolver(sm.build(bench.sheet(law, size)), device="cpu", scheme=scheme)
+        fast_solver.RADIAL_ARRAYS = True
         fs.advance(after)
         fast_solver.FLUSH_SUBNORMALS = True
         launches = []
@@ -133,7 +137,7 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         if not keep_subnormals:
             wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
         total = sum(cost.values())
-        kept = ", subnormals kept" if keep_subnormals else ""
+        kept = (", subnormals kept" if keep_subnormals else "") + (", every link in kernels.links" if one_kernel else "")
         print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} nodes, "
               f"after {after} steps{kept}:")
         for name, t in sorted(cost.items(), key=lambda kv: -kv[1]):
@@ -167,6 +171,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("results/bench-fast"))
     ap.add_argument("--after", type=int, default=200, help="profile: steps run before the kernels are timed")
     ap.add_argument("--keep-subnormals", action="store_true", help="profile: run and time with IEEE subnormals")
+    ap.add_argument("--links-in-one-kernel", action="store_true",
+                    help="profile: every link through kernels.links, not radial.py's vectorized pass")
     a = ap.parse_args()
     a.laws = a.laws or ("CJ" if a.mode == "friction" else "SJ,CJ")
     out = a.out / a.mode
@@ -189,7 +195,7 @@ def main() -> None:
         subnormals(a.size or 50, laws)
         return
     if a.mode == "profile":
-        profile(a.size or 50, laws, after=a.after, keep_subnormals=a.keep_subnormals)
+        profile(a.size or 50, laws, after=a.after, keep_subnormals=a.keep_subnormals, one_kernel=a.links_in_one_kernel)
         return
     accuracy(a.size or 20, laws, out)
 

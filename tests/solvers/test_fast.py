@@ -89,6 +89,59 @@ def test_link_forces_match_native(law, kind, moving):
     np.testing.assert_allclose(got, ref, atol=1e-5 * scale)
 
 
+def _mixed_laws(moving_nodes=True):
+    """A sheet of turning rigid nodes whose links take the three laws in turn: configurable, anchor, distance."""
+    import dataclasses
+
+    data = sheet(mesh__nodes__kind="rigid", links__law="configurable", mesh__nodes__radius=0.0,
+                 mesh__nodes__angular_drag=0.0)
+    data["freeze"] = [{"select": "perimeter", "lock": "position"}]
+    data["links"].update({"limit": 1.05, "limit_stiffness_factor": 10.0, "limit_damping_factor": 10.0})
+    model = build(data)
+    law = model.link_law.copy()
+    law[1::3] = sm.LinkLaw.ANCHOR
+    law[2::3] = sm.LinkLaw.DISTANCE
+    return dataclasses.replace(model, link_law=law, link_tolerance=np.where(law == sm.LinkLaw.ANCHOR, 0.05, 0.0))
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_mixed_link_laws_match_native(moving):
+    """Links of all three laws in one model: the solver orders them (distance and anchor ones to radial.py's
+    pass, configurable ones to kernels.links), and the forces on each node are still the native solver's."""
+    model = _mixed_laws()
+    s = _random_state(model, np.random.default_rng(5))
+    ref = _native_forces(model, s, static=not moving)
+    got = _fast_forces(model, s, 1.0 if moving else 0.0)
+    assert np.abs(ref).max() > 1.0
+    np.testing.assert_allclose(got, ref, atol=1e-5 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_radial_pass_computes_what_the_one_kernel_pass_does(scheme, monkeypatch):
+    """radial.py's vectorized pass against kernels.links, on the same links: forces, torques, the diagonal blocks
+    (Jacobi's majorant with it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The
+    native comparison above checks forces only; the blocks decide the update. float32: 1e-5 of the largest."""
+    from springmesh.solvers.fast import solver as fast_solver
+
+    model = _mixed_laws()
+    s = _random_state(model, np.random.default_rng(6))
+    out = {}
+    for radial in (True, False):
+        monkeypatch.setattr(fast_solver, "RADIAL_ARRAYS", radial)
+        fs = FastSolver(_mixed_laws(), scheme=scheme)
+        assert (fs.radial is not None) == radial
+        fs.load(s)
+        fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
+        back = np.argsort(fs.link_order)  # to the model's link order
+        out[radial] = [a.numpy()[back] if a.shape[0] == fs.L else a.numpy()
+                       for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
+    for name, got, want in zip(("F", "T", "Dt", "Dr", "st_u", "st_s", "st_arm"), out[True], out[False]):
+        scale = max(np.abs(want).max(), 1e-30)
+        if scheme == "cg" or name in ("F", "T", "Dt", "Dr"):
+            assert scale > 1e-6, name
+        np.testing.assert_allclose(got, want, atol=1e-5 * scale, err_msg=name)
+
+
 def test_contact_forces_match_native():
     """Nodes pressed into a box, a sphere and a plane: the same C1 penalty normal forces on nodes and bodies."""
     data = sheet(mesh__nodes__radius=0.5, contact={"stiffness": 1e4})
@@ -272,16 +325,18 @@ def test_every_kernel_compiles_for_an_h100(tmp_path):
     left unguarded, an intrinsic the GPU lacks) fails here instead of on the first GPU run."""
     import warp as wp
 
-    from springmesh.solvers.fast import kernels as K
+    from springmesh.solvers.fast import kernels, radial
 
     if 90 not in wp.get_cuda_supported_archs():
         pytest.skip("this Warp build has no NVRTC for sm_90")
-    (ptx,) = wp.compile_aot_module(K, arch=90, module_dir=tmp_path, use_ptx=True)
-    entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines() if line.startswith(".visible .entry")}
-    kernels = {k.key for k in vars(K).values() if isinstance(k, wp.Kernel)}
-    assert len(kernels) > 20
-    built = {key for key in kernels if any(e.startswith(key + "_") and e.endswith("_cuda_kernel_forward") for e in entries)}
-    assert built == kernels
+    for module, least in ((kernels, 20), (radial, 3)):
+        (ptx,) = wp.compile_aot_module(module, arch=90, module_dir=tmp_path, use_ptx=True)
+        entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines()
+                   if line.startswith(".visible .entry")}
+        keys = {k.key for k in vars(module).values() if isinstance(k, wp.Kernel)}
+        assert len(keys) >= least
+        built = {key for key in keys if any(e.startswith(key + "_") and e.endswith("_cuda_kernel_forward") for e in entries)}
+        assert built == keys, module.__name__
 
 
 def test_cuda_request_falls_back_to_cpu_with_a_warning():

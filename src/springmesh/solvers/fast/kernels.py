@@ -177,14 +177,15 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
           v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float, moving: float, majorant: float,
           F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
           Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), store: int,
-          st_u: wp.array(dtype=wp.vec3), st_s: wp.array(dtype=wp.vec3), st_arm: wp.array(dtype=wp.vec3)):
+          st_u: wp.array(dtype=wp.vec3), st_s: wp.array(dtype=wp.vec3), st_arm: wp.array(dtype=wp.vec3), first: int):
     """Every link law (springmesh.links), with Delta = x_a - x_b - R_b r0 (distance: x_a - x_b); x are displacements.
 
     moving = 0 leaves out the velocity terms: the static residual. majorant = 1 counts the blocks once per
     group (the Jacobi scheme), 0 once (the exact diagonal, for the CG scheme). store = 1 keeps each link's
     blocks (direction, (s_u, s_i, s_angular), turning arm) for the CG scheme's matrix-vector products.
+    Launched over the links from `first` on: the solver sends distance and anchor links through radial.py.
     """
-    e = wp.tid()
+    e = wp.tid() + first
     i = a[e]
     j = b[e]
     lw = law[e]

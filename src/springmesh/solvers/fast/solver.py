@@ -153,6 +153,11 @@ steps of the 50x50 SJ sheet on the jacobi scheme: 0.68-0.69 ms per step against 
 D_mean to 6 digits; on the CJ sheet no difference beyond the noise (`python benchmarks/bench_fast.py
 subnormals`, three alternating rounds on the project's 2-core Xeon). False keeps IEEE subnormals."""
 
+RADIAL_ARRAYS = True
+"""Distance and anchor links go through radial.py's three launches over plain float arrays, which the CPU
+vectorizes (the SJ sheet's link pass about 23 ns a link down to 14), rather than kernels.links with every
+law. False sends every link through kernels.links (the comparison in tests and `bench_fast.py profile`)."""
+
 SCHEMES = ("cg", "jacobi")
 """cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
 solver's dynamics; jacobi: one block-Jacobi sweep per substep, cheaper, exact rest states, slowed dynamics."""
@@ -259,20 +264,44 @@ class FastSolver:
         self.a_lever = arr(lever, f32)
 
         # links, node indices offset scene by scene
-        ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int32)
-        upper = cat(lambda mm: mm.link_max_distance + mm.link_tolerance)
-        lower = cat(lambda mm: mm.link_min_distance - mm.link_tolerance)
+        # links, node indices offset scene by scene; distance and anchor links first (radial.py takes them)
+        law = cat(lambda mm: mm.link_law).astype(np.int32)
+        order = np.argsort(law == int(LinkLaw.CONFIGURABLE), kind="stable") if RADIAL_ARRAYS else np.arange(law.size)
+        self.link_order = order
+        """The solver's link e is the batch's link link_order[e] (the scenes' links one after another)."""
+        links = lambda get: cat(get)[order]  # noqa: E731
+        ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int32)[order]
+        law = law[order]
+        upper = links(lambda mm: mm.link_max_distance + mm.link_tolerance)
+        lower = links(lambda mm: mm.link_min_distance - mm.link_tolerance)
+        base = links(lambda mm: mm.node_position[mm.link_ends[:, 0]] - mm.node_position[mm.link_ends[:, 1]])
         self.L = ends.shape[0]
         self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
-        self.l_law = arr(cat(lambda mm: mm.link_law).astype(np.int32), wp.int32)
-        self.l_k, self.l_c = arr(cat(lambda mm: mm.link_stiffness), f32), arr(cat(lambda mm: mm.link_damping), f32)
-        self.l_rest = arr(cat(lambda mm: mm.link_rest_length), f32)
-        self.l_off = arr(cat(lambda mm: mm.link_rest_offset), wp.vec3)
-        self.l_base = arr(cat(lambda mm: mm.node_position[mm.link_ends[:, 0]] - mm.node_position[mm.link_ends[:, 1]]), wp.vec3)
+        self.l_law = arr(law, wp.int32)
+        self.l_k, self.l_c = arr(links(lambda mm: mm.link_stiffness), f32), arr(links(lambda mm: mm.link_damping), f32)
+        self.l_rest = arr(links(lambda mm: mm.link_rest_length), f32)
+        self.l_off = arr(links(lambda mm: mm.link_rest_offset), wp.vec3)
+        self.l_base = arr(base, wp.vec3)
         self.l_lower, self.l_upper = arr(lower, f32), arr(upper, f32)
-        self.l_limit = arr(cat(lambda mm: mm.link_limit), f32)
-        self.l_klim, self.l_clim = arr(cat(lambda mm: mm.link_limit_stiffness), f32), arr(cat(lambda mm: mm.link_limit_damping), f32)
-        self.l_kang, self.l_cang = arr(cat(lambda mm: mm.link_angular_stiffness), f32), arr(cat(lambda mm: mm.link_angular_damping), f32)
+        self.l_limit = arr(links(lambda mm: mm.link_limit), f32)
+        self.l_klim, self.l_clim = arr(links(lambda mm: mm.link_limit_stiffness), f32), arr(links(lambda mm: mm.link_limit_damping), f32)
+        self.l_kang, self.l_cang = arr(links(lambda mm: mm.link_angular_stiffness), f32), arr(links(lambda mm: mm.link_angular_damping), f32)
+        self.L_radial = int(np.count_nonzero(law != int(LinkLaw.CONFIGURABLE))) if RADIAL_ARRAYS else 0
+        self.radial = None
+        if self.L_radial:
+            from .radial import RadialArrays
+
+            r_ = slice(0, self.L_radial)
+            distance = law[r_] == int(LinkLaw.DISTANCE)
+            turning = ~distance & (spin[ends[r_, 1]] != 0)
+            tfree_links = (tfree[ends[r_, 0]] + tfree[ends[r_, 1]] + turning).astype(np.float32)
+            offset = np.where(distance[:, None], 0.0, links(lambda mm: mm.link_rest_offset)[r_])
+            self.radial = RadialArrays(self.L_radial, {
+                "ox": offset[:, 0], "oy": offset[:, 1], "oz": offset[:, 2],
+                "bx": base[r_, 0], "by": base[r_, 1], "bz": base[r_, 2], "upper": upper[r_], "lower": lower[r_],
+                "rest": links(lambda mm: mm.link_rest_length)[r_], "k": links(lambda mm: mm.link_stiffness)[r_],
+                "c": links(lambda mm: mm.link_damping)[r_], "groups": np.maximum(tfree_links, 1.0),
+                "turning": turning, "distance": distance}, dev)
 
         # contacts: every node against every body of its own scene
         m0 = models[0]
@@ -428,12 +457,16 @@ class FastSolver:
 
         majorant = 0.0 if store else 1.0
         wp.launch(K.clear, self.total, [self.F, self.T, self.Dt, self.Dr, self.contact, self.friction], device=self.device)
-        if self.L:
-            wp.launch(K.links, self.L, [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
-                                        self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
-                                        self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
-                                        self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
-                                        self.st_u, self.st_s, self.st_arm], device=self.device)
+        if self.radial is not None:  # distance and anchor links: radial.py's vectorized pass
+            self.radial.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
+                               self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device)
+        if self.L > self.L_radial:
+            wp.launch(K.links, self.L - self.L_radial,
+                      [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
+                       self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
+                       self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
+                       self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
+                       self.st_u, self.st_s, self.st_arm, self.L_radial], device=self.device)
         for kind_id, nodes, c, d, rest, st_g, st_c in self.elements:
             wp.launch(K.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
                                                    self.h, moving, majorant, self.F, self.Dt, int(store), st_g, st_c],
