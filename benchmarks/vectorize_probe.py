@@ -57,30 +57,41 @@ def main() -> None:
     wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
     wp.launch(K.predict, fs.total, [fs.x, fs.q, fs.v, fs.w, fs.h, fs.xp, fs.qp], device="cpu")
     ra = fs.radial
-    n = ra.count
     warp_flags = wp.config.cpu_compiler_flags or "-march=native"
     laws = {"as built (alias checks raised)": radial.law,
             "Warp's flags alone": _rebuilt("warp", warp_flags),
             "vectorization off": _rebuilt("scalar", "-march=native -fno-vectorize -fno-slp-vectorize")}
-    gathered = lambda: wp.launch(radial.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, *ra.gathered],  # noqa: E731
-                                 device="cpu")
-    gathered()
+
+    def gathered():
+        for first, n, _params in ra.blocks:
+            wp.launch(radial.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, first, *ra.gathered], device="cpu")
+
+    def law(kernel):  # over the first block: gather once, then the law alone
+        _first, n, params = ra.blocks[0]
+        wp.launch(kernel, n, [*ra.gathered, *params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
+
+    def scattered():
+        for first, n, _params in ra.blocks:
+            wp.launch(radial.scatter, n, [fs.l_a, fs.l_b, ra.turning, first, *ra.results, fs.F, fs.T, fs.Dt, fs.Dr,
+                                          0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")
+
+    wp.launch(radial.gather, ra.blocks[0][1], [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, 0, *ra.gathered], device="cpu")
     results = {}
     for name, kernel in laws.items():
-        wp.launch(kernel, n, [*ra.gathered, *ra.params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
+        law(kernel)
         results[name] = np.stack([r.numpy() for r in ra.results])
-    first = next(iter(results.values()))
+    first_result = next(iter(results.values()))
     for name, res in results.items():
-        if not np.allclose(res, first, rtol=1e-5, atol=1e-6 * np.abs(first).max()):
+        if not np.allclose(res, first_result, rtol=1e-5, atol=1e-6 * np.abs(first_result).max()):
             raise SystemExit(f"radial.law built {name} gives other results: not the same computation")
-    runs = {"gather": gathered,
-            **{f"law, {name}": (lambda k=kernel: wp.launch(k, n, [*ra.gathered, *ra.params, fs.h, 1.0, 1.0, *ra.results],
-                                                           device="cpu")) for name, kernel in laws.items()},
-            "scatter": lambda: wp.launch(radial.scatter, n, [fs.l_a, fs.l_b, ra.turning, *ra.results, fs.F, fs.T, fs.Dt,
-                                                             fs.Dr, 0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")}
-    print(f"SJ {a.size}x{a.size}, {n} links through radial.py, after {a.after} steps (ns per link; each line one round)")
+    n_law = ra.blocks[0][1]
+    runs = {"gather": (gathered, ra.count),
+            **{f"law, {name}": ((lambda k=kernel: law(k)), n_law) for name, kernel in laws.items()},
+            "scatter": (scattered, ra.count)}
+    print(f"SJ {a.size}x{a.size}, {ra.count} links through radial.py in blocks of {ra.block}, after {a.after} steps "
+          "(ns per link; each line one round)")
     for _round in range(2):  # this machine's speed drifts: compare within a round
-        print("  " + "   ".join(f"{name}: {_best(run) / n * 1e9:.1f}" for name, run in runs.items()))
+        print("  " + "   ".join(f"{name}: {_best(run) / count * 1e9:.1f}" for name, (run, count) in runs.items()))
     wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
 
 

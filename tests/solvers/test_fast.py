@@ -116,24 +116,32 @@ def test_mixed_link_laws_match_native(moving):
     np.testing.assert_allclose(got, ref, atol=1e-5 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("block", [None, 7])
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_radial_pass_computes_what_the_one_kernel_pass_does(scheme, monkeypatch):
+def test_radial_pass_computes_what_the_one_kernel_pass_does(scheme, block, monkeypatch):
     """radial.py's vectorized pass against kernels.links, on the same links: forces, torques, the diagonal blocks
     (Jacobi's majorant with it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The
-    native comparison above checks forces only; the blocks decide the update. float32: 1e-5 of the largest."""
+    native comparison above checks forces only; the blocks decide the update. float32: 1e-5 of the largest.
+    block = 7: the pass in blocks of 7 links (the last one short), as large sheets run it on the CPU."""
+    from springmesh.solvers.fast import radial
     from springmesh.solvers.fast import solver as fast_solver
+
+    if block is not None:
+        monkeypatch.setattr(radial, "CPU_BLOCK", block)
 
     model = _mixed_laws()
     s = _random_state(model, np.random.default_rng(6))
     out = {}
-    for radial in (True, False):
-        monkeypatch.setattr(fast_solver, "RADIAL_ARRAYS", radial)
+    for split in (True, False):
+        monkeypatch.setattr(fast_solver, "RADIAL_ARRAYS", split)
         fs = FastSolver(_mixed_laws(), scheme=scheme)
-        assert (fs.radial is not None) == radial
+        assert (fs.radial is not None) == split
+        if split and block is not None:
+            assert fs.radial.block == block and fs.radial.count % block != 0
         fs.load(s)
         fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
         back = np.argsort(fs.link_order)  # to the model's link order
-        out[radial] = [a.numpy()[back] if a.shape[0] == fs.L else a.numpy()
+        out[split] = [a.numpy()[back] if a.shape[0] == fs.L else a.numpy()
                        for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
     for name, got, want in zip(("F", "T", "Dt", "Dr", "st_u", "st_s", "st_arm"), out[True], out[False]):
         scale = max(np.abs(want).max(), 1e-30)

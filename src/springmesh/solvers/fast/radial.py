@@ -20,7 +20,10 @@ CUDA the three launches are plain coalesced kernels. ConfigurableJoints keep ker
 vector has a branch a select would pay on every link).
 
 The arrays (`RadialArrays`) hold the links of all scenes of a batch that use these laws; the solver orders
-its links so that these come first.
+its links so that these come first. On the CPU the three launches go block by block (CPU_BLOCK links), so
+that a block's inputs and results stay in cache between them. On larger sheets the gain fades: about par
+with kernels.links at 316x316 (10^5 nodes), where the node arrays no longer fit in cache and the gather
+and the scatter each read them from memory.
 """
 
 from __future__ import annotations
@@ -48,11 +51,12 @@ the turning arm's geometric bound), and the arm."""
 
 
 @wp.kernel
-def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dtype=wp.quat), v: V3, w: V3,
+def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dtype=wp.quat), v: V3, w: V3, first: int,
            dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1):
+    """Link first + e's inputs into the block's slot e."""
     e = wp.tid()
-    i = a[e]
-    j = b[e]
+    i = a[first + e]
+    j = b[first + e]
     d = x[i] - x[j]
     u = v[i] - v[j]
     r = q[j]
@@ -79,7 +83,7 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
         fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1,
         ax: F1, ay: F1, az: F1):
     """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
-    e = wp.tid()
+    e = wp.tid()  # the block's slot (the parameters are the block's views)
     # the arm: the rest offset turned by q_b (wp.quat_rotate) where the attachment point turns with b
     rx = qx[e]
     ry = qy[e]
@@ -143,13 +147,14 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
 
 
 @wp.kernel
-def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1,
+def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1, first: int,
             fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1,
             ax: F1, ay: F1, az: F1, F: V3, T: V3, Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
             store: int, st_u: V3, st_s: V3, st_arm: V3):
-    e = wp.tid()
-    i = a[e]
-    j = b[e]
+    e = wp.tid()  # the block's slot, link first + e
+    p = first + e
+    i = a[p]
+    j = b[p]
     f = wp.vec3(fx[e], fy[e], fz[e])
     wp.atomic_sub(F, i, f)
     wp.atomic_add(F, j, f)
@@ -163,7 +168,7 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1,
     wp.atomic_add(Dt, i, S)
     wp.atomic_add(Dt, j, S)
     arm = wp.vec3(0.0)
-    if turning[e] != 0.0:
+    if turning[p] != 0.0:
         arm = wp.vec3(ax[e], ay[e], az[e])
         wp.atomic_add(T, j, wp.vec3(tx[e], ty[e], tz[e]))
         # A^T S A with A = skew(arm), and the turning arm's geometric bound: as kernels.links
@@ -173,26 +178,38 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1,
             R = R + su * wp.outer(ua, ua)
         wp.atomic_add(Dr, j, R)
     if store != 0:
-        st_u[e] = u
-        st_s[e] = wp.vec3(su, si, 0.0)
-        st_arm[e] = arm
+        st_u[p] = u
+        st_s[p] = wp.vec3(su, si, 0.0)
+        st_arm[p] = arm
+
+
+CPU_BLOCK = 4096
+"""Links per launch on the CPU: the gathered inputs and the results of a block (112 bytes a link) stay in
+the core's 2 MB L2 cache from gather to scatter. In one block the pass was 1.4x slower than kernels.links on
+a 316x316 sheet (its arrays streamed through memory three times); on CUDA the pass is one launch each."""
 
 
 class RadialArrays:
-    """The work arrays of the split pass for `count` links (the first of the solver's ordered links)."""
+    """The split pass's arrays for `count` links (the first of the solver's ordered links): their fixed
+    parameters, and the gathered inputs and results of one block of links at a time."""
 
     def __init__(self, count: int, params: dict[str, np.ndarray], device: str):
         self.count = count
-        self.gathered = [wp.zeros(count, dtype=float, device=device) for _ in GATHERED]
+        self.block = min(count, CPU_BLOCK) if wp.get_device(device).is_cpu else count
+        self.gathered = [wp.zeros(self.block, dtype=float, device=device) for _ in GATHERED]
         self.params = [wp.array(np.ascontiguousarray(params[name], dtype=np.float32), dtype=float, device=device)
                        for name in PARAMETERS]
-        self.results = [wp.zeros(count, dtype=float, device=device) for _ in RESULTS]
+        self.results = [wp.zeros(self.block, dtype=float, device=device) for _ in RESULTS]
         self.turning = self.params[PARAMETERS.index("turning")]
+        # the law reads each block's parameters through views starting at the block: an index first + e
+        # (32-bit) is one LLVM cannot bound, and the law would not vectorize
+        self.blocks = [(first, min(self.block, count - first), [p[first:min(first + self.block, count)] for p in self.params])
+                       for first in range(0, count, self.block)]
 
     def launch(self, a, b, x, q, v, w, h: float, moving: float, majorant: float, F, T, Dt, Dr, store: bool,
                st_u, st_s, st_arm, device: str) -> None:
-        n = self.count
-        wp.launch(gather, n, [a, b, x, q, v, w, *self.gathered], device=device)
-        wp.launch(law, n, [*self.gathered, *self.params, h, moving, majorant, *self.results], device=device)
-        wp.launch(scatter, n, [a, b, self.turning, *self.results, F, T, Dt, Dr, int(store), st_u, st_s, st_arm],
-                  device=device)
+        for first, n, params in self.blocks:
+            wp.launch(gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
+            wp.launch(law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
+            wp.launch(scatter, n, [a, b, self.turning, first, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
+                                   st_arm], device=device)
