@@ -8,6 +8,7 @@
     python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]
                                              [--links-in-one-kernel]      # kernel by kernel
     python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
+    python benchmarks/bench_fast.py radial   [--sizes 20,50,100,316] [--laws SJ]  # radial.py's pass against one kernel
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
@@ -23,6 +24,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 import springmesh as sm
 from springmesh import metrics
@@ -145,6 +148,37 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         print(f"  {'a substep':20s} {total * 1e6:8.1f} us")
 
 
+def radial(sizes: list[int], laws: list[str], rounds: int = 8) -> None:
+    """A jacobi step with radial.py's vectorized pass for distance and anchor links and with every link in
+    kernels.links (RADIAL_ARRAYS off), both solvers built in one process and timed in alternating chunks of
+    about 0.03 s each, so that the machine's drift falls on both alike."""
+    from springmesh.solvers.fast import FastSolver
+    from springmesh.solvers.fast import solver as fast_solver
+
+    for law in laws:
+        for size in sizes:
+            model = sm.build(bench.sheet(law, size))
+            solvers = {}
+            for split in (True, False):
+                fast_solver.RADIAL_ARRAYS = split
+                solvers[split] = FastSolver(model, device="cpu", scheme="jacobi")
+                solvers[split].advance(20)
+            fast_solver.RADIAL_ARRAYS = True
+            t0 = time.perf_counter()
+            solvers[True].advance(5)
+            chunk = max(1, int(0.03 / ((time.perf_counter() - t0) / 5)))
+            cost: dict[bool, list[float]] = {True: [], False: []}
+            for r in range(rounds):
+                for split in ((True, False) if r % 2 == 0 else (False, True)):
+                    t0 = time.perf_counter()
+                    solvers[split].advance(chunk)
+                    solvers[split].metrics()
+                    cost[split].append((time.perf_counter() - t0) / chunk)
+            split, one = (float(np.median(cost[k])) for k in (True, False))
+            print(f"{law} {size}x{size} ({model.node_count} nodes, {model.link_count} links): a step {split * 1e6:.0f} us "
+                  f"with radial.py, {one * 1e6:.0f} us with every link in kernels.links: {one / split:.2f}x")
+
+
 def friction(size: int, laws: list[str]) -> None:
     """Rest states of both fast schemes with the scene's friction and with none: where friction holds the load,
     the rest state depends on the path the scheme takes to it; without friction the statics alone decide."""
@@ -163,7 +197,7 @@ def friction(size: int, laws: list[str]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction", "radial"])
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--size", type=int, default=None,
                     help="grid cells per side (accuracy and friction: 20, subnormals and profile: 50)")
@@ -174,7 +208,7 @@ def main() -> None:
     ap.add_argument("--links-in-one-kernel", action="store_true",
                     help="profile: every link through kernels.links, not radial.py's vectorized pass")
     a = ap.parse_args()
-    a.laws = a.laws or ("CJ" if a.mode == "friction" else "SJ,CJ")
+    a.laws = a.laws or {"friction": "CJ", "radial": "SJ"}.get(a.mode, "SJ,CJ")
     out = a.out / a.mode
     if a.mode == "speed":
         sys.exit(_bench(["--peers", "--laws", a.laws, "--sizes", a.sizes or "50", "--steps", "100", "--warmup", "100",
@@ -188,6 +222,9 @@ def main() -> None:
         sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
                                  "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
     laws = [v.strip().upper() for v in a.laws.split(",")]
+    if a.mode == "radial":
+        radial([int(v) for v in (a.sizes or "20,50,100,316").split(",")], laws)
+        return
     if a.mode == "friction":
         friction(a.size or 20, laws)
         return
