@@ -167,6 +167,27 @@ def clear(F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
     friction[i] = wp.vec3(0.0)
 
 
+@wp.func
+def translation_block(u: wp.vec3, s_u: float, s_i: float):
+    """A link's block on its ends' translations, s_u u u^T + s_i I (kernels.links, radial.scatter)."""
+    S = s_i * wp.identity(n=3, dtype=float)
+    if s_u != 0.0:
+        S = S + s_u * wp.outer(u, u)
+    return S
+
+
+@wp.func
+def rotation_block(u: wp.vec3, arm: wp.vec3, s_u: float, s_i: float, geo: float):
+    """The same block seen through a turning arm, A^T S A with A = skew(arm): s_u (u x arm)(u x arm)^T +
+    s_i (|arm|^2 I - arm arm^T), plus geo I, the bound on the arm's geometric stiffness."""
+    eye = wp.identity(n=3, dtype=float)
+    R = s_i * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)) + geo * eye
+    if s_u != 0.0:
+        ua = wp.cross(u, arm)
+        R = R + s_u * wp.outer(ua, ua)
+    return R
+
+
 @wp.kernel
 def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=int),
           k: wp.array(dtype=float), c: wp.array(dtype=float), rest_length: wp.array(dtype=float),
@@ -253,24 +274,15 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     gm = 1.0 + majorant * (float(wp.max(groups, 1)) - 1.0)
     s_u = gm * (h * c_u + h * h * kh_u)
     s_i = gm * (h * c_i + h * h * kh_i)
-    eye = wp.identity(n=3, dtype=float)
-    S = s_i * eye
-    if s_u != 0.0:
-        S = S + s_u * wp.outer(u, u)
+    S = translation_block(u, s_u, s_i)
     wp.atomic_add(Dt, i, S)
     wp.atomic_add(Dt, j, S)
     if turning:
         wp.atomic_add(T, j, wp.cross(arm, f))
-        # A^T S A with A = skew(arm): s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T)
         # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
         # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
-        arm2 = wp.dot(arm, arm)
-        geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * arm2)
-        R = s_i * (arm2 * eye - wp.outer(arm, arm)) + geo * eye
-        if s_u != 0.0:
-            ua = wp.cross(u, arm)
-            R = R + s_u * wp.outer(ua, ua)
-        wp.atomic_add(Dr, j, R)
+        geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * wp.dot(arm, arm))
+        wp.atomic_add(Dr, j, rotation_block(u, arm, s_u, s_i, geo))
     s_ang = float(0.0)
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))

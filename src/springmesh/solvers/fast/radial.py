@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .kernels import rotation_block, translation_block
+
 _CHECKS = "-mllvm=-runtime-memory-check-threshold=2000 -mllvm=-vectorize-memory-check-threshold=2000"
 wp.set_module_options({"enable_backward": False,
                        "cpu_compiler_flags": f"{wp.config.cpu_compiler_flags or '-march=native'} {_CHECKS}"})
@@ -161,22 +163,14 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1, first: 
     u = wp.vec3(ux[e], uy[e], uz[e])
     su = s_u[e]
     si = s_i[e]
-    eye = wp.identity(n=3, dtype=float)
-    S = si * eye
-    if su != 0.0:
-        S = S + su * wp.outer(u, u)
+    S = translation_block(u, su, si)
     wp.atomic_add(Dt, i, S)
     wp.atomic_add(Dt, j, S)
     arm = wp.vec3(0.0)
     if turning[p] != 0.0:
         arm = wp.vec3(ax[e], ay[e], az[e])
         wp.atomic_add(T, j, wp.vec3(tx[e], ty[e], tz[e]))
-        # A^T S A with A = skew(arm), and the turning arm's geometric bound: as kernels.links
-        R = si * (wp.dot(arm, arm) * eye - wp.outer(arm, arm)) + geo[e] * eye
-        if su != 0.0:
-            ua = wp.cross(u, arm)
-            R = R + su * wp.outer(ua, ua)
-        wp.atomic_add(Dr, j, R)
+        wp.atomic_add(Dr, j, rotation_block(u, arm, su, si, geo[e]))
     if store != 0:
         st_u[p] = u
         st_s[p] = wp.vec3(su, si, 0.0)
