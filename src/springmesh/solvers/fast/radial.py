@@ -9,15 +9,16 @@ the SpringJoint), the pass is split in three launches:
 * `gather`: each link's inputs copied from its nodes, one float array per component;
 * `law`: the arithmetic of kernels.links for these two laws, link-indexed arrays in and out, branches as
   selects. With LLVM's limit on run-time alias checks raised (this module's compiler flags: its 38 arrays
-  need more checks than the default allows, and LLVM then gives up) it runs 8 links per AVX2 instruction;
+  need more checks than the default allows, and LLVM then gives up) it runs 8 links per vector instruction;
 * `scatter`: forces, torques and 3x3 blocks added into the nodes (and, for the CG scheme, each link's blocks
   kept for A p).
 
 On the 50x50 SJ sheet this took the link pass from about 23 ns to 14 ns a link on the project's Xeon
 (`python benchmarks/bench_fast.py profile --laws SJ`, with `--links-in-one-kernel` for the other way; the
 law itself 2.8 ns against 23 ns built without the raised limit: `python benchmarks/vectorize_probe.py`). On
-CUDA the three launches are plain coalesced kernels. ConfigurableJoints keep kernels.links (their rotation
-vector has a branch a select would pay on every link).
+CUDA the three launches are plain coalesced kernels. ConfigurableJoints keep kernels.links: their angular
+drive's rotation vector branches at 90 degrees and beyond it calls atan2, and a split pass for them is
+not written yet.
 
 The arrays (`RadialArrays`) hold the links of all scenes of a batch that use these laws; the solver orders
 its links so that these come first. On the CPU the three launches go block by block (CPU_BLOCK links), so
@@ -180,7 +181,7 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1, first: 
 CPU_BLOCK = 4096
 """Links per launch on the CPU: the gathered inputs and the results of a block (112 bytes a link) stay in
 the core's 2 MB L2 cache from gather to scatter. In one block the pass was 1.4x slower than kernels.links on
-a 316x316 sheet (its arrays streamed through memory three times); on CUDA the pass is one launch each."""
+a 316x316 sheet; on CUDA the pass is one launch each."""
 
 
 class RadialArrays:
