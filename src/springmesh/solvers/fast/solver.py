@@ -263,7 +263,6 @@ class FastSolver:
         self.a_drag, self.a_ang_drag = arr(drag, f32), arr(ang_drag, f32)
         self.a_lever = arr(lever, f32)
 
-        # links, node indices offset scene by scene
         # links, node indices offset scene by scene; distance and anchor links first (radial.py takes them)
         law = cat(lambda mm: mm.link_law).astype(np.int32)
         order = np.argsort(law == int(LinkLaw.CONFIGURABLE), kind="stable") if RADIAL_ARRAYS else np.arange(law.size)
@@ -275,12 +274,14 @@ class FastSolver:
         upper = links(lambda mm: mm.link_max_distance + mm.link_tolerance)
         lower = links(lambda mm: mm.link_min_distance - mm.link_tolerance)
         base = links(lambda mm: mm.node_position[mm.link_ends[:, 0]] - mm.node_position[mm.link_ends[:, 1]])
+        k, c = links(lambda mm: mm.link_stiffness), links(lambda mm: mm.link_damping)
+        rest, offset = links(lambda mm: mm.link_rest_length), links(lambda mm: mm.link_rest_offset)
         self.L = ends.shape[0]
         self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
         self.l_law = arr(law, wp.int32)
-        self.l_k, self.l_c = arr(links(lambda mm: mm.link_stiffness), f32), arr(links(lambda mm: mm.link_damping), f32)
-        self.l_rest = arr(links(lambda mm: mm.link_rest_length), f32)
-        self.l_off = arr(links(lambda mm: mm.link_rest_offset), wp.vec3)
+        self.l_k, self.l_c = arr(k, f32), arr(c, f32)
+        self.l_rest = arr(rest, f32)
+        self.l_off = arr(offset, wp.vec3)
         self.l_base = arr(base, wp.vec3)
         self.l_lower, self.l_upper = arr(lower, f32), arr(upper, f32)
         self.l_limit = arr(links(lambda mm: mm.link_limit), f32)
@@ -295,12 +296,11 @@ class FastSolver:
             distance = law[r_] == int(LinkLaw.DISTANCE)
             turning = ~distance & (spin[ends[r_, 1]] != 0)
             tfree_links = (tfree[ends[r_, 0]] + tfree[ends[r_, 1]] + turning).astype(np.float32)
-            offset = np.where(distance[:, None], 0.0, links(lambda mm: mm.link_rest_offset)[r_])
+            arm0 = np.where(distance[:, None], 0.0, offset[r_])  # kernels.links: a distance link has no arm
             self.radial = RadialArrays(self.L_radial, {
-                "ox": offset[:, 0], "oy": offset[:, 1], "oz": offset[:, 2],
+                "ox": arm0[:, 0], "oy": arm0[:, 1], "oz": arm0[:, 2],
                 "bx": base[r_, 0], "by": base[r_, 1], "bz": base[r_, 2], "upper": upper[r_], "lower": lower[r_],
-                "rest": links(lambda mm: mm.link_rest_length)[r_], "k": links(lambda mm: mm.link_stiffness)[r_],
-                "c": links(lambda mm: mm.link_damping)[r_], "groups": np.maximum(tfree_links, 1.0),
+                "rest": rest[r_], "k": k[r_], "c": c[r_], "groups": np.maximum(tfree_links, 1.0),
                 "turning": turning, "distance": distance}, dev)
 
         # contacts: every node against every body of its own scene
