@@ -8,7 +8,7 @@
     python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]
                                              [--links-in-one-kernel]      # kernel by kernel
     python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
-    python benchmarks/bench_fast.py radial   [--sizes 20,50,100,316] [--laws SJ]  # radial.py's pass against one kernel
+    python benchmarks/bench_fast.py split    [--sizes 20,50,100,316] [--laws SJ,CJ]  # split passes against one kernel
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
@@ -97,7 +97,7 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
     kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
     kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x).
     keep_subnormals: the run and the replays keep IEEE subnormals (FLUSH_SUBNORMALS off), to see what they cost.
-    one_kernel: every link goes through kernels.links (RADIAL_ARRAYS off), to compare with radial.py's pass."""
+    one_kernel: every link goes through kernels.links (SPLIT_PASSES off), to compare with split.py's passes."""
     import warp as wp
 
     from springmesh.solvers.fast import FastSolver
@@ -106,9 +106,9 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
 
     for law in laws:
         fast_solver.FLUSH_SUBNORMALS = not keep_subnormals
-        fast_solver.RADIAL_ARRAYS = not one_kernel
+        fast_solver.SPLIT_PASSES = not one_kernel
         fs = FastSolver(sm.build(bench.sheet(law, size)), device="cpu", scheme=scheme)
-        fast_solver.RADIAL_ARRAYS = True
+        fast_solver.SPLIT_PASSES = True
         fs.advance(after)
         fast_solver.FLUSH_SUBNORMALS = True
         launches = []
@@ -148,10 +148,11 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         print(f"  {'a substep':20s} {total * 1e6:8.1f} us")
 
 
-def radial(sizes: list[int], laws: list[str], rounds: int = 8) -> None:
-    """A jacobi step with radial.py's vectorized pass for distance and anchor links and with every link in
-    kernels.links (RADIAL_ARRAYS off), both solvers built in one process and timed in alternating chunks of
-    about 0.03 s each, so that the machine's drift falls on both alike."""
+def split_passes(sizes: list[int], laws: list[str], rounds: int = 8) -> None:
+    """A jacobi step with split.py's vectorized passes (radial.py for distance and anchor links, configurable.py
+    for ConfigurableJoints) and with every link in kernels.links (SPLIT_PASSES off), both solvers built in one
+    process and timed in alternating chunks of about 0.03 s each, so that the machine's drift falls on both
+    alike."""
     from springmesh.solvers.fast import FastSolver
     from springmesh.solvers.fast import solver as fast_solver
 
@@ -160,10 +161,10 @@ def radial(sizes: list[int], laws: list[str], rounds: int = 8) -> None:
             model = sm.build(bench.sheet(law, size))
             solvers = {}
             for split in (True, False):
-                fast_solver.RADIAL_ARRAYS = split
+                fast_solver.SPLIT_PASSES = split
                 solvers[split] = FastSolver(model, device="cpu", scheme="jacobi")
                 solvers[split].advance(20)
-            fast_solver.RADIAL_ARRAYS = True
+            fast_solver.SPLIT_PASSES = True
             t0 = time.perf_counter()
             solvers[True].advance(5)
             chunk = max(1, int(0.03 / ((time.perf_counter() - t0) / 5)))
@@ -176,7 +177,7 @@ def radial(sizes: list[int], laws: list[str], rounds: int = 8) -> None:
                     cost[split].append((time.perf_counter() - t0) / chunk)
             split, one = (float(np.median(cost[k])) for k in (True, False))
             print(f"{law} {size}x{size} ({model.node_count} nodes, {model.link_count} links): a step {split * 1e6:.0f} us "
-                  f"with radial.py, {one * 1e6:.0f} us with every link in kernels.links: {one / split:.2f}x")
+                  f"with the split passes, {one * 1e6:.0f} us with every link in kernels.links: {one / split:.2f}x")
 
 
 def friction(size: int, laws: list[str]) -> None:
@@ -197,7 +198,7 @@ def friction(size: int, laws: list[str]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction", "radial"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction", "split"])
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--size", type=int, default=None,
                     help="grid cells per side (accuracy and friction: 20, subnormals and profile: 50)")
@@ -206,9 +207,9 @@ def main() -> None:
     ap.add_argument("--after", type=int, default=200, help="profile: steps run before the kernels are timed")
     ap.add_argument("--keep-subnormals", action="store_true", help="profile: run and time with IEEE subnormals")
     ap.add_argument("--links-in-one-kernel", action="store_true",
-                    help="profile: every link through kernels.links, not radial.py's vectorized pass")
+                    help="profile: every link through kernels.links, not split.py's vectorized passes")
     a = ap.parse_args()
-    a.laws = a.laws or {"friction": "CJ", "radial": "SJ"}.get(a.mode, "SJ,CJ")
+    a.laws = a.laws or {"friction": "CJ"}.get(a.mode, "SJ,CJ")
     out = a.out / a.mode
     if a.mode == "speed":
         sys.exit(_bench(["--peers", "--laws", a.laws, "--sizes", a.sizes or "50", "--steps", "100", "--warmup", "100",
@@ -222,8 +223,8 @@ def main() -> None:
         sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
                                  "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
     laws = [v.strip().upper() for v in a.laws.split(",")]
-    if a.mode == "radial":
-        radial([int(v) for v in (a.sizes or "20,50,100,316").split(",")], laws)
+    if a.mode == "split":
+        split_passes([int(v) for v in (a.sizes or "20,50,100,316").split(",")], laws)
         return
     if a.mode == "friction":
         friction(a.size or 20, laws)

@@ -1,13 +1,14 @@
-"""What makes radial.py's link law run 8 links at once: the law kernel built three ways, timed on the same links.
+"""What makes a split pass's link law run 8 links at once: the law kernel built three ways, timed on the same links.
 
-    python benchmarks/vectorize_probe.py [--size 50] [--after 200]
+    python benchmarks/vectorize_probe.py [--law SJ|CJ] [--size 50] [--after 200]
 
-On the paper's SJ sheet after `after` steps, the best of 8 captured graphs of 50 launches, in ns per link, of
-`radial.law` (springmesh/solvers/fast/radial.py) compiled:
+On the paper's SJ (or CJ) sheet after `after` steps, the best of 8 captured graphs of 50 launches, in ns per
+link, of `radial.law` (SJ) or `configurable.law` (CJ) (springmesh/solvers/fast/) compiled:
 
-* as the solver builds it: Warp's CPU flags with LLVM's limit on run-time alias checks raised;
-* with Warp's CPU flags alone: LLVM needs more alias checks for the law's 38 arrays than its default limit
-  allows, and leaves the loop scalar ("too many memory checks needed");
+* as the solver builds it: Warp's CPU flags with LLVM's limit on run-time alias checks raised
+  (split.VECTORIZE_FLAGS);
+* with Warp's CPU flags alone: LLVM needs more alias checks for the law's 38 (SJ) or 60 (CJ) arrays than its
+  default limit allows, and leaves the loop scalar ("too many memory checks needed");
 * with vectorization off;
 
 beside the gather and scatter launches around it, which index nodes through the link ends and stay scalar.
@@ -24,14 +25,14 @@ import warp as wp
 
 import springmesh as sm
 from springmesh.experiments import bench
-from springmesh.solvers.fast import FastSolver, radial
+from springmesh.solvers.fast import FastSolver
 from springmesh.solvers.fast import kernels as K
 
 
-def _rebuilt(tag: str, flags: str) -> wp.Kernel:
+def _rebuilt(law: wp.Kernel, tag: str, flags: str) -> wp.Kernel:
     module = wp.get_module(f"vectorize_probe_{tag}")
     module.options.update({"enable_backward": False, "cpu_compiler_flags": flags})
-    return wp.Kernel(radial.law.func, key=f"law_{tag}", module=module)
+    return wp.Kernel(law.func, key=f"law_{tag}", module=module)
 
 
 def _best(launch, repeats: int = 50, rounds: int = 8) -> float:
@@ -48,34 +49,36 @@ def _best(launch, repeats: int = 50, rounds: int = 8) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--law", choices=["SJ", "CJ"], default="SJ")
     ap.add_argument("--size", type=int, default=50)
     ap.add_argument("--after", type=int, default=200)
     a = ap.parse_args()
-    fs = FastSolver(sm.build(bench.sheet("SJ", a.size)), device="cpu", scheme="jacobi")
+    fs = FastSolver(sm.build(bench.sheet(a.law, a.size)), device="cpu", scheme="jacobi")
     fs.advance(a.after)
     saved = wp.zeros(1, dtype=int, device="cpu")
     wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
     wp.launch(K.predict, fs.total, [fs.x, fs.q, fs.v, fs.w, fs.h, fs.xp, fs.qp], device="cpu")
-    ra = fs.radial
+    (ra,) = fs.passes  # the paper's sheets have links of one law
+    mod = ra.module
     warp_flags = wp.config.cpu_compiler_flags or "-march=native"
-    laws = {"as built (alias checks raised)": radial.law,
-            "Warp's flags alone": _rebuilt("warp", warp_flags),
-            "vectorization off": _rebuilt("scalar", "-march=native -fno-vectorize -fno-slp-vectorize")}
+    laws = {"as built (alias checks raised)": mod.law,
+            "Warp's flags alone": _rebuilt(mod.law, f"warp_{a.law}", warp_flags),
+            "vectorization off": _rebuilt(mod.law, f"scalar_{a.law}", "-march=native -fno-vectorize -fno-slp-vectorize")}
 
     def gathered():
-        for first, n, _params in ra.blocks:
-            wp.launch(radial.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, first, *ra.gathered], device="cpu")
+        for first, n, _params, _flags in ra.blocks:
+            wp.launch(mod.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, first, *ra.gathered], device="cpu")
 
     def law(kernel):  # over the first block: gather once, then the law alone
-        _first, n, params = ra.blocks[0]
+        _first, n, params, _flags = ra.blocks[0]
         wp.launch(kernel, n, [*ra.gathered, *params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
 
     def scattered():
-        for first, n, _params in ra.blocks:
-            wp.launch(radial.scatter, n, [fs.l_a, fs.l_b, ra.turning, first, *ra.results, fs.F, fs.T, fs.Dt, fs.Dr,
-                                          0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")
+        for first, n, _params, flags in ra.blocks:
+            wp.launch(mod.scatter, n, [fs.l_a, fs.l_b, first, *flags, *ra.results, fs.F, fs.T, fs.Dt, fs.Dr,
+                                       0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")
 
-    wp.launch(radial.gather, ra.blocks[0][1], [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, 0, *ra.gathered], device="cpu")
+    wp.launch(mod.gather, ra.blocks[0][1], [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, 0, *ra.gathered], device="cpu")
     results = {}
     for name, kernel in laws.items():
         law(kernel)
@@ -83,12 +86,12 @@ def main() -> None:
     first_result = next(iter(results.values()))
     for name, res in results.items():
         if not np.allclose(res, first_result, rtol=1e-5, atol=1e-6 * np.abs(first_result).max()):
-            raise SystemExit(f"radial.law built {name} gives other results: not the same computation")
+            raise SystemExit(f"{mod.__name__}.law built {name} gives other results: not the same computation")
     n_law = ra.blocks[0][1]
     runs = {"gather": (gathered, ra.count),
             **{f"law, {name}": ((lambda k=kernel: law(k)), n_law) for name, kernel in laws.items()},
             "scatter": (scattered, ra.count)}
-    print(f"SJ {a.size}x{a.size}, {ra.count} links through radial.py in blocks of {ra.block}, after {a.after} steps "
+    print(f"{a.law} {a.size}x{a.size}, {ra.count} links through {mod.__name__} in blocks of {ra.block}, after {a.after} steps "
           "(ns per link; each line one round)")
     for _round in range(2):  # this machine's speed drifts: compare within a round
         print("  " + "   ".join(f"{name}: {_best(run) / count * 1e9:.1f}" for name, (run, count) in runs.items()))

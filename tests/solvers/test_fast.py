@@ -18,6 +18,7 @@ import pytest
 
 import springmesh as sm
 from springmesh import metrics
+from springmesh import rotations as rot
 from springmesh.errors import SceneError, SimulationError
 from springmesh.experiments.bench import sj_sheet
 from springmesh.experiments.bench import sheet as sheet_scene
@@ -37,18 +38,17 @@ def _with_scheme(scene, scheme):
     return scene.with_updates({"fast": {"scheme": scheme}})
 
 
-def _random_state(model, rng, spin=True):
+def _random_state(model, rng, spin=True, turn=0.3):
     s = sm.State.initial(model)
     free = ~model.node_lock[:, :3]
     s.positions = s.positions + 0.2 * rng.standard_normal(s.positions.shape) * free
     s.velocities = rng.standard_normal(s.velocities.shape) * free
     if spin:
-        turn = ~model.node_lock[:, 3:]
-        rv = 0.3 * rng.standard_normal((model.node_count, 3)) * turn
+        rv = turn * rng.standard_normal((model.node_count, 3)) * ~model.node_lock[:, 3:]
         from springmesh import rotations as rot
 
         s.rotations = rot.from_rotation_vector(rv)
-        s.angular_velocities = rng.standard_normal((model.node_count, 3)) * turn
+        s.angular_velocities = rng.standard_normal((model.node_count, 3)) * ~model.node_lock[:, 3:]
     return s
 
 
@@ -118,31 +118,41 @@ def test_mixed_link_laws_match_native(moving):
 
 @pytest.mark.parametrize("block", [None, 7])
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_radial_pass_computes_what_the_one_kernel_pass_does(scheme, block, monkeypatch):
-    """radial.py's vectorized pass against kernels.links, on the same links: forces, torques, the diagonal blocks
-    (Jacobi's majorant with it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The
-    native comparison above checks forces only; the blocks decide the update. float32: 1e-5 of the largest.
-    block = 7: the pass in blocks of 7 links (the last one short), as large sheets run it on the CPU."""
-    from springmesh.solvers.fast import radial
+def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, monkeypatch):
+    """split.py's passes (radial.py for distance and anchor links, configurable.py for ConfigurableJoints)
+    against kernels.links, on the same links: forces, torques, the diagonal blocks (Jacobi's majorant with
+    it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The native comparison above
+    checks forces only; the blocks decide the update. float32: 1e-5 of the largest. block = 7: the passes in
+    blocks of 7 links (the last one short), as large sheets run them on the CPU. The random state turns
+    nodes up to 180 degrees against their neighbours, so both ranges of configurable.py's arctangent, and
+    links beyond and inside the soft limit, are met."""
+    from springmesh.solvers.fast import configurable, radial, split
     from springmesh.solvers.fast import solver as fast_solver
 
     if block is not None:
-        monkeypatch.setattr(radial, "CPU_BLOCK", block)
+        monkeypatch.setattr(split, "CPU_BLOCK", block)
 
     model = _mixed_laws()
-    s = _random_state(model, np.random.default_rng(6))
+    s = _random_state(model, np.random.default_rng(6), turn=1.5)
+    rv = rot.to_rotation_vector(rot.multiply(s.rotations[model.link_ends[:, 0]], rot.conjugate(s.rotations[model.link_ends[:, 1]])))
+    angle = np.linalg.norm(rv, axis=1)[model.link_law == sm.LinkLaw.CONFIGURABLE]
+    assert np.any(angle > np.pi / 2) and np.any(angle < np.pi / 2)  # both ranges of the arctangent
     out = {}
-    for split in (True, False):
-        monkeypatch.setattr(fast_solver, "RADIAL_ARRAYS", split)
+    for split_on in (True, False):
+        monkeypatch.setattr(fast_solver, "SPLIT_PASSES", split_on)
         fs = FastSolver(_mixed_laws(), scheme=scheme)
-        assert (fs.radial is not None) == split
-        if split and block is not None:
-            assert fs.radial.block == block and fs.radial.count % block != 0
+        assert [p.module for p in fs.passes] == ([radial, configurable] if split_on else [])
+        assert fs.L_split == (fs.L if split_on else 0)
+        if split_on and block is not None:
+            assert all(p.block == block for p in fs.passes) and fs.passes[0].count % block != 0
         fs.load(s)
         fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
         back = np.argsort(fs.link_order)  # to the model's link order
-        out[split] = [a.numpy()[back] if a.shape[0] == fs.L else a.numpy()
-                       for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
+        out[split_on] = [a.numpy()[back] if a.shape[0] == fs.L else a.numpy()
+                         for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
+    if scheme == "cg":  # the stored direction is zero inside the soft limit: links on both sides of it
+        u = np.linalg.norm(out[False][4][model.link_law == sm.LinkLaw.CONFIGURABLE], axis=1)
+        assert np.any(u == 0.0) and np.any(u > 0.99)
     for name, got, want in zip(("F", "T", "Dt", "Dr", "st_u", "st_s", "st_arm"), out[True], out[False]):
         scale = max(np.abs(want).max(), 1e-30)
         if scheme == "cg" or name in ("F", "T", "Dt", "Dr"):
@@ -333,11 +343,11 @@ def test_every_kernel_compiles_for_an_h100(tmp_path):
     left unguarded, an intrinsic the GPU lacks) fails here instead of on the first GPU run."""
     import warp as wp
 
-    from springmesh.solvers.fast import kernels, radial
+    from springmesh.solvers.fast import configurable, kernels, radial
 
     if 90 not in wp.get_cuda_supported_archs():
         pytest.skip("this Warp build has no NVRTC for sm_90")
-    for module, least in ((kernels, 20), (radial, 3)):
+    for module, least in ((kernels, 20), (radial, 3), (configurable, 3)):
         (ptx,) = wp.compile_aot_module(module, arch=90, module_dir=tmp_path, use_ptx=True)
         entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines()
                    if line.startswith(".visible .entry")}

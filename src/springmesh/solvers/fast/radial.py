@@ -1,42 +1,26 @@
-r"""The distance and anchor links' pass as plain float arrays, so that the CPU runs its arithmetic 8 links at once.
+r"""The distance and anchor links' pass (the SpringJoint's), split in three launches that the CPU vectorizes.
 
-kernels.links computes a link's forces and diagonal blocks in one thread, reading its two nodes through the
-link's ends and adding into them. LLVM vectorizes no loop that does either: it cannot bound an access through
-an index ("cannot identify array bounds"), nor load Warp's vec3 and mat33 values as vectors ("instruction
-return type cannot be vectorized"). So for the laws without a direction of their own (distance, and anchor:
-the SpringJoint), the pass is split in three launches:
-
-* `gather`: each link's inputs copied from its nodes, one float array per component;
-* `law`: the arithmetic of kernels.links for these two laws, link-indexed arrays in and out, branches as
-  selects. With LLVM's limit on run-time alias checks raised (this module's compiler flags: its 38 arrays
-  need more checks than the default allows, and LLVM then gives up) it runs 8 links per vector instruction;
-* `scatter`: forces, torques and 3x3 blocks added into the nodes (and, for the CG scheme, each link's blocks
-  kept for A p).
+split.py says why a pass is split and how it is launched. Here are the three kernels for the laws without a
+direction of their own: distance (a rest-length spring) and anchor (the SpringJoint's zero-length spring with
+its dead zone). The law is kernels.links' arithmetic for these two laws, written per component with branches as
+selects.
 
 On the 50x50 SJ sheet this took the link pass from about 23 ns to 14 ns a link on the project's Xeon
 (`python benchmarks/bench_fast.py profile --laws SJ`, with `--links-in-one-kernel` for the other way; the
-law itself 2.8 ns against 23 ns built without the raised limit: `python benchmarks/vectorize_probe.py`). On
-CUDA the three launches are plain coalesced kernels. ConfigurableJoints keep kernels.links: their angular
-drive's rotation vector branches at 90 degrees and beyond it calls atan2, and a split pass for them is
-not written yet.
-
-The arrays (`RadialArrays`) hold the links of all scenes of a batch that use these laws; the solver orders
-its links so that these come first. On the CPU the three launches go block by block (CPU_BLOCK links), so
-that a block's inputs and results stay in cache between them. On larger sheets the gain fades: about par
-with kernels.links at 316x316 (10^5 nodes), where the node arrays no longer fit in cache and the gather
-and the scatter each read them from memory.
+law itself 2.8 ns against 23 ns built without the raised alias-check limit: `python
+benchmarks/vectorize_probe.py`). On larger sheets the gain fades: about par with kernels.links at 316x316
+(10^5 nodes), where the node arrays no longer fit in cache and the gather and the scatter each read them from
+memory.
 """
 
 from __future__ import annotations
 
-import numpy as np
 import warp as wp
 
+from . import split
 from .kernels import rotation_block, translation_block
 
-_CHECKS = "-mllvm=-runtime-memory-check-threshold=2000 -mllvm=-vectorize-memory-check-threshold=2000"
-wp.set_module_options({"enable_backward": False,
-                       "cpu_compiler_flags": f"{wp.config.cpu_compiler_flags or '-march=native'} {_CHECKS}"})
+wp.set_module_options(split.module_options())
 
 F1 = wp.array(dtype=float)
 V3 = wp.array(dtype=wp.vec3)
@@ -51,6 +35,8 @@ attachment point turns with b, 1 for a distance link."""
 RESULTS = ("fx", "fy", "fz", "tx", "ty", "tz", "ux", "uy", "uz", "s_u", "s_i", "geo", "ax", "ay", "az")
 """Per link: the force on b, its torque about b, the direction u, the blocks' scalars (s_u u u^T + s_i I and
 the turning arm's geometric bound), and the arm."""
+SCATTER_FLAGS = ("turning",)
+"""Parameters the scatter reads as well."""
 
 
 @wp.kernel
@@ -150,7 +136,7 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
 
 
 @wp.kernel
-def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1, first: int,
+def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning: F1,
             fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1,
             ax: F1, ay: F1, az: F1, F: V3, T: V3, Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
             store: int, st_u: V3, st_s: V3, st_arm: V3):
@@ -168,7 +154,7 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1, first: 
     wp.atomic_add(Dt, i, S)
     wp.atomic_add(Dt, j, S)
     arm = wp.vec3(0.0)
-    if turning[p] != 0.0:
+    if turning[e] != 0.0:
         arm = wp.vec3(ax[e], ay[e], az[e])
         wp.atomic_add(T, j, wp.vec3(tx[e], ty[e], tz[e]))
         wp.atomic_add(Dr, j, rotation_block(u, arm, su, si, geo[e]))
@@ -176,35 +162,3 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), turning: F1, first: 
         st_u[p] = u
         st_s[p] = wp.vec3(su, si, 0.0)
         st_arm[p] = arm
-
-
-CPU_BLOCK = 4096
-"""Links per launch on the CPU: the gathered inputs and the results of a block (112 bytes a link) stay in
-the core's 2 MB L2 cache from gather to scatter. In one block the pass was 1.4x slower than kernels.links on
-a 316x316 sheet; on CUDA the pass is one launch each."""
-
-
-class RadialArrays:
-    """The split pass's arrays for `count` links (the first of the solver's ordered links): their fixed
-    parameters, and the gathered inputs and results of one block of links at a time."""
-
-    def __init__(self, count: int, params: dict[str, np.ndarray], device: str):
-        self.count = count
-        self.block = min(count, CPU_BLOCK) if wp.get_device(device).is_cpu else count
-        self.gathered = [wp.zeros(self.block, dtype=float, device=device) for _ in GATHERED]
-        self.params = [wp.array(np.ascontiguousarray(params[name], dtype=np.float32), dtype=float, device=device)
-                       for name in PARAMETERS]
-        self.results = [wp.zeros(self.block, dtype=float, device=device) for _ in RESULTS]
-        self.turning = self.params[PARAMETERS.index("turning")]
-        # the law reads each block's parameters through views starting at the block: an index first + e
-        # (32-bit) is one LLVM cannot bound, and the law would not vectorize
-        self.blocks = [(first, min(self.block, count - first), [p[first:min(first + self.block, count)] for p in self.params])
-                       for first in range(0, count, self.block)]
-
-    def launch(self, a, b, x, q, v, w, h: float, moving: float, majorant: float, F, T, Dt, Dr, store: bool,
-               st_u, st_s, st_arm, device: str) -> None:
-        for first, n, params in self.blocks:
-            wp.launch(gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
-            wp.launch(law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
-            wp.launch(scatter, n, [a, b, self.turning, first, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
-                                   st_arm], device=device)

@@ -153,10 +153,11 @@ steps of the 50x50 SJ sheet on the jacobi scheme: 0.68-0.69 ms per step against 
 D_mean to 6 digits; on the CJ sheet no difference beyond the noise (`python benchmarks/bench_fast.py
 subnormals`, three alternating rounds on the project's 2-core Xeon). False keeps IEEE subnormals."""
 
-RADIAL_ARRAYS = True
-"""Distance and anchor links go through radial.py's three launches over plain float arrays, which the CPU
-vectorizes (the SJ sheet's link pass about 23 ns a link down to 14), rather than kernels.links with every
-law. False sends every link through kernels.links (the comparison in tests and `bench_fast.py profile`)."""
+SPLIT_PASSES = True
+"""Links go through split.py's passes, three launches over plain float arrays that the CPU vectorizes:
+radial.py for distance and anchor links (the SJ sheet's link pass about 23 ns a link down to 14),
+configurable.py for ConfigurableJoints. False sends every link through kernels.links (the comparison in
+tests and in `bench_fast.py profile --links-in-one-kernel`)."""
 
 SCHEMES = ("cg", "jacobi")
 """cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
@@ -263,9 +264,11 @@ class FastSolver:
         self.a_drag, self.a_ang_drag = arr(drag, f32), arr(ang_drag, f32)
         self.a_lever = arr(lever, f32)
 
-        # links, node indices offset scene by scene; distance and anchor links first (radial.py takes them)
+        # links, node indices offset scene by scene, grouped by split pass: distance and anchor links
+        # (radial.py), then ConfigurableJoints (configurable.py)
         law = cat(lambda mm: mm.link_law).astype(np.int32)
-        order = np.argsort(law == int(LinkLaw.CONFIGURABLE), kind="stable") if RADIAL_ARRAYS else np.arange(law.size)
+        cj = law == int(LinkLaw.CONFIGURABLE)
+        order = np.argsort(cj, kind="stable") if SPLIT_PASSES else np.arange(law.size)
         self.link_order = order
         """The solver's link e is the batch's link link_order[e] (the scenes' links one after another)."""
         links = lambda get: cat(get)[order]  # noqa: E731
@@ -276,6 +279,9 @@ class FastSolver:
         base = links(lambda mm: mm.node_position[mm.link_ends[:, 0]] - mm.node_position[mm.link_ends[:, 1]])
         k, c = links(lambda mm: mm.link_stiffness), links(lambda mm: mm.link_damping)
         rest, offset = links(lambda mm: mm.link_rest_length), links(lambda mm: mm.link_rest_offset)
+        limit = links(lambda mm: mm.link_limit)
+        k_lim, c_lim = links(lambda mm: mm.link_limit_stiffness), links(lambda mm: mm.link_limit_damping)
+        k_ang, c_ang = links(lambda mm: mm.link_angular_stiffness), links(lambda mm: mm.link_angular_damping)
         self.L = ends.shape[0]
         self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
         self.l_law = arr(law, wp.int32)
@@ -284,24 +290,34 @@ class FastSolver:
         self.l_off = arr(offset, wp.vec3)
         self.l_base = arr(base, wp.vec3)
         self.l_lower, self.l_upper = arr(lower, f32), arr(upper, f32)
-        self.l_limit = arr(links(lambda mm: mm.link_limit), f32)
-        self.l_klim, self.l_clim = arr(links(lambda mm: mm.link_limit_stiffness), f32), arr(links(lambda mm: mm.link_limit_damping), f32)
-        self.l_kang, self.l_cang = arr(links(lambda mm: mm.link_angular_stiffness), f32), arr(links(lambda mm: mm.link_angular_damping), f32)
-        self.L_radial = int(np.count_nonzero(law != int(LinkLaw.CONFIGURABLE))) if RADIAL_ARRAYS else 0
-        self.radial = None
-        if self.L_radial:
-            from .radial import RadialArrays
+        self.l_limit = arr(limit, f32)
+        self.l_klim, self.l_clim = arr(k_lim, f32), arr(c_lim, f32)
+        self.l_kang, self.l_cang = arr(k_ang, f32), arr(c_ang, f32)
+        self.passes = []
+        """split.SplitPass per group of links (radial.py's, configurable.py's), or none: all in kernels.links"""
+        if SPLIT_PASSES and self.L:
+            from . import configurable, radial
+            from .split import SplitPass
 
-            r_ = slice(0, self.L_radial)
-            distance = law[r_] == int(LinkLaw.DISTANCE)
-            turning = ~distance & (spin[ends[r_, 1]] != 0)
-            tfree_links = (tfree[ends[r_, 0]] + tfree[ends[r_, 1]] + turning).astype(np.float32)
-            arm0 = np.where(distance[:, None], 0.0, offset[r_])  # kernels.links: a distance link has no arm
-            self.radial = RadialArrays(self.L_radial, {
-                "ox": arm0[:, 0], "oy": arm0[:, 1], "oz": arm0[:, 2],
-                "bx": base[r_, 0], "by": base[r_, 1], "bz": base[r_, 2], "upper": upper[r_], "lower": lower[r_],
-                "rest": rest[r_], "k": k[r_], "c": c[r_], "groups": np.maximum(tfree_links, 1.0),
-                "turning": turning, "distance": distance}, dev)
+            a_, b_ = ends[:, 0], ends[:, 1]
+            distance = law == int(LinkLaw.DISTANCE)
+            turning = ~distance & (spin[b_] != 0)
+            groups = np.maximum(tfree[a_] + tfree[b_] + turning, 1).astype(np.float32)
+            arm0 = np.where(distance[:, None], 0.0, offset)  # kernels.links: a distance link has no arm
+            common = {"ox": arm0[:, 0], "oy": arm0[:, 1], "oz": arm0[:, 2], "bx": base[:, 0], "by": base[:, 1],
+                      "bz": base[:, 2], "k": k, "c": c, "groups": groups, "turning": turning}
+            angular = (spin[a_] + spin[b_] > 0) & ((k_ang > 0) | (c_ang > 0))
+            extra = {"upper": upper, "lower": lower, "rest": rest, "distance": distance, "limit": limit,
+                     "k_lim": k_lim, "c_lim": c_lim, "k_ang": k_ang, "c_ang": c_ang, "angular": angular,
+                     "spin_groups": np.maximum(spin[a_] + spin[b_], 1)}
+            params = {**common, **extra}
+            n_radial = int(np.count_nonzero(~cj))
+            for module, start, end in ((radial, 0, n_radial), (configurable, n_radial, self.L)):
+                if end > start:
+                    self.passes.append(SplitPass(module, start, end - start,
+                                                 {name: params[name][start:end] for name in module.PARAMETERS}, dev))
+        self.L_split = sum(p_.count for p_ in self.passes)
+        """links from 0 to L_split go through the split passes, the rest through kernels.links"""
 
         # contacts: every node against every body of its own scene
         m0 = models[0]
@@ -457,16 +473,16 @@ class FastSolver:
 
         majorant = 0.0 if store else 1.0
         wp.launch(K.clear, self.total, [self.F, self.T, self.Dt, self.Dr, self.contact, self.friction], device=self.device)
-        if self.radial is not None:  # distance and anchor links: radial.py's vectorized pass
-            self.radial.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
-                               self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device)
-        if self.L > self.L_radial:
-            wp.launch(K.links, self.L - self.L_radial,
+        for split_pass in self.passes:
+            split_pass.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
+                              self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device)
+        if self.L > self.L_split:
+            wp.launch(K.links, self.L - self.L_split,
                       [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
                        self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
                        self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
                        self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
-                       self.st_u, self.st_s, self.st_arm, self.L_radial], device=self.device)
+                       self.st_u, self.st_s, self.st_arm, self.L_split], device=self.device)
         for kind_id, nodes, c, d, rest, st_g, st_c in self.elements:
             wp.launch(K.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
                                                    self.h, moving, majorant, self.F, self.Dt, int(store), st_g, st_c],

@@ -1,0 +1,241 @@
+r"""The ConfigurableJoint links' pass, split in three launches that the CPU vectorizes (split.py says why and how).
+
+The law is kernels.links' for the configurable law (springmesh.links.configurable_law and the angular drive),
+written per component with branches as selects:
+
+* the 3-axis linear drive g = k Delta, c Delta', isotropic, and the soft spherical limit beyond |Delta| >
+  limit: a spring k_lim (|Delta| - limit) and a damper c_lim along Delta, ramped in over LIMIT_RAMP of the
+  limit;
+* the angular drive tau = k_ang phi + c_ang (w_a - w_b), phi the rotation vector of q_a q_b^-1.
+
+kernels.log_map takes the rotation vector with an exact arctangent beyond 45 degrees, a branch that does not
+vectorize. Here it is taken through the quarter angle instead: for a rotation q = (v, c) with c >= 0,
+tan(angle / 4) = |v| / (|q| + c) lies in [0, 1], where Cephes' atanf is a polynomial on two ranges (below
+tan(pi / 8), and pi / 4 + atan((t - 1) / (t + 1)) above), both computed and one selected, with no square
+root of a small number and no division by |v|.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from . import split
+from .kernels import rotation_block, translation_block
+
+wp.set_module_options(split.module_options())
+
+F1 = wp.array(dtype=float)
+V3 = wp.array(dtype=wp.vec3)
+EPS_LENGTH = wp.constant(1.0e-9)  # kernels.EPS_LENGTH
+LIMIT_RAMP = wp.constant(0.01)  # kernels.LIMIT_RAMP, springmesh.links.LIMIT_DAMPER_RAMP
+TAN_PI_8 = wp.constant(0.414213562373095)
+PI_4 = wp.constant(0.785398163397448)
+
+GATHERED = ("dx", "dy", "dz", "vx", "vy", "vz", "qx", "qy", "qz", "qw", "wx", "wy", "wz",
+            "px", "py", "pz", "pw", "sx", "sy", "sz")
+"""Per link: x_a - x_b and v_a - v_b, the rotation and spin of node b, the rotation of node a and w_a - w_b."""
+PARAMETERS = ("ox", "oy", "oz", "bx", "by", "bz", "limit", "k", "c", "k_lim", "c_lim", "k_ang", "c_ang",
+              "groups", "turning", "angular", "spin_groups")
+"""Per link, fixed: the rest offset on b, X0_a - X0_b, the limit's radius, the drive's k and c, the limit's,
+the angular drive's, the free groups it couples (kernels.links' majorant), 1 where the attachment point
+turns with b, 1 where the angular drive acts (a node turns and the drive has a k or a c), and the turning
+nodes it couples (at least 1)."""
+RESULTS = ("fx", "fy", "fz", "tax", "tay", "taz", "tbx", "tby", "tbz", "ux", "uy", "uz", "s_u", "s_i", "s_ang",
+           "r_ang", "geo", "ax", "ay", "az")
+"""Per link: the force on b, the torques on a and b, the direction u (zero inside the limit), the blocks'
+scalars (s_u u u^T + s_i I; the angular drive's s_ang, and r_ang I, the majorant's count of it, added to
+both rotation blocks; the turning arm's geometric bound) and the arm."""
+SCATTER_FLAGS = ("turning", "angular")
+"""Parameters the scatter reads as well."""
+
+
+@wp.kernel
+def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dtype=wp.quat), v: V3, w: V3, first: int,
+           dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
+           px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1):
+    """Link first + e's inputs into the block's slot e."""
+    e = wp.tid()
+    i = a[first + e]
+    j = b[first + e]
+    d = x[i] - x[j]
+    u = v[i] - v[j]
+    r = q[j]
+    s = w[j]
+    p = q[i]
+    t = w[i] - s
+    dx[e] = d[0]
+    dy[e] = d[1]
+    dz[e] = d[2]
+    vx[e] = u[0]
+    vy[e] = u[1]
+    vz[e] = u[2]
+    qx[e] = r[0]
+    qy[e] = r[1]
+    qz[e] = r[2]
+    qw[e] = r[3]
+    wx[e] = s[0]
+    wy[e] = s[1]
+    wz[e] = s[2]
+    px[e] = p[0]
+    py[e] = p[1]
+    pz[e] = p[2]
+    pw[e] = p[3]
+    sx[e] = t[0]
+    sy[e] = t[1]
+    sz[e] = t[2]
+
+
+@wp.kernel
+def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
+        px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1,
+        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1,
+        k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+        h: float, moving: float, majorant: float,
+        fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
+        s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
+    """kernels.links for the configurable law, written per component (see the module docstring)."""
+    e = wp.tid()  # the block's slot (the parameters are the block's views)
+    # the arm: the rest offset turned by q_b where the attachment point turns with b (radial.law's formula)
+    rx = qx[e]
+    ry = qy[e]
+    rz = qz[e]
+    rw = qw[e]
+    ofx = ox[e]
+    ofy = oy[e]
+    ofz = oz[e]
+    tn = turning[e]
+    c2 = 2.0 * rw * rw - 1.0
+    dd = 2.0 * (rx * ofx + ry * ofy + rz * ofz)
+    armx = ofx + tn * (ofx * c2 + rx * dd + 2.0 * rw * (ry * ofz - rz * ofy) - ofx)
+    army = ofy + tn * (ofy * c2 + ry * dd + 2.0 * rw * (rz * ofx - rx * ofz) - ofy)
+    armz = ofz + tn * (ofz * c2 + rz * dd + 2.0 * rw * (rx * ofy - ry * ofx) - ofz)
+    # Delta = (X0_a - X0_b - arm) + (x_a - x_b), and its rate
+    ex = (bx[e] - armx) + dx[e]
+    ey = (by[e] - army) + dy[e]
+    ez = (bz[e] - armz) + dz[e]
+    spx = wx[e]
+    spy = wy[e]
+    spz = wz[e]
+    gx = (vx[e] - (spy * armz - spz * army)) * moving
+    gy = (vy[e] - (spz * armx - spx * armz)) * moving
+    gz = (vz[e] - (spx * army - spy * armx)) * moving
+    # the soft limit: a direction only beyond it (inside, the drive is isotropic)
+    len2 = ex * ex + ey * ey + ez * ez
+    lim = limit[e]
+    length = wp.sqrt(len2)
+    beyond = length > lim
+    real = beyond and length > EPS_LENGTH
+    inv = wp.where(real, 1.0 / wp.max(length, EPS_LENGTH), 0.0)
+    nx = ex * inv
+    ny = ey * inv
+    nz = ez * inv
+    ext = wp.where(beyond, length - lim, 0.0)
+    cu = wp.where(beyond, c_lim[e] * wp.min(ext / (LIMIT_RAMP * lim), 1.0), 0.0)
+    kl = k_lim[e]
+    radial = real and ext != 0.0
+    trans = wp.where(radial, wp.max(kl * ext / wp.max(length, EPS_LENGTH), 0.0), 0.0)
+    kh_u = wp.where(radial, kl - trans, 0.0)
+    kd = k[e]
+    cd = c[e]
+    kh_i = kd + trans
+    ke = wp.where(radial, kl * ext, 0.0)
+    g0 = kd * ex + ke * nx
+    g1 = kd * ey + ke * ny
+    g2 = kd * ez + ke * nz
+    cn = cu * (nx * gx + ny * gy + nz * gz)
+    f0 = g0 + cn * nx + cd * gx
+    f1 = g1 + cn * ny + cd * gy
+    f2 = g2 + cn * nz + cd * gz
+    gm = 1.0 + majorant * (groups[e] - 1.0)
+    su = gm * (h * cu + h * h * kh_u)
+    si = gm * (h * cd + h * h * kh_i)
+    # the angular drive on q_a q_b^-1 = (m, mw), its rotation vector through the quarter angle
+    ax_ = px[e]
+    ay_ = py[e]
+    az_ = pz[e]
+    aw_ = pw[e]
+    mx = rw * ax_ - aw_ * rx + (ry * az_ - rz * ay_)
+    my = rw * ay_ - aw_ * ry + (rz * ax_ - rx * az_)
+    mz = rw * az_ - aw_ * rz + (rx * ay_ - ry * ax_)
+    mw = aw_ * rw + (ax_ * rx + ay_ * ry + az_ * rz)
+    sg = wp.where(mw < 0.0, -1.0, 1.0)  # the shorter rotation
+    mx = mx * sg
+    my = my * sg
+    mz = mz * sg
+    mw = mw * sg
+    n2 = mx * mx + my * my + mz * mz
+    norm = wp.sqrt(n2 + mw * mw)
+    den = norm + mw
+    t = wp.sqrt(n2) / den  # tan(angle / 4), in [0, 1]
+    z = t * t
+    low = 1.0 + z * (((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z - 3.33329491539e-1)
+    y = (t - 1.0) / (t + 1.0)
+    zy = y * y
+    high = (PI_4 + y * (1.0 + zy * (((8.05374449538e-2 * zy - 1.38776856032e-1) * zy + 1.99777106478e-1) * zy
+                                    - 3.33329491539e-1))) / wp.max(t, TAN_PI_8)
+    scale = 4.0 * wp.where(t > TAN_PI_8, high, low) / den  # phi = m 4 atan(t) / (t den)
+    on = angular[e]
+    ka = k_ang[e] * on
+    ca = c_ang[e] * on * moving
+    taux = ka * mx * scale + ca * sx[e]
+    tauy = ka * my * scale + ca * sy[e]
+    tauz = ka * mz * scale + ca * sz[e]
+    sa = on * (h * c_ang[e] + h * h * k_ang[e])
+    fx[e] = f0
+    fy[e] = f1
+    fz[e] = f2
+    tax[e] = -taux
+    tay[e] = -tauy
+    taz[e] = -tauz
+    tbx[e] = tn * (army * f2 - armz * f1) + taux
+    tby[e] = tn * (armz * f0 - armx * f2) + tauy
+    tbz[e] = tn * (armx * f1 - army * f0) + tauz
+    ux[e] = nx
+    uy[e] = ny
+    uz[e] = nz
+    s_u[e] = su
+    s_i[e] = si
+    s_ang[e] = sa
+    r_ang[e] = (1.0 + majorant * (spin_groups[e] - 1.0)) * sa
+    geo[e] = majorant * gm * h * h * wp.sqrt((g0 * g0 + g1 * g1 + g2 * g2) * (armx * armx + army * army + armz * armz))
+    ax[e] = armx
+    ay[e] = army
+    az[e] = armz
+
+
+@wp.kernel
+def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning: F1, angular: F1,
+            fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
+            s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1,
+            F: V3, T: V3, Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
+            store: int, st_u: V3, st_s: V3, st_arm: V3):
+    e = wp.tid()  # the block's slot, link first + e
+    p = first + e
+    i = a[p]
+    j = b[p]
+    f = wp.vec3(fx[e], fy[e], fz[e])
+    wp.atomic_sub(F, i, f)
+    wp.atomic_add(F, j, f)
+    u = wp.vec3(ux[e], uy[e], uz[e])
+    su = s_u[e]
+    si = s_i[e]
+    S = translation_block(u, su, si)
+    wp.atomic_add(Dt, i, S)
+    wp.atomic_add(Dt, j, S)
+    turns = turning[e] != 0.0
+    drives = angular[e] != 0.0
+    arm = wp.vec3(0.0)
+    if turns or drives:
+        wp.atomic_add(T, j, wp.vec3(tbx[e], tby[e], tbz[e]))
+        R = r_ang[e] * wp.identity(n=3, dtype=float)
+        if turns:
+            arm = wp.vec3(ax[e], ay[e], az[e])
+            R = R + rotation_block(u, arm, su, si, geo[e])
+        wp.atomic_add(Dr, j, R)
+    if drives:
+        wp.atomic_add(T, i, wp.vec3(tax[e], tay[e], taz[e]))
+        wp.atomic_add(Dr, i, r_ang[e] * wp.identity(n=3, dtype=float))
+    if store != 0:
+        st_u[p] = u
+        st_s[p] = wp.vec3(su, si, s_ang[e])
+        st_arm[p] = arm
