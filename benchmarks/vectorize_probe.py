@@ -7,7 +7,7 @@ link, of `radial.law` (SJ) or `configurable.law` (CJ) (springmesh/solvers/fast/)
 
 * as the solver builds it: Warp's CPU flags with LLVM's limit on run-time alias checks raised
   (split.VECTORIZE_FLAGS);
-* with Warp's CPU flags alone: LLVM needs more alias checks for the law's 38 (SJ) or 60 (CJ) arrays than its
+* with Warp's CPU flags alone: LLVM needs more alias checks for the law's 42 (SJ) or 57 (CJ) arrays than its
   default limit allows, and leaves the loop scalar ("too many memory checks needed");
 * with vectorization off;
 

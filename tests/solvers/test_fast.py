@@ -160,6 +160,56 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, monke
         np.testing.assert_allclose(got, want, atol=1e-5 * scale, err_msg=name)
 
 
+def test_flat_kernels_do_what_the_general_ones_do(monkeypatch):
+    """flat.py's update_nodes and predict (flat float views, selects, the turn's sine and cosine by doubling)
+    against kernels.update and kernels.predict on the same state, forces and blocks: the predicted positions and
+    rotations, then velocities, positions, spins and rotations after one jacobi update of the nodes. The sheet has nodes locked in position (the perimeter), in rotation (three nodes), in
+    one translation or rotation axis (six nodes, one for each axis), and spins from 1e-3 to 4 rad of half-angle
+    a substep, so the series and the doubled series are both met. float32 round-off: 1e-5 of each quantity's
+    largest value (the rotations: of 1)."""
+    from springmesh.solvers.fast import solver as fast_solver
+
+    data = sheet(mesh__nodes__kind="rigid", links__law="configurable", mesh__nodes__radius=0.0,
+                 mesh__nodes__angular_drag=0.05, mesh__nodes__drag=0.1, mesh__nodes__gravity=True)
+    data["freeze"] = [{"select": "perimeter", "lock": "position"},
+                      {"select": "indices", "indices": [8, 9, 10], "lock": "rotation"}]
+    model = build(data)
+    lock = model.node_lock.copy()
+    for axis, node in enumerate((15, 16, 17, 22, 23, 24)):
+        lock[node, axis] = True  # one translation or rotation axis locked on each of six interior nodes
+    import dataclasses
+
+    model = dataclasses.replace(model, node_lock=lock)
+    s = _random_state(model, np.random.default_rng(8), turn=1.0)
+    rng = np.random.default_rng(9)
+    half = np.exp(rng.uniform(np.log(1e-3), np.log(4.0), model.node_count))  # the turn's half-angle a substep
+    out = {}
+    for vectorized in (True, False):
+        monkeypatch.setattr(fast_solver, "FLAT_KERNELS", vectorized)
+        fs = FastSolver(model, scheme="jacobi")
+        assert (fs._node_update is not None) == (fs._predict is not None) == vectorized
+        w = np.random.default_rng(10).standard_normal((model.node_count, 3))
+        w *= (2.0 * half / fs.h / np.linalg.norm(w, axis=1))[:, None]
+        s2 = s.copy()
+        s2.angular_velocities = w  # on locked axes too: neither update may turn a node that cannot spin
+        fs.load(s2)
+        fs._predict_all()
+        fs._links(fs.x, fs.q, 1.0)
+        fs._contacts(fs.x, fs.x, fs.q, 1.0, 0)
+        if vectorized:  # what _substep launches for the nodes
+            from springmesh.solvers.fast.flat import update_nodes
+
+            fs.wp.launch(update_nodes, fs.N, fs._node_update, device=fs.device)
+        else:
+            fs._update(0, fs.N)
+        out[vectorized] = [a.numpy()[: fs.N] for a in (fs.xp, fs.qp, fs.v, fs.x, fs.w, fs.q)]
+    assert np.linalg.norm(out[False][4], axis=1).max() * fs.h / 2 > 1.0  # spins beyond the series' range
+    for name, got, want in zip(("xp", "qp", "v", "x", "w", "q"), out[True], out[False]):
+        scale = 1.0 if name in ("q", "qp") else np.abs(want).max()
+        assert scale > 1e-3, name
+        np.testing.assert_allclose(got, want, atol=1e-5 * scale, err_msg=name)
+
+
 def test_contact_forces_match_native():
     """Nodes pressed into a box, a sphere and a plane: the same C1 penalty normal forces on nodes and bodies."""
     data = sheet(mesh__nodes__radius=0.5, contact={"stiffness": 1e4})

@@ -1,5 +1,6 @@
 """The fast solver on NVIDIA Warp (CPU or CUDA): solver.py has the scheme and its limits, kernels.py the kernels,
-radial.py the distance and anchor links' pass written for the CPU's vector units."""
+split.py the link passes written for the CPU's vector units: radial.py for distance and anchor links,
+configurable.py for ConfigurableJoints."""
 
 from .solver import FastSolver, auto_substeps, pick_device
 

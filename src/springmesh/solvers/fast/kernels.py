@@ -110,8 +110,9 @@ def log_map(q: wp.quat):
     v = wp.vec3(q[0], q[1], q[2]) * s
     c = q[3] * s
     n2 = wp.dot(v, v)
-    # the rotation vector is v 2 atan(t) / (t c), t = |v| / c = tan(angle / 4). Below t = tan(pi / 8)
-    # (turns under 90 degrees: every link of a sheet) atan(t) / t is Cephes' atanf polynomial in t^2
+    # the rotation vector is v 2 atan(t) / (t c), t = |v| / c = tan(angle / 2). Below t = tan(pi / 8)
+    # (turns under 45 degrees: every link of the paper's CJ sheet 200 steps in, where the largest turn
+    # between neighbours is 44 degrees) atan(t) / t is Cephes' atanf polynomial in t^2
     # (float32 round-off), which needs no arctangent, square root or second division: the angular
     # drives' pass took half as long on the paper's CJ sheet (the whole link pass 0.43 ms against 0.55 ms)
     if n2 < 0.171572875 * c * c:
@@ -169,7 +170,7 @@ def clear(F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
 
 @wp.func
 def translation_block(u: wp.vec3, s_u: float, s_i: float):
-    """A link's block on its ends' translations, s_u u u^T + s_i I (kernels.links, radial.scatter)."""
+    """A link's block on its ends' translations, s_u u u^T + s_i I (kernels.links and the split passes' scatter)."""
     S = s_i * wp.identity(n=3, dtype=float)
     if s_u != 0.0:
         S = S + s_u * wp.outer(u, u)
@@ -204,7 +205,8 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     moving = 0 leaves out the velocity terms: the static residual. majorant = 1 counts the blocks once per
     group (the Jacobi scheme), 0 once (the exact diagonal, for the CG scheme). store = 1 keeps each link's
     blocks (direction, (s_u, s_i, s_angular), turning arm) for the CG scheme's matrix-vector products.
-    Launched over the links from `first` on: the solver sends distance and anchor links through radial.py.
+    Launched over the links from `first` on, those split.py's passes leave: every link with SPLIT_PASSES off
+    (solver.py), none with it on. It is the reference the split passes are tested against.
     """
     e = wp.tid() + first
     i = a[e]

@@ -159,6 +159,12 @@ radial.py for distance and anchor links (the SJ sheet's link pass about 23 ns a 
 configurable.py for ConfigurableJoints. False sends every link through kernels.links (the comparison in
 tests and in `bench_fast.py profile --links-in-one-kernel`)."""
 
+FLAT_KERNELS = True
+"""flat.py's kernels, kernels.update's and kernels.predict's arithmetic on flat float views that the CPU
+vectorizes: the jacobi scheme updates its nodes with flat.update_nodes (on the 50x50 CJ sheet about 50 ns a
+node down to 13, SJ 20 down to 12; the bodies keep kernels.update), and both schemes predict with
+flat.predict. False: kernels.update and kernels.predict (the comparison in tests)."""
+
 SCHEMES = ("cg", "jacobi")
 """cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
 solver's dynamics; jacobi: one block-Jacobi sweep per substep, cheaper, exact rest states, slowed dynamics."""
@@ -365,6 +371,22 @@ class FastSolver:
             setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
         self.norms = wp.zeros((B, 2), dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
+        self._node_update = None
+        self._predict = None
+        if FLAT_KERNELS:
+            from .flat import view
+
+            N = self.N  # the nodes come first in every per-body array; their inertia is a sphere's
+            self._predict = [view(self.x, tot, 3), view(self.q, tot, 4), view(self.v, tot, 3), view(self.w, tot, 3),
+                             self.h, view(self.xp, tot, 3), view(self.qp, tot, 4)]
+            """flat.predict's arguments: flat float views of the state and the predicted state"""
+            if self.scheme == "jacobi" and N:
+                self._node_update = [self.a_mass, view(self.a_inertia, N, 3), view(self.a_free_t, N, 3),
+                                     view(self.a_free_r, N, 3), view(self.a_weight, N, 3), self.a_drag, self.a_ang_drag,
+                                     self.a_spin, view(self.F, N, 3), view(self.T, N, 3), view(self.Dt, N, 9),
+                                     view(self.Dr, N, 9), self.h, view(self.x, N, 3), view(self.q, N, 4),
+                                     view(self.v, N, 3), view(self.w, N, 3)]
+                """flat.update_nodes' arguments: flat float views of the nodes' part of the arrays"""
         measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
         self.a_measured = arr(measured, wp.int32)
         self._X0 = np.concatenate([cat(lambda mm: mm.node_position), cat(lambda mm: mm.body_position)])
@@ -526,7 +548,7 @@ class FastSolver:
 
         dev, tot = self.device, self.total
         c = self.cg
-        wp.launch(K.predict, tot, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp], device=dev)
+        self._predict_all()
         self._links(self.xp, self.qp, 1.0, store=True)
         self._contacts(self.xp, self.xp, self.qp, 1.0, 2, store=True)
         wp.launch(K.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
@@ -581,16 +603,31 @@ class FastSolver:
                                              self.Dt, self.Dr, self.h, start, self.x, self.q, self.v, self.w],
                            device=self.device)
 
+    def _predict_all(self):
+        """xp, qp: where every node and body would be after h at its current velocity."""
+        from . import kernels as K
+
+        if self._predict is not None:
+            from .flat import predict
+
+            self.wp.launch(predict, self.total, self._predict, device=self.device)
+        else:
+            self.wp.launch(K.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp],
+                           device=self.device)
+
     def _substep(self):
         """Nodes, then bodies (kernels.contacts explains the order), then the friction springs."""
         wp = self.wp
-        from . import kernels as K
-
         dev = self.device
-        wp.launch(K.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp], device=dev)
+        self._predict_all()
         self._links(self.xp, self.qp, 1.0)
         self._contacts(self.xp, self.xp, self.qp, 1.0, 0)
-        self._update(0, self.N)
+        if self._node_update is not None:
+            from .flat import update_nodes
+
+            wp.launch(update_nodes, self.N, self._node_update, device=dev)
+        else:
+            self._update(0, self.N)
         self._contacts(self.x, self.xp, self.qp, 1.0, 1)
         self._update(self.N, self.total - self.N)
         self._friction_update()

@@ -7,7 +7,7 @@ return type cannot be vectorized"). A split pass therefore runs a group of links
 
 * `gather`: each link's inputs copied from its nodes, one float array per component;
 * `law`: the law's arithmetic, link-indexed float arrays in and out, branches written as selects. With
-  LLVM's limit on run-time alias checks raised (`VECTORIZE_FLAGS`, in the law's module: its thirty-odd
+  LLVM's limit on run-time alias checks raised (`VECTORIZE_FLAGS`, in the law's module: its 42 or 57
   arrays need more checks than the default allows, and LLVM then gives up) it runs 8 links per vector
   instruction;
 * `scatter`: forces, torques and 3x3 blocks added into the nodes (and, for the CG scheme, each link's blocks
@@ -26,8 +26,9 @@ import warp as wp
 
 VECTORIZE_FLAGS = "-mllvm=-runtime-memory-check-threshold=2000 -mllvm=-vectorize-memory-check-threshold=2000"
 """Compiler flags of a split pass's module, beside Warp's own: LLVM's limits on the run-time alias checks it
-may emit to vectorize a loop (by default 8 and 128), raised so that a law over some 40 arrays qualifies
-(`python benchmarks/vectorize_probe.py` times the law built with and without them)."""
+may emit to vectorize a loop (by default 8 and 128), raised so that a law over 42 (radial.py) or 57
+(configurable.py) arrays qualifies (`python benchmarks/vectorize_probe.py --law SJ|CJ` times the law built
+with and without them)."""
 
 
 def module_options() -> dict:

@@ -1,0 +1,182 @@
+r"""Per-node kernels on flat float views, written so that the CPU runs them 8 nodes at a time: the jacobi
+scheme's update of the nodes, and every substep's prediction.
+
+kernels.update solves each node's and body's 3x3 blocks and advances its position and rotation, one thread a
+node, reading Warp vec3, quat and mat33 values, which LLVM does not load as vectors ("instruction return type
+cannot be vectorized"), and branching on the node's locks, its spin and the size of its turn. For the nodes
+(not the bodies) this kernel does the same arithmetic on flat float views of the same arrays (node i's x is
+floats 3i..3i+2), with every branch a select:
+
+* a node's inertia is a sphere's (isotropic), so the box's world-frame inertia and gyroscopic torque drop out;
+* locked axes are masked as kernels.masked does; a node with no free axis keeps its position, one that does
+  not spin keeps its rotation and spin;
+* the substep's turn is kernels.turn: the same Taylor series below a half-angle of 0.1 rad; beyond it the
+  sine and cosine of the half-angle come from the same series at a sixteenth of it, doubled four times
+  (sin 2a = 2 sin a cos a, cos 2a = cos^2 a - sin^2 a), in place of sin and cos calls. Up to a half-angle of
+  8 rad a substep the first terms left out are below 3e-10, 4e-9 after the doublings: float32 round-off
+  (kernels.update keeps the library's sine and cosine).
+
+`predict` is kernels.predict (x + h v and the turn of q by h w, for nodes and bodies alike) written the same way.
+
+The solver uses both (FLAT_KERNELS in solver.py): update_nodes for the nodes of the jacobi scheme, whose bodies
+keep kernels.update, and predict in both schemes.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from . import split
+
+wp.set_module_options(split.module_options())
+
+F1 = wp.array(dtype=float)
+I1 = wp.array(dtype=int)
+
+
+@wp.func
+def solve(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float, a20: float, a21: float,
+          a22: float, f0: float, f1: float, f2: float, b0: float, b1: float, b2: float):
+    """x with A' x = b, A' the block A restricted to the free axes f (kernels.masked: the locked rows and
+    columns replaced by the identity's), by the adjugate."""
+    m00 = a00 * f0 * f0 + (1.0 - f0)
+    m01 = a01 * f0 * f1
+    m02 = a02 * f0 * f2
+    m10 = a10 * f1 * f0
+    m11 = a11 * f1 * f1 + (1.0 - f1)
+    m12 = a12 * f1 * f2
+    m20 = a20 * f2 * f0
+    m21 = a21 * f2 * f1
+    m22 = a22 * f2 * f2 + (1.0 - f2)
+    c00 = m11 * m22 - m12 * m21
+    c01 = m12 * m20 - m10 * m22
+    c02 = m10 * m21 - m11 * m20
+    inv = 1.0 / (m00 * c00 + m01 * c01 + m02 * c02)
+    x0 = inv * (c00 * b0 + (m02 * m21 - m01 * m22) * b1 + (m01 * m12 - m02 * m11) * b2)
+    x1 = inv * (c01 * b0 + (m00 * m22 - m02 * m20) * b1 + (m02 * m10 - m00 * m12) * b2)
+    x2 = inv * (c02 * b0 + (m01 * m20 - m00 * m21) * b1 + (m00 * m11 - m01 * m10) * b2)
+    return x0, x1, x2
+
+
+@wp.func
+def half_turn(t2: float):
+    """(sin(t) / t, cos(t)) for t = sqrt(t2) >= 0 without sin or cos (the module docstring)."""
+    # below t = 0.1: kernels.turn's series
+    sinc_s = 1.0 - t2 * (1.0 / 6.0 - t2 * (1.0 / 120.0))
+    cos_s = 1.0 - t2 * (0.5 - t2 * (1.0 / 24.0 - t2 * (1.0 / 720.0)))
+    # beyond: the series at t / 16, to its t^9 term, doubled four times
+    a2 = t2 * (1.0 / 256.0)
+    sa = 1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 * (1.0 / 362880.0))))
+    ca = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 * (1.0 / 40320.0))))
+    s = sa * wp.sqrt(a2)
+    c = ca
+    for _k in range(4):
+        s2 = 2.0 * s * c
+        c = c * c - s * s
+        s = s2
+    small = t2 < 0.01
+    sinc = wp.where(small, sinc_s, s / wp.sqrt(wp.max(t2, 0.01)))
+    return sinc, wp.where(small, cos_s, c)
+
+
+@wp.kernel
+def update_nodes(mass: F1, inertia: F1, free_t: F1, free_r: F1, weight: F1, drag: F1, angular_drag: F1, spin: I1,
+                 F: F1, T: F1, Dt: F1, Dr: F1, h: float, x: F1, q: F1, v: F1, w: F1):
+    """kernels.update for node i (every node is dynamic), on flat float views: vec3 arrays 3 floats a node, quat
+    4, mat33 9 (row by row)."""
+    i = wp.tid()
+    i3 = 3 * i
+    i4 = 4 * i
+    i9 = 9 * i
+    m = mass[i]
+    dr = drag[i]
+    f0 = free_t[i3]
+    f1 = free_t[i3 + 1]
+    f2 = free_t[i3 + 2]
+    v0 = v[i3]
+    v1 = v[i3 + 1]
+    v2 = v[i3 + 2]
+    # the block-Jacobi velocity update, m (1 + h drag) I + Dt on the free axes
+    md = m * (1.0 + h * dr)
+    dv0, dv1, dv2 = solve(md + Dt[i9], Dt[i9 + 1], Dt[i9 + 2], Dt[i9 + 3], md + Dt[i9 + 4], Dt[i9 + 5],
+                          Dt[i9 + 6], Dt[i9 + 7], md + Dt[i9 + 8], f0, f1, f2,
+                          (F[i3] + weight[i3] - m * dr * v0) * h * f0,
+                          (F[i3 + 1] + weight[i3 + 1] - m * dr * v1) * h * f1,
+                          (F[i3 + 2] + weight[i3 + 2] - m * dr * v2) * h * f2)
+    moves = f0 + f1 + f2 > 0.0
+    n0 = v0 + dv0
+    n1 = v1 + dv1
+    n2 = v2 + dv2
+    v[i3] = wp.where(moves, n0, v0)
+    v[i3 + 1] = wp.where(moves, n1, v1)
+    v[i3 + 2] = wp.where(moves, n2, v2)
+    x[i3] = wp.where(moves, x[i3] + n0 * h, x[i3])
+    x[i3 + 1] = wp.where(moves, x[i3 + 1] + n1 * h, x[i3 + 1])
+    x[i3 + 2] = wp.where(moves, x[i3 + 2] + n2 * h, x[i3 + 2])
+    # the spin: J (1 + h angular drag) I + Dr on the free axes (a sphere: no gyroscopic torque)
+    J = inertia[i3]
+    ad = angular_drag[i]
+    r0 = free_r[i3]
+    r1 = free_r[i3 + 1]
+    r2 = free_r[i3 + 2]
+    w0 = w[i3]
+    w1 = w[i3 + 1]
+    w2 = w[i3 + 2]
+    jd = J * (1.0 + h * ad)
+    dw0, dw1, dw2 = solve(jd + Dr[i9], Dr[i9 + 1], Dr[i9 + 2], Dr[i9 + 3], jd + Dr[i9 + 4], Dr[i9 + 5],
+                          Dr[i9 + 6], Dr[i9 + 7], jd + Dr[i9 + 8], r0, r1, r2,
+                          (T[i3] - ad * J * w0) * h * r0,
+                          (T[i3 + 1] - ad * J * w1) * h * r1,
+                          (T[i3 + 2] - ad * J * w2) * h * r2)
+    spins = spin[i] != 0
+    u0 = w0 + dw0
+    u1 = w1 + dw1
+    u2 = w2 + dw2
+    w[i3] = wp.where(spins, u0, w0)
+    w[i3 + 1] = wp.where(spins, u1, w1)
+    w[i3 + 2] = wp.where(spins, u2, w2)
+    # q advanced by the rotation h w (kernels.turn), renormalised
+    turn(q, i4, u0, u1, u2, h, spins, q)
+
+
+@wp.func
+def turn(q: F1, i4: int, w0: float, w1: float, w2: float, h: float, on: bool, out: F1):
+    """kernels.turn of the quaternion at q[i4:i4 + 4] by h w, written to out[i4:i4 + 4] (unchanged where not on)."""
+    e0 = w0 * (0.5 * h)
+    e1 = w1 * (0.5 * h)
+    e2 = w2 * (0.5 * h)
+    t2 = e0 * e0 + e1 * e1 + e2 * e2
+    sinc, cs = half_turn(t2)
+    d0 = e0 * sinc
+    d1 = e1 * sinc
+    d2 = e2 * sinc
+    qx = q[i4]
+    qy = q[i4 + 1]
+    qz = q[i4 + 2]
+    qw = q[i4 + 3]
+    px = cs * qx + qw * d0 + (d1 * qz - d2 * qy)
+    py = cs * qy + qw * d1 + (d2 * qx - d0 * qz)
+    pz = cs * qz + qw * d2 + (d0 * qy - d1 * qx)
+    pw = cs * qw - (d0 * qx + d1 * qy + d2 * qz)
+    inv = 1.0 / wp.sqrt(px * px + py * py + pz * pz + pw * pw)
+    turns = on and t2 >= 1.0e-24
+    out[i4] = wp.where(turns, px * inv, qx)
+    out[i4 + 1] = wp.where(turns, py * inv, qy)
+    out[i4 + 2] = wp.where(turns, pz * inv, qz)
+    out[i4 + 3] = wp.where(turns, pw * inv, qw)
+
+
+@wp.kernel
+def predict(x: F1, q: F1, v: F1, w: F1, h: float, xp: F1, qp: F1):
+    """kernels.predict on flat float views: where each node or body would be after h at its current velocity."""
+    i = wp.tid()
+    i3 = 3 * i
+    xp[i3] = x[i3] + v[i3] * h
+    xp[i3 + 1] = x[i3 + 1] + v[i3 + 1] * h
+    xp[i3 + 2] = x[i3 + 2] + v[i3 + 2] * h
+    turn(q, 4 * i, w[i3], w[i3 + 1], w[i3 + 2], h, True, qp)
+
+
+def view(a, count: int, width: int):
+    """A flat float view of the first `count` entries of a Warp array of `width` floats each (no copy)."""
+    return wp.array(ptr=a.ptr, shape=(count * width,), dtype=float, device=a.device)
