@@ -116,21 +116,24 @@ def test_mixed_link_laws_match_native(moving):
     np.testing.assert_allclose(got, ref, atol=1e-5 * np.abs(ref).max())
 
 
-@pytest.mark.parametrize("block", [None, 7])
+@pytest.mark.parametrize("block,min_run", [(None, None), (7, None), (None, 4), (7, 4)])
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, monkeypatch):
+def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_run, monkeypatch):
     """split.py's passes (radial.py for distance and anchor links, configurable.py for ConfigurableJoints)
     against kernels.links, on the same links: forces, torques, the diagonal blocks (Jacobi's majorant with
     it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The native comparison above
     checks forces only; the blocks decide the update. float32: 1e-5 of the largest. block = 7: the passes in
-    blocks of 7 links (the last one short), as large sheets run them on the CPU. The random state turns
-    nodes up to 180 degrees against their neighbours, so both ranges of configurable.py's arctangent, and
-    links beyond and inside the soft limit, are met."""
+    blocks of 7 links (the last one short), as large sheets run them on the CPU. min_run = 4: runs of 4 links
+    and more are gathered as runs (split.layout; on this small sheet none reaches the default), with dummy
+    links across the gaps. The random state turns nodes up to 180 degrees against their neighbours, so both
+    ranges of configurable.py's arctangent, and links beyond and inside the soft limit, are met."""
     from springmesh.solvers.fast import configurable, radial, split
     from springmesh.solvers.fast import solver as fast_solver
 
     if block is not None:
         monkeypatch.setattr(split, "CPU_BLOCK", block)
+    if min_run is not None:
+        monkeypatch.setattr(split, "MIN_RUN", min_run)
 
     model = _mixed_laws()
     s = _random_state(model, np.random.default_rng(6), turn=1.5)
@@ -145,10 +148,18 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, monke
         assert fs.L_split == (fs.L if split_on else 0)
         if split_on and block is not None:
             assert all(p.block == block for p in fs.passes) and fs.passes[0].count % block != 0
+        runs = [blk for p in fs.passes for blk in p.blocks if blk[4] is not None]
+        dummies = int(np.count_nonzero(fs.link_order < 0))
+        if split_on and min_run is not None:
+            assert len(runs) >= 4 and dummies > 0
+        else:
+            assert not runs and dummies == 0
         fs.load(s)
         fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
-        back = np.argsort(fs.link_order)  # to the model's link order
-        out[split_on] = [a.numpy()[back] if a.shape[0] == fs.L else a.numpy()
+        real = fs.link_order >= 0
+        back = np.argsort(fs.link_order[real])  # to the model's link order
+        assert np.array_equal(fs.link_order[real][back], np.arange(model.link_count))
+        out[split_on] = [a.numpy()[real][back] if a.shape[0] == fs.L else a.numpy()
                          for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
     if scheme == "cg":  # the stored direction is zero inside the soft limit: links on both sides of it
         u = np.linalg.norm(out[False][4][model.link_law == sm.LinkLaw.CONFIGURABLE], axis=1)

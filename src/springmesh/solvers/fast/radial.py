@@ -66,6 +66,29 @@ def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dt
 
 
 @wp.kernel
+def gather_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
+               dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1):
+    """`gather` over a run of links (split.layout): link e joins the nodes e of the flat views xa, va (node a's
+    first) and xb, qb, vb, wb (node b's first). qa and wa are not read (configurable.gather_run's signature)."""
+    e = wp.tid()
+    e3 = 3 * e
+    e4 = 4 * e
+    dx[e] = xa[e3] - xb[e3]
+    dy[e] = xa[e3 + 1] - xb[e3 + 1]
+    dz[e] = xa[e3 + 2] - xb[e3 + 2]
+    vx[e] = va[e3] - vb[e3]
+    vy[e] = va[e3 + 1] - vb[e3 + 1]
+    vz[e] = va[e3 + 2] - vb[e3 + 2]
+    qx[e] = qb[e4]
+    qy[e] = qb[e4 + 1]
+    qz[e] = qb[e4 + 2]
+    qw[e] = qb[e4 + 3]
+    wx[e] = wb[e3]
+    wy[e] = wb[e3 + 1]
+    wz[e] = wb[e3 + 2]
+
+
+@wp.kernel
 def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
         ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1,
         turning: F1, distance: F1, h: float, moving: float, majorant: float,

@@ -271,23 +271,41 @@ class FastSolver:
         self.a_lever = arr(lever, f32)
 
         # links, node indices offset scene by scene, grouped by split pass: distance and anchor links
-        # (radial.py), then ConfigurableJoints (configurable.py)
+        # (radial.py), then ConfigurableJoints (configurable.py), each group laid out in runs (split.layout)
         law = cat(lambda mm: mm.link_law).astype(np.int32)
+        all_ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int64)
         cj = law == int(LinkLaw.CONFIGURABLE)
-        order = np.argsort(cj, kind="stable") if SPLIT_PASSES else np.arange(law.size)
+        if SPLIT_PASSES:
+            from .split import layout
+
+            on_cpu = wp.get_device(dev).is_cpu
+            groups_ = []
+            for members in (np.flatnonzero(~cj), np.flatnonzero(cj)):
+                slot_link, sa, sb, segments = layout(all_ends[members, 0], all_ends[members, 1], runs=on_cpu)
+                groups_.append((np.where(slot_link >= 0, members[np.maximum(slot_link, 0)], -1), sa, sb, segments))
+            order = np.concatenate([g[0] for g in groups_])
+            ends = np.stack([np.concatenate([g[1] for g in groups_]), np.concatenate([g[2] for g in groups_])], axis=1)
+        else:
+            order = np.arange(law.size)
+            ends = all_ends
+        ends = ends.astype(np.int32)
+        dummy = order < 0
         self.link_order = order
-        """The solver's link e is the batch's link link_order[e] (the scenes' links one after another)."""
-        links = lambda get: cat(get)[order]  # noqa: E731
-        ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int32)[order]
-        law = law[order]
+        """The solver's link e is the batch's link link_order[e] (the scenes' links one after another), or a dummy
+        link (-1: no stiffness, no damping) that keeps a run of split.layout going across a gap."""
+        real = np.maximum(order, 0)
+        links = lambda get: cat(get)[real]  # noqa: E731
+        law = law[real]
         upper = links(lambda mm: mm.link_max_distance + mm.link_tolerance)
         lower = links(lambda mm: mm.link_min_distance - mm.link_tolerance)
-        base = links(lambda mm: mm.node_position[mm.link_ends[:, 0]] - mm.node_position[mm.link_ends[:, 1]])
-        k, c = links(lambda mm: mm.link_stiffness), links(lambda mm: mm.link_damping)
+        X0_nodes = cat(lambda mm: mm.node_position)
+        base = X0_nodes[ends[:, 0]] - X0_nodes[ends[:, 1]]
+        zero = lambda values: np.where(dummy, 0.0, values)  # noqa: E731
+        k, c = zero(links(lambda mm: mm.link_stiffness)), zero(links(lambda mm: mm.link_damping))
         rest, offset = links(lambda mm: mm.link_rest_length), links(lambda mm: mm.link_rest_offset)
         limit = links(lambda mm: mm.link_limit)
-        k_lim, c_lim = links(lambda mm: mm.link_limit_stiffness), links(lambda mm: mm.link_limit_damping)
-        k_ang, c_ang = links(lambda mm: mm.link_angular_stiffness), links(lambda mm: mm.link_angular_damping)
+        k_lim, c_lim = zero(links(lambda mm: mm.link_limit_stiffness)), zero(links(lambda mm: mm.link_limit_damping))
+        k_ang, c_ang = zero(links(lambda mm: mm.link_angular_stiffness)), zero(links(lambda mm: mm.link_angular_damping))
         self.L = ends.shape[0]
         self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
         self.l_law = arr(law, wp.int32)
@@ -307,7 +325,7 @@ class FastSolver:
 
             a_, b_ = ends[:, 0], ends[:, 1]
             distance = law == int(LinkLaw.DISTANCE)
-            turning = ~distance & (spin[b_] != 0)
+            turning = ~distance & (spin[b_] != 0) & ~dummy
             groups = np.maximum(tfree[a_] + tfree[b_] + turning, 1).astype(np.float32)
             arm0 = np.where(distance[:, None], 0.0, offset)  # kernels.links: a distance link has no arm
             common = {"ox": arm0[:, 0], "oy": arm0[:, 1], "oz": arm0[:, 2], "bx": base[:, 0], "by": base[:, 1],
@@ -317,11 +335,14 @@ class FastSolver:
                      "k_lim": k_lim, "c_lim": c_lim, "k_ang": k_ang, "c_ang": c_ang, "angular": angular,
                      "spin_groups": np.maximum(spin[a_] + spin[b_], 1)}
             params = {**common, **extra}
-            n_radial = int(np.count_nonzero(~cj))
-            for module, start, end in ((radial, 0, n_radial), (configurable, n_radial, self.L)):
+            start = 0
+            for module, (_, sa, sb, segments) in zip((radial, configurable), groups_):
+                end = start + sa.size
                 if end > start:
                     self.passes.append(SplitPass(module, start, end - start,
-                                                 {name: params[name][start:end] for name in module.PARAMETERS}, dev))
+                                                 {name: params[name][start:end] for name in module.PARAMETERS}, dev,
+                                                 segments=segments, ends=(sa, sb)))
+                start = end
         self.L_split = sum(p_.count for p_ in self.passes)
         """links from 0 to L_split go through the split passes, the rest through kernels.links"""
 

@@ -42,15 +42,71 @@ CPU_BLOCK = 4096
 in the core's 2 MB L2 cache from gather to scatter. In one block radial.py's pass was 1.4x slower than
 kernels.links on a 316x316 sheet; on CUDA a pass is one launch each."""
 
+MIN_RUN = 256
+"""Links in a run (below) worth their own launches on the CPU; shorter runs go through the indexed gather."""
+MAX_GAP = 4
+"""A run goes on across up to this many missing links, filled with dummy links (no stiffness, no damping)."""
+
+
+def layout(a: np.ndarray, b: np.ndarray, runs: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """Order a group of links (ends a, b) for a split pass: (link, a, b, segments).
+
+    A lattice's links fall into families of one offset d = b - a (a grid's: 1, the row length and the two
+    diagonals'), and within a family, sorted by a, into runs where a grows by one from link to link. Over a
+    run the gather reads both ends' nodes at consecutive addresses, which the CPU vectorizes (`gather_run`)
+    where an access through the link's ends does not. A gap of up to MAX_GAP missing links (a grid's row end)
+    is filled with dummy links, so that a family of a grid is one run.
+
+    link: for each slot of the pass, the link it holds, or -1 for a dummy; a, b: the slots' ends; segments:
+    (first slot, slots, affine) with affine True for a run of at least MIN_RUN slots (slot k of it joins nodes
+    a[first] + k and b[first] + k), False for the links left over, in the order given. runs = False: one
+    segment of every link, in the order given (on CUDA, where an access through the ends costs no more).
+    """
+    count = a.size
+    if not runs or count == 0:
+        return np.arange(count), a.copy(), b.copy(), [(0, count, False)] if count else []
+    order = np.lexsort((a, b - a))
+    d, aa = (b - a)[order], a[order]
+    step = np.diff(aa)
+    breaks = np.flatnonzero((np.diff(d) != 0) | (step < 1) | (step > MAX_GAP + 1)) + 1
+    bounds = np.concatenate([[0], breaks, [count]])
+    links, ends_a, ends_b, segments, rest = [], [], [], [], []
+    slot = 0
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        a0, a1 = int(aa[lo]), int(aa[hi - 1])
+        span = a1 - a0 + 1
+        if span < MIN_RUN:
+            rest.append(order[lo:hi])
+            continue
+        held = np.full(span, -1, dtype=np.int64)
+        held[aa[lo:hi] - a0] = order[lo:hi]
+        nodes = np.arange(a0, a1 + 1)
+        links.append(held)
+        ends_a.append(nodes)
+        ends_b.append(nodes + int(d[lo]))
+        segments.append((slot, span, True))
+        slot += span
+    if rest:
+        left = np.sort(np.concatenate(rest))  # the given order
+        links.append(left)
+        ends_a.append(a[left])
+        ends_b.append(b[left])
+        segments.append((slot, left.size, False))
+    cat = lambda parts: np.concatenate(parts).astype(np.int64)  # noqa: E731
+    return cat(links), cat(ends_a), cat(ends_b), segments
+
 
 class SplitPass:
     """One group of links (solver links `offset` to `offset + count`) through a module's gather, law and scatter.
 
     The module names its arrays: GATHERED (per link, copied from the nodes each pass), PARAMETERS (per link,
     fixed), RESULTS (per link, the law's output) and SCATTER_FLAGS (the parameters the scatter reads too).
-    `params` gives each parameter's values for the group's links."""
+    `params` gives each parameter's values for the group's links, `segments` their layout (layout()): the
+    affine ones are gathered by the module's `gather_run` from flat float views of the node arrays starting
+    at the segment's nodes, the others by `gather` through the link's ends."""
 
-    def __init__(self, module, offset: int, count: int, params: dict[str, np.ndarray], device: str):
+    def __init__(self, module, offset: int, count: int, params: dict[str, np.ndarray], device: str,
+                 segments: list | None = None, ends: tuple[np.ndarray, np.ndarray] | None = None):
         self.module = module
         self.offset = offset
         self.count = count
@@ -62,17 +118,43 @@ class SplitPass:
         # the law reads each block's parameters through views starting at the block: an index first + e
         # (32-bit) is one LLVM cannot bound, and the law would not vectorize
         self.blocks = []
-        for start in range(0, count, self.block):
-            end = min(start + self.block, count)
-            views = {name: p[start:end] for name, p in self.params.items()}
-            self.blocks.append((offset + start, end - start, [views[name] for name in module.PARAMETERS],
-                                [views[name] for name in module.SCATTER_FLAGS]))
+        """(first solver link, links, parameter views, scatter flag views, (a0, b0) for a run's block or None)"""
+        for seg_first, seg_count, affine in (segments if segments is not None else [(0, count, False)]):
+            for start in range(seg_first, seg_first + seg_count, self.block):
+                end = min(start + self.block, seg_first + seg_count)
+                views = {name: p[start:end] for name, p in self.params.items()}
+                run = (int(ends[0][start]), int(ends[1][start])) if affine else None
+                self.blocks.append((offset + start, end - start, [views[name] for name in module.PARAMETERS],
+                                    [views[name] for name in module.SCATTER_FLAGS], run))
+        self._views: dict = {}
+
+    def _run_views(self, x, q, v, w) -> list:
+        """Per block of a run: flat float views of x, q, v, w starting at its a and b nodes (made once per arrays)."""
+        key = (x.ptr, q.ptr, v.ptr, w.ptr)
+        if key not in self._views:
+            flat = [wp.array(ptr=arr.ptr, shape=(arr.shape[0] * width,), dtype=float, device=arr.device)
+                    for arr, width in ((x, 3), (q, 4), (v, 3), (w, 3))]
+            per_block = []
+            for *_, run in self.blocks:
+                if run is None:
+                    per_block.append(None)
+                    continue
+                a0, b0 = run
+                (fx, fq, fv, fw) = flat
+                per_block.append([fx[3 * a0:], fx[3 * b0:], fq[4 * a0:], fq[4 * b0:], fv[3 * a0:], fv[3 * b0:],
+                                  fw[3 * a0:], fw[3 * b0:]])
+            self._views[key] = (flat, per_block)
+        return self._views[key][1]
 
     def launch(self, a, b, x, q, v, w, h: float, moving: float, majorant: float, F, T, Dt, Dr, store: bool,
                st_u, st_s, st_arm, device: str) -> None:
         m = self.module
-        for first, n, params, flags in self.blocks:
-            wp.launch(m.gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
+        views = self._run_views(x, q, v, w) if any(blk[4] is not None for blk in self.blocks) else None
+        for k, (first, n, params, flags, run) in enumerate(self.blocks):
+            if run is not None:
+                wp.launch(m.gather_run, n, [*views[k], *self.gathered], device=device)
+            else:
+                wp.launch(m.gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
             wp.launch(m.law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
             wp.launch(m.scatter, n, [a, b, first, *flags, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
                                      st_arm], device=device)
