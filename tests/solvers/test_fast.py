@@ -64,8 +64,8 @@ def _fast_forces(model, s, moving):
     fs.load(s)
     fs._links(fs.x, fs.q, moving)
     fs._contacts(fs.x, fs.x, fs.q, moving, 2)
-    F = fs.F.numpy().astype(float) + fs.a_weight.numpy()
-    T = fs.T.numpy().astype(float)
+    F = fs.F.numpy().T.astype(float) + fs.a_weight.numpy()  # kernels.VS: component by component
+    T = fs.T.numpy().T.astype(float)
     out = np.concatenate([F, T], axis=1)
     return np.where(~np.concatenate([model.node_lock, model.body_lock]), out, 0.0)
 
@@ -161,6 +161,7 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
         assert np.array_equal(fs.link_order[real][back], np.arange(model.link_count))
         out[split_on] = [a.numpy()[real][back] if a.shape[0] == fs.L else a.numpy()
                          for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
+        assert fs.F.shape == fs.T.shape == (3, fs.total) and fs.Dt.shape == fs.Dr.shape == (6, fs.total)
     if scheme == "cg":  # the stored direction is zero inside the soft limit: links on both sides of it
         u = np.linalg.norm(out[False][4][model.link_law == sm.LinkLaw.CONFIGURABLE], axis=1)
         assert np.any(u == 0.0) and np.any(u > 0.99)

@@ -20,7 +20,8 @@ from __future__ import annotations
 import warp as wp
 
 from . import split
-from .kernels import rotation_block, translation_block
+from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
+from .radial import rotation_sym
 
 wp.set_module_options(split.module_options())
 
@@ -238,35 +239,122 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
 def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning: F1, angular: F1,
             fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
             s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1,
-            F: V3, T: V3, Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
+            F: VS, T: VS, Dt: SS, Dr: SS,
             store: int, st_u: V3, st_s: V3, st_arm: V3):
     e = wp.tid()  # the block's slot, link first + e
     p = first + e
     i = a[p]
     j = b[p]
     f = wp.vec3(fx[e], fy[e], fz[e])
-    wp.atomic_sub(F, i, f)
-    wp.atomic_add(F, j, f)
+    sub_vec(F, i, f)
+    add_vec(F, j, f)
     u = wp.vec3(ux[e], uy[e], uz[e])
     su = s_u[e]
     si = s_i[e]
     S = translation_block(u, su, si)
-    wp.atomic_add(Dt, i, S)
-    wp.atomic_add(Dt, j, S)
+    add_sym(Dt, i, S)
+    add_sym(Dt, j, S)
     turns = turning[e] != 0.0
     drives = angular[e] != 0.0
     arm = wp.vec3(0.0)
     if turns or drives:
-        wp.atomic_add(T, j, wp.vec3(tbx[e], tby[e], tbz[e]))
+        add_vec(T, j, wp.vec3(tbx[e], tby[e], tbz[e]))
         R = r_ang[e] * wp.identity(n=3, dtype=float)
         if turns:
             arm = wp.vec3(ax[e], ay[e], az[e])
             R = R + rotation_block(u, arm, su, si, geo[e])
-        wp.atomic_add(Dr, j, R)
+        add_sym(Dr, j, R)
     if drives:
-        wp.atomic_add(T, i, wp.vec3(tax[e], tay[e], taz[e]))
-        wp.atomic_add(Dr, i, r_ang[e] * wp.identity(n=3, dtype=float))
+        add_vec(T, i, wp.vec3(tax[e], tay[e], taz[e]))
+        add_sym(Dr, i, r_ang[e] * wp.identity(n=3, dtype=float))
     if store != 0:
         st_u[p] = u
         st_s[p] = wp.vec3(su, si, s_ang[e])
         st_arm[p] = arm
+
+
+@wp.kernel
+def scatter_run_a(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1,
+                  tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1,
+                  az: F1, F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
+                  D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
+    """`scatter`'s a side over a run of links (split.layout): link e into node e of the row views (node a's first)."""
+    e = wp.tid()
+    F0[e] = F0[e] - fx[e]
+    F1_[e] = F1_[e] - fy[e]
+    F2[e] = F2[e] - fz[e]
+    a = ux[e]
+    b = uy[e]
+    c = uz[e]
+    su = s_u[e]
+    si = s_i[e]
+    D0[e] = D0[e] + (su * a * a + si)
+    D1[e] = D1[e] + su * a * b
+    D2[e] = D2[e] + su * a * c
+    D3[e] = D3[e] + (su * b * b + si)
+    D4[e] = D4[e] + su * b * c
+    D5[e] = D5[e] + (su * c * c + si)
+    T0[e] = T0[e] + tax[e]
+    T1[e] = T1[e] + tay[e]
+    T2[e] = T2[e] + taz[e]
+    ra = r_ang[e]
+    R0[e] = R0[e] + ra
+    R3[e] = R3[e] + ra
+    R5[e] = R5[e] + ra
+
+
+@wp.kernel
+def scatter_run_b(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1,
+                  tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1,
+                  az: F1, F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
+                  D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
+    """`scatter`'s b side over a run of links: link e into node e of the row views (node b's first)."""
+    e = wp.tid()
+    F0[e] = F0[e] + fx[e]
+    F1_[e] = F1_[e] + fy[e]
+    F2[e] = F2[e] + fz[e]
+    a = ux[e]
+    b = uy[e]
+    c = uz[e]
+    su = s_u[e]
+    si = s_i[e]
+    D0[e] = D0[e] + (su * a * a + si)
+    D1[e] = D1[e] + su * a * b
+    D2[e] = D2[e] + su * a * c
+    D3[e] = D3[e] + (su * b * b + si)
+    D4[e] = D4[e] + su * b * c
+    D5[e] = D5[e] + (su * c * c + si)
+    T0[e] = T0[e] + tbx[e]
+    T1[e] = T1[e] + tby[e]
+    T2[e] = T2[e] + tbz[e]
+    tn = turning[e]
+    px = ax[e] * tn
+    py = ay[e] * tn
+    pz = az[e] * tn
+    ra = r_ang[e]
+    r0, r1, r2, r3, r4, r5 = rotation_sym(a, b, c, px, py, pz, su, si, geo[e])
+    R0[e] = R0[e] + (r0 * tn + ra)
+    R1[e] = R1[e] + r1 * tn
+    R2[e] = R2[e] + r2 * tn
+    R3[e] = R3[e] + (r3 * tn + ra)
+    R4[e] = R4[e] + r4 * tn
+    R5[e] = R5[e] + (r5 * tn + ra)
+
+
+@wp.kernel
+def store_run(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1,
+              tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1,
+              az: F1, st_u: F1, st_s: F1, st_arm: F1):
+    """The CG scheme's per-link blocks of a run (`scatter`'s store), into flat views from the run's first link."""
+    e = wp.tid()
+    e3 = 3 * e
+    tn = turning[e]
+    st_u[e3] = ux[e]
+    st_u[e3 + 1] = uy[e]
+    st_u[e3 + 2] = uz[e]
+    st_s[e3] = s_u[e]
+    st_s[e3 + 1] = s_i[e]
+    st_s[e3 + 2] = s_ang[e]
+    st_arm[e3] = ax[e] * tn
+    st_arm[e3 + 1] = ay[e] * tn
+    st_arm[e3 + 2] = az[e] * tn

@@ -17,6 +17,8 @@ floats 3i..3i+2), with every branch a select:
   (kernels.update keeps the library's sine and cosine).
 
 `predict` is kernels.predict (x + h v and the turn of q by h w, for nodes and bodies alike) written the same way.
+`near_body` marks the nodes of one scene within reach of one of its bodies, so that kernels.contacts spends
+almost nothing on the others (most of a sheet's nodes are far from the cube).
 
 The solver uses both (FLAT_KERNELS in solver.py): update_nodes for the nodes of the jacobi scheme, whose bodies
 keep kernels.update, and predict in both schemes.
@@ -81,13 +83,13 @@ def half_turn(t2: float):
 
 @wp.kernel
 def update_nodes(mass: F1, inertia: F1, free_t: F1, free_r: F1, weight: F1, drag: F1, angular_drag: F1, spin: I1,
-                 F: F1, T: F1, Dt: F1, Dr: F1, h: float, x: F1, q: F1, v: F1, w: F1):
-    """kernels.update for node i (every node is dynamic), on flat float views: vec3 arrays 3 floats a node, quat
-    4, mat33 9 (row by row)."""
+                 Fx: F1, Fy: F1, Fz: F1, Tx: F1, Ty: F1, Tz: F1, D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1,
+                 R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1, h: float, x: F1, q: F1, v: F1, w: F1):
+    """kernels.update for node i (every node is dynamic), on flat float views of the vec3 arrays (3 floats a
+    node) and quat arrays (4), and the rows of the accumulators (kernels.VS, kernels.SS: F, T, Dt, Dr)."""
     i = wp.tid()
     i3 = 3 * i
     i4 = 4 * i
-    i9 = 9 * i
     m = mass[i]
     dr = drag[i]
     f0 = free_t[i3]
@@ -98,11 +100,10 @@ def update_nodes(mass: F1, inertia: F1, free_t: F1, free_r: F1, weight: F1, drag
     v2 = v[i3 + 2]
     # the block-Jacobi velocity update, m (1 + h drag) I + Dt on the free axes
     md = m * (1.0 + h * dr)
-    dv0, dv1, dv2 = solve(md + Dt[i9], Dt[i9 + 1], Dt[i9 + 2], Dt[i9 + 3], md + Dt[i9 + 4], Dt[i9 + 5],
-                          Dt[i9 + 6], Dt[i9 + 7], md + Dt[i9 + 8], f0, f1, f2,
-                          (F[i3] + weight[i3] - m * dr * v0) * h * f0,
-                          (F[i3 + 1] + weight[i3 + 1] - m * dr * v1) * h * f1,
-                          (F[i3 + 2] + weight[i3 + 2] - m * dr * v2) * h * f2)
+    dv0, dv1, dv2 = solve(md + D0[i], D1[i], D2[i], D1[i], md + D3[i], D4[i], D2[i], D4[i], md + D5[i], f0, f1, f2,
+                          (Fx[i] + weight[i3] - m * dr * v0) * h * f0,
+                          (Fy[i] + weight[i3 + 1] - m * dr * v1) * h * f1,
+                          (Fz[i] + weight[i3 + 2] - m * dr * v2) * h * f2)
     moves = f0 + f1 + f2 > 0.0
     n0 = v0 + dv0
     n1 = v1 + dv1
@@ -123,11 +124,10 @@ def update_nodes(mass: F1, inertia: F1, free_t: F1, free_r: F1, weight: F1, drag
     w1 = w[i3 + 1]
     w2 = w[i3 + 2]
     jd = J * (1.0 + h * ad)
-    dw0, dw1, dw2 = solve(jd + Dr[i9], Dr[i9 + 1], Dr[i9 + 2], Dr[i9 + 3], jd + Dr[i9 + 4], Dr[i9 + 5],
-                          Dr[i9 + 6], Dr[i9 + 7], jd + Dr[i9 + 8], r0, r1, r2,
-                          (T[i3] - ad * J * w0) * h * r0,
-                          (T[i3 + 1] - ad * J * w1) * h * r1,
-                          (T[i3 + 2] - ad * J * w2) * h * r2)
+    dw0, dw1, dw2 = solve(jd + R0[i], R1[i], R2[i], R1[i], jd + R3[i], R4[i], R2[i], R4[i], jd + R5[i], r0, r1, r2,
+                          (Tx[i] - ad * J * w0) * h * r0,
+                          (Ty[i] - ad * J * w1) * h * r1,
+                          (Tz[i] - ad * J * w2) * h * r2)
     spins = spin[i] != 0
     u0 = w0 + dw0
     u1 = w1 + dw1
@@ -175,6 +175,19 @@ def predict(x: F1, q: F1, v: F1, w: F1, h: float, xp: F1, qp: F1):
     xp[i3 + 1] = x[i3 + 1] + v[i3 + 1] * h
     xp[i3 + 2] = x[i3 + 2] + v[i3 + 2] * h
     turn(q, 4 * i, w[i3], w[i3 + 1], w[i3 + 2], h, True, qp)
+
+
+@wp.kernel
+def near_body(x0: F1, xn: F1, x0_all: F1, xb_all: F1, j: int, reach2: F1, near: F1):
+    """near[i] = 1 where node i of a scene (flat views from the scene's first node) is within reach of body j:
+    |d|^2 <= reach2[i], d the node's centre relative to the body's as kernels.contacts takes it."""
+    i = wp.tid()
+    i3 = 3 * i
+    j3 = 3 * j
+    d0 = (x0[i3] - x0_all[j3]) + (xn[i3] - xb_all[j3])
+    d1 = (x0[i3 + 1] - x0_all[j3 + 1]) + (xn[i3 + 1] - xb_all[j3 + 1])
+    d2 = (x0[i3 + 2] - x0_all[j3 + 2]) + (xn[i3 + 2] - xb_all[j3 + 2])
+    near[i] = wp.where(d0 * d0 + d1 * d1 + d2 * d2 <= reach2[i], 1.0, 0.0)
 
 
 def view(a, count: int, width: int):

@@ -78,6 +78,51 @@ EPS_LENGTH = wp.constant(1.0e-9)
 LIMIT_RAMP = wp.constant(0.01)  # springmesh.links.LIMIT_DAMPER_RAMP
 
 
+VS = wp.array2d(dtype=float)
+"""Per-node (and body) vectors, component by component: shape (3, count), A[c, i] component c of node i. The
+force, torque and diagonal-block accumulators are laid out so: split.py's runs then add a run of links into
+consecutive floats, which the CPU vectorizes."""
+SS = wp.array2d(dtype=float)
+"""Per-node symmetric 3x3 blocks, shape (6, count): rows 00, 01, 02, 11, 12, 22. Every diagonal block the
+solver accumulates is symmetric (the diagonal blocks of an SPD matrix), so the lower three are not kept."""
+
+
+@wp.func
+def add_vec(A: wp.array2d(dtype=float), i: int, v: wp.vec3):
+    wp.atomic_add(A, 0, i, v[0])
+    wp.atomic_add(A, 1, i, v[1])
+    wp.atomic_add(A, 2, i, v[2])
+
+
+@wp.func
+def sub_vec(A: wp.array2d(dtype=float), i: int, v: wp.vec3):
+    wp.atomic_sub(A, 0, i, v[0])
+    wp.atomic_sub(A, 1, i, v[1])
+    wp.atomic_sub(A, 2, i, v[2])
+
+
+@wp.func
+def get_vec(A: wp.array2d(dtype=float), i: int):
+    return wp.vec3(A[0, i], A[1, i], A[2, i])
+
+
+@wp.func
+def add_sym(A: wp.array2d(dtype=float), i: int, M: wp.mat33):
+    """M's upper triangle into the symmetric block i (SS)."""
+    wp.atomic_add(A, 0, i, M[0, 0])
+    wp.atomic_add(A, 1, i, M[0, 1])
+    wp.atomic_add(A, 2, i, M[0, 2])
+    wp.atomic_add(A, 3, i, M[1, 1])
+    wp.atomic_add(A, 4, i, M[1, 2])
+    wp.atomic_add(A, 5, i, M[2, 2])
+
+
+@wp.func
+def get_sym(A: wp.array2d(dtype=float), i: int):
+    """The symmetric block i (SS) as a 3x3 matrix."""
+    return wp.mat33(A[0, i], A[1, i], A[2, i], A[1, i], A[3, i], A[4, i], A[2, i], A[4, i], A[5, i])
+
+
 @wp.func
 def turn(q: wp.quat, w: wp.vec3, h: float):
     """q advanced by the rotation h * w (world frame), renormalised.
@@ -155,19 +200,6 @@ def set_poses(index: wp.array(dtype=int), x_new: wp.array(dtype=wp.vec3), q_new:
     w[i] = w_new[t]
 
 
-@wp.kernel
-def clear(F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
-          Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), contact: wp.array(dtype=wp.vec3),
-          friction: wp.array(dtype=wp.vec3)):
-    i = wp.tid()
-    F[i] = wp.vec3(0.0)
-    T[i] = wp.vec3(0.0)
-    Dt[i] = wp.mat33(0.0)
-    Dr[i] = wp.mat33(0.0)
-    contact[i] = wp.vec3(0.0)
-    friction[i] = wp.vec3(0.0)
-
-
 @wp.func
 def translation_block(u: wp.vec3, s_u: float, s_i: float):
     """A link's block on its ends' translations, s_u u u^T + s_i I (kernels.links and the split passes' scatter)."""
@@ -197,8 +229,8 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
           k_ang: wp.array(dtype=float), c_ang: wp.array(dtype=float), spin: wp.array(dtype=int),
           tfree: wp.array(dtype=int), x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat),
           v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), h: float, moving: float, majorant: float,
-          F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
-          Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), store: int,
+          F: VS, T: VS,
+          Dt: SS, Dr: SS, store: int,
           st_u: wp.array(dtype=wp.vec3), st_s: wp.array(dtype=wp.vec3), st_arm: wp.array(dtype=wp.vec3), first: int):
     """Every link law (springmesh.links), with Delta = x_a - x_b - R_b r0 (distance: x_a - x_b); x are displacements.
 
@@ -267,8 +299,8 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     elif lw == DISTANCE and length > EPS_LENGTH:
         kh_u = kr  # a rest-length spring exactly at rest keeps its stiffness
     f = g + c_u * wp.dot(u, ddot) * u + c_i * ddot
-    wp.atomic_sub(F, i, f)
-    wp.atomic_add(F, j, f)
+    sub_vec(F, i, f)
+    add_vec(F, j, f)
     # the element's blocks count once per free group it couples (the majorant of kernels' docstring)
     groups = tfree[i] + tfree[j]
     if turning:
@@ -277,25 +309,25 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     s_u = gm * (h * c_u + h * h * kh_u)
     s_i = gm * (h * c_i + h * h * kh_i)
     S = translation_block(u, s_u, s_i)
-    wp.atomic_add(Dt, i, S)
-    wp.atomic_add(Dt, j, S)
+    add_sym(Dt, i, S)
+    add_sym(Dt, j, S)
     if turning:
-        wp.atomic_add(T, j, wp.cross(arm, f))
+        add_vec(T, j, wp.cross(arm, f))
         # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
         # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
         geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * wp.dot(arm, arm))
-        wp.atomic_add(Dr, j, rotation_block(u, arm, s_u, s_i, geo))
+        add_sym(Dr, j, rotation_block(u, arm, s_u, s_i, geo))
     s_ang = float(0.0)
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))
         tau = k_ang[e] * phi + c_ang[e] * (w[i] - w[j]) * moving
-        wp.atomic_sub(T, i, tau)
-        wp.atomic_add(T, j, tau)
+        sub_vec(T, i, tau)
+        add_vec(T, j, tau)
         s_ang = h * c_ang[e] + h * h * k_ang[e]
         ga = 1.0 + majorant * (float(wp.max(spin[i] + spin[j], 1)) - 1.0)
         S2 = ga * s_ang * wp.identity(n=3, dtype=float)
-        wp.atomic_add(Dr, i, S2)
-        wp.atomic_add(Dr, j, S2)
+        add_sym(Dr, i, S2)
+        add_sym(Dr, j, S2)
     if store != 0:
         st_u[e] = u
         st_s[e] = wp.vec3(s_u, s_i, s_ang)
@@ -394,15 +426,18 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
              pair_S: wp.array2d(dtype=wp.mat33), spring: wp.array2d(dtype=wp.vec3),
              pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
              pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
-             F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
-             Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33),
-             contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3)):
+             F: VS, T: VS,
+             Dt: SS, Dr: SS,
+             contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3),
+             near: wp.array2d(dtype=float), use_near: int):
     """Node sphere i against body j of its own scene: the native solver's C1 penalty and a friction spring.
 
     Normal: fn = k d^2 / (2 s) over the first skin s of depth, k (d - s/2) beyond; damping
     2 zeta sqrt(k m) along the normal, faded in over the skin. Friction: a tangential spring
     (Cundall & Strack 1979) of the contact stiffness, faded in the same way, holding up to
     mu_hold fn and sliding at mu_slide fn beyond, with the sliding drag in the diagonal block.
+
+    use_near = 1: pairs near[jl, i] = 0 are out of reach (flat.near_body, with a margin) and skipped.
 
     side 0: the force on the node, with the contact's stiffness in the node's diagonal block
     (the body counts as moving at its current velocity); side 1: the force on the body, taken
@@ -416,6 +451,9 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
         pair_force[i, jl] = 0.0
     if r <= 0.0:
         return
+    if use_near != 0:  # flat.near_body's mark: out of reach, closest() would find no contact
+        if near[jl, i] == 0.0:
+            return
     # the scene's number from an array: i // nodes_per was an integer division a node, a tenth of this pass
     j = nodes + scene[i] * bodies_per + jl
     k_contact = k_scene[scene[i]]
@@ -453,26 +491,26 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
         S = S + h * h * kt * tang
     f_node = (fn - cn * vn) * n + ft
     if side != 1:
-        wp.atomic_add(F, i, f_node)
-        wp.atomic_add(T, i, wp.cross(arm_i, f_node))
+        add_vec(F, i, f_node)
+        add_vec(T, i, wp.cross(arm_i, f_node))
         groups = 1.0 + majorant * float(spin[i])
-        wp.atomic_add(Dt, i, groups * S)
+        add_sym(Dt, i, groups * S)
         Ai = wp.skew(arm_i)
-        wp.atomic_add(Dr, i, groups * wp.transpose(Ai) * S * Ai)
+        add_sym(Dr, i, groups * wp.transpose(Ai) * S * Ai)
         wp.atomic_add(contact, i, f_node)
         pair_normal[i, jl] = n
         pair_force[i, jl] = fn
         pair_point[i, jl] = arm_j
         pair_depth[i, jl] = depth
     if side != 0:
-        wp.atomic_sub(F, j, f_node)
-        wp.atomic_sub(T, j, wp.cross(arm_j, f_node))
+        sub_vec(F, j, f_node)
+        sub_vec(T, j, wp.cross(arm_j, f_node))
         wp.atomic_sub(contact, j, f_node)
         wp.atomic_sub(friction, j, ft)
     if store != 0:  # the CG scheme: the body's diagonal blocks too, and the pair's block for A p
         Aj = wp.skew(arm_j)
-        wp.atomic_add(Dt, j, S)
-        wp.atomic_add(Dr, j, wp.transpose(Aj) * S * Aj)
+        add_sym(Dt, j, S)
+        add_sym(Dr, j, wp.transpose(Aj) * S * Aj)
         pair_S[i, jl] = S
 
 
@@ -541,8 +579,8 @@ def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.a
                   pair_j: wp.array2d(dtype=int), pair_S: wp.array2d(dtype=wp.mat33),
                   pair_arm_i: wp.array2d(dtype=wp.vec3), pair_arm_j: wp.array2d(dtype=wp.vec3),
                   pair_count: wp.array(dtype=int), overflow: wp.array(dtype=int),
-                  F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
-                  Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), contact: wp.array(dtype=wp.vec3)):
+                  F: VS, T: VS,
+                  Dt: SS, Dr: SS, contact: wp.array(dtype=wp.vec3)):
     """Node sphere i against every overlapping node sphere j of its scene (the native solver's node-node law).
 
     The same C1 penalty normal force and depth-faded normal damper as against bodies, with the skin and
@@ -588,17 +626,17 @@ def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.a
                     mu = mu_d + (mu_s - mu_d) * wp.exp(-slip / slip_speed)
                     ct = mu * fn / wp.sqrt(slip * slip + slip_speed * slip_speed)
                     f = (fn - cn * vn) * n - ct * vt
-                    wp.atomic_add(F, i, f)
-                    wp.atomic_add(T, i, wp.cross(arm_i, f))
+                    add_vec(F, i, f)
+                    add_vec(T, i, wp.cross(arm_i, f))
                     wp.atomic_add(contact, i, f)
                     nn = wp.outer(n, n)
                     S = (h * cn + h * h * kn) * nn + (h * ct) * (eye - nn)
                     # counted once per free group the pair couples (the Jacobi majorant, as for links)
                     groups_ = tfree[i] + tfree[j] + spin[i] + spin[j]
                     gm = 1.0 + majorant * (float(wp.max(groups_, 1)) - 1.0)
-                    wp.atomic_add(Dt, i, gm * S)
+                    add_sym(Dt, i, gm * S)
                     Ai = wp.skew(arm_i)
-                    wp.atomic_add(Dr, i, gm * (wp.transpose(Ai) * S * Ai))
+                    add_sym(Dr, i, gm * (wp.transpose(Ai) * S * Ai))
                     if store != 0:
                         if count < slots:
                             pair_j[i, count] = j
@@ -616,8 +654,8 @@ def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.a
 def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
            free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
            angular_drag: wp.array(dtype=float), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
-           F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3),
-           Dt: wp.array(dtype=wp.mat33), Dr: wp.array(dtype=wp.mat33), h: float, offset: int,
+           F: VS, T: VS,
+           Dt: SS, Dr: SS, h: float, offset: int,
            x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
            w: wp.array(dtype=wp.vec3)):
     """The block-Jacobi velocity update and the position update of the nodes (offset 0) or the bodies."""
@@ -632,8 +670,8 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
     ft = free_t[i]
     if ft[0] + ft[1] + ft[2] > 0.0:
         m = mass[i]
-        force = F[i] + weight[i] - m * drag[i] * v[i]
-        A = masked(m * (1.0 + h * drag[i]) * eye + Dt[i], ft)
+        force = get_vec(F, i) + weight[i] - m * drag[i] * v[i]
+        A = masked(m * (1.0 + h * drag[i]) * eye + get_sym(Dt, i), ft)
         dv = wp.inverse(A) * wp.cw_mul(force * h, ft)
         v[i] = v[i] + dv
         x[i] = x[i] + v[i] * h
@@ -642,12 +680,12 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
         J = inertia[i]
         Iw = J[0] * eye
         wi = w[i]
-        torque = T[i] - angular_drag[i] * (Iw * wi)
+        torque = get_vec(T, i) - angular_drag[i] * (Iw * wi)
         if J[0] != J[1] or J[1] != J[2]:  # a box: world-frame inertia and the gyroscopic torque
             R = wp.quat_to_matrix(q[i])
             Iw = R * wp.diag(J) * wp.transpose(R)
-            torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
-        B = masked(Iw * (1.0 + h * angular_drag[i]) + Dr[i], fr)
+            torque = get_vec(T, i) - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
+        B = masked(Iw * (1.0 + h * angular_drag[i]) + get_sym(Dr, i), fr)
         dw = wp.inverse(B) * wp.cw_mul(torque * h, fr)
         w[i] = wi + dw
         q[i] = turn(q[i], w[i], h)
@@ -655,14 +693,14 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
 
 @wp.kernel
 def static_norms(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3),
-                 motion: wp.array(dtype=int), lever: wp.array(dtype=float), F: wp.array(dtype=wp.vec3),
-                 T: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int), out: wp.array2d(dtype=float)):
+                 motion: wp.array(dtype=int), lever: wp.array(dtype=float), F: VS,
+                 T: VS, scene: wp.array(dtype=int), out: wp.array2d(dtype=float)):
     """Per scene of a batch: largest unbalanced force on a free translation [N] and torque / lever [N]."""
     i = wp.tid()
     if motion[i] != DYNAMIC:
         return
-    f = wp.cw_mul(F[i] + weight[i], free_t[i])
-    t = wp.cw_mul(T[i], free_r[i])
+    f = wp.cw_mul(get_vec(F, i) + weight[i], free_t[i])
+    t = wp.cw_mul(get_vec(T, i), free_r[i])
     wp.atomic_max(out, scene[i], 0, wp.length(f))
     wp.atomic_max(out, scene[i], 1, wp.length(t) / lever[i])
 
@@ -717,7 +755,7 @@ def hinge_measure(r1: wp.vec3, r2: wp.vec3, r3: wp.vec3):
 def elements(kind: int, nodes: wp.array2d(dtype=int), stiffness: wp.array(dtype=float),
              damping: wp.array(dtype=float), rest: wp.array(dtype=float), tfree: wp.array(dtype=int),
              x0: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-             h: float, moving: float, majorant: float, F: wp.array(dtype=wp.vec3), Dt: wp.array(dtype=wp.mat33),
+             h: float, moving: float, majorant: float, F: VS, Dt: SS,
              store: int, st_g: wp.array2d(dtype=wp.vec3), st_c: wp.array(dtype=float)):
     """Hinge (kind 0), area (1) or volume (2) elements U = c/2 (M - M0)^2 with damping d on dM/dt
     (springmesh.elements); positions relative to the element's first node, from exact initial offsets."""
@@ -770,15 +808,15 @@ def elements(kind: int, nodes: wp.array2d(dtype=int), stiffness: wp.array(dtype=
         st_g[el, 2] = g2
         st_g[el, 3] = g3
         st_c[el] = exact
-    wp.atomic_sub(F, n0, s * g0)
-    wp.atomic_sub(F, n1, s * g1)
-    wp.atomic_sub(F, n2, s * g2)
-    wp.atomic_add(Dt, n0, coef * wp.outer(g0, g0))
-    wp.atomic_add(Dt, n1, coef * wp.outer(g1, g1))
-    wp.atomic_add(Dt, n2, coef * wp.outer(g2, g2))
+    sub_vec(F, n0, s * g0)
+    sub_vec(F, n1, s * g1)
+    sub_vec(F, n2, s * g2)
+    add_sym(Dt, n0, coef * wp.outer(g0, g0))
+    add_sym(Dt, n1, coef * wp.outer(g1, g1))
+    add_sym(Dt, n2, coef * wp.outer(g2, g2))
     if kind != 1:
-        wp.atomic_sub(F, n3, s * g3)
-        wp.atomic_add(Dt, n3, coef * wp.outer(g3, g3))
+        sub_vec(F, n3, s * g3)
+        add_sym(Dt, n3, coef * wp.outer(g3, g3))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -814,8 +852,8 @@ def free_masks(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3),
 def cg_setup(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
              free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
              angular_drag: wp.array(dtype=float), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
-             F: wp.array(dtype=wp.vec3), T: wp.array(dtype=wp.vec3), Dt: wp.array(dtype=wp.mat33),
-             Dr: wp.array(dtype=wp.mat33), h: float, q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
+             F: VS, T: VS, Dt: SS,
+             Dr: SS, h: float, q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
              w: wp.array(dtype=wp.vec3),
              Mt: wp.array(dtype=wp.mat33), Mr: wp.array(dtype=wp.mat33), Pt: wp.array(dtype=wp.mat33),
              Pr: wp.array(dtype=wp.mat33), rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3),
@@ -828,14 +866,14 @@ def cg_setup(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free
     ft, fr = free_masks(free_t, free_r, motion, spin, i)
     m = mass[i]
     Mt[i] = m * (1.0 + h * drag[i]) * eye
-    rt[i] = wp.cw_mul((F[i] + weight[i] - m * drag[i] * v[i]) * h, ft)
-    Pt[i] = wp.inverse(masked(Mt[i] + Dt[i], ft))
+    rt[i] = wp.cw_mul((get_vec(F, i) + weight[i] - m * drag[i] * v[i]) * h, ft)
+    Pt[i] = wp.inverse(masked(Mt[i] + get_sym(Dt, i), ft))
     Iw = inertia_world(q[i], inertia[i])
     Mr[i] = Iw * (1.0 + h * angular_drag[i])
     wi = w[i]
-    torque = T[i] - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
+    torque = get_vec(T, i) - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
     rr[i] = wp.cw_mul(torque * h, fr)
-    Pr[i] = wp.inverse(masked(Mr[i] + Dr[i], fr))
+    Pr[i] = wp.inverse(masked(Mr[i] + get_sym(Dr, i), fr))
 
 
 @wp.kernel

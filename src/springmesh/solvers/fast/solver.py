@@ -163,7 +163,13 @@ FLAT_KERNELS = True
 """flat.py's kernels, kernels.update's and kernels.predict's arithmetic on flat float views that the CPU
 vectorizes: the jacobi scheme updates its nodes with flat.update_nodes (on the 50x50 CJ sheet about 50 ns a
 node down to 13, SJ 20 down to 12; the bodies keep kernels.update), and both schemes predict with
-flat.predict. False: kernels.update and kernels.predict (the comparison in tests)."""
+flat.predict; on the CPU flat.near_body marks the nodes within reach of each body before the contact pass.
+False: kernels.update and kernels.predict, and every pair through kernels.contacts' own tests (the
+comparison in tests)."""
+
+NEAR_MARGIN = 1.01
+"""flat.near_body marks a node within sqrt(1.01) times the reach of closest()'s own first test, so that float32
+round-off in either never drops a contact closest() would find."""
 
 SCHEMES = ("cg", "jacobi")
 """cg (the default): backward Euler solved by preconditioned conjugate gradients each substep, the native
@@ -362,6 +368,21 @@ class FastSolver:
         half = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_half_extents)])
         normal = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_normal)])
         self.c_shape, self.c_half, self.c_normal = arr(shape, wp.int32), arr(half, wp.vec3), arr(normal, wp.vec3)
+        # flat.near_body's reach of each (body, node) pair of a scene, squared, with a margin over closest()'s
+        # own tests (a box's bounding sphere, a sphere's surface); planes reach everywhere
+        radius_n = cat(lambda mm: mm.node_radius)
+        reach2 = np.full((max(nb, 1), B * n), np.inf)
+        for r, mm in enumerate(models):
+            rs = radius_n[r * n:(r + 1) * n]
+            for jl in range(nb):
+                hb = mm.body_half_extents[jl]
+                if mm.body_shape[jl] == 0:  # a box
+                    reach2[jl, r * n:(r + 1) * n] = NEAR_MARGIN * 2.0 * (float(hb @ hb) + rs * rs)
+                elif mm.body_shape[jl] == 1:  # a sphere
+                    reach2[jl, r * n:(r + 1) * n] = NEAR_MARGIN * (rs + hb[0]) ** 2
+        self.c_reach2 = wp.array(np.minimum(reach2, 3.0e38).astype(np.float32), dtype=float, device=dev)
+        self.c_near = wp.ones((max(nb, 1), B * n), dtype=float, device=dev)
+        self._near_views: dict = {}
         self.k_contact = arr([mm.contact_stiffness for mm in models], f32)  # per scene: its default follows its load
         self._stiffest = float(max(max(mm.contact_stiffness for mm in models),
                                    max(float(mm.link_stiffness.max(initial=0.0)) for mm in models)))
@@ -387,9 +408,12 @@ class FastSolver:
         # state and scratch
         tot = self.total
         for name, dtype in (("x", wp.vec3), ("q", wp.quat), ("v", wp.vec3), ("w", wp.vec3), ("xp", wp.vec3),
-                            ("qp", wp.quat), ("F", wp.vec3), ("T", wp.vec3), ("Dt", wp.mat33), ("Dr", wp.mat33),
-                            ("contact", wp.vec3), ("friction", wp.vec3)):
+                            ("qp", wp.quat), ("contact", wp.vec3), ("friction", wp.vec3)):
             setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
+        # the accumulators, component by component (kernels.VS, kernels.SS): forces and torques, and the
+        # diagonal blocks' six upper entries
+        self.F, self.T = (wp.zeros((3, tot), dtype=float, device=dev) for _ in range(2))
+        self.Dt, self.Dr = (wp.zeros((6, tot), dtype=float, device=dev) for _ in range(2))
         self.norms = wp.zeros((B, 2), dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
         self._node_update = None
@@ -404,8 +428,9 @@ class FastSolver:
             if self.scheme == "jacobi" and N:
                 self._node_update = [self.a_mass, view(self.a_inertia, N, 3), view(self.a_free_t, N, 3),
                                      view(self.a_free_r, N, 3), view(self.a_weight, N, 3), self.a_drag, self.a_ang_drag,
-                                     self.a_spin, view(self.F, N, 3), view(self.T, N, 3), view(self.Dt, N, 9),
-                                     view(self.Dr, N, 9), self.h, view(self.x, N, 3), view(self.q, N, 4),
+                                     self.a_spin, *(acc[c] for acc in (self.F, self.T, self.Dt, self.Dr)
+                                                    for c in range(acc.shape[0])), self.h,
+                                     view(self.x, N, 3), view(self.q, N, 4),
                                      view(self.v, N, 3), view(self.w, N, 3)]
                 """flat.update_nodes' arguments: flat float views of the nodes' part of the arrays"""
         measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
@@ -515,7 +540,8 @@ class FastSolver:
         from . import kernels as K
 
         majorant = 0.0 if store else 1.0
-        wp.launch(K.clear, self.total, [self.F, self.T, self.Dt, self.Dr, self.contact, self.friction], device=self.device)
+        for acc in (self.F, self.T, self.Dt, self.Dr, self.contact, self.friction):
+            acc.zero_()  # a memset, in the captured graph as well
         for split_pass in self.passes:
             split_pass.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
                               self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device)
@@ -539,14 +565,34 @@ class FastSolver:
             self._self_contacts(xn, moving, store)
         if not self.collide:
             return
+        use_near = int(FLAT_KERNELS and self.wp.get_device(self.device).is_cpu)
+        if use_near:
+            self._mark_near(xn, xb)
         self.wp.launch(K.contacts, self.N * self.nb,
                        [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
                         self.slip_speed, self.x0, xn, xb, qb, self.v, self.w, self.h, moving, side,
                         0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
                         self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T, self.Dt, self.Dr,
-                        self.contact,
-                        self.friction], device=self.device)
+                        self.contact, self.friction, self.c_near, use_near], device=self.device)
+
+    def _mark_near(self, xn, xb):
+        """flat.near_body for every body of every scene: which nodes kernels.contacts needs to look at."""
+        from .flat import near_body
+
+        key = (xn.ptr, xb.ptr)
+        if key not in self._near_views:
+            wp, n, nb = self.wp, self.n, self.nb
+            flat = lambda a: wp.array(ptr=a.ptr, shape=(a.shape[0] * 3,), dtype=float, device=a.device)  # noqa: E731
+            fx0, fxn, fxb = flat(self.x0), flat(xn), flat(xb)
+            launches = []
+            for r in range(self.batch):
+                for jl in range(nb):
+                    launches.append([fx0[3 * r * n:], fxn[3 * r * n:], fx0, fxb, self.N + r * nb + jl,
+                                     self.c_reach2[jl][r * n:], self.c_near[jl][r * n:]])
+            self._near_views[key] = (fx0, fxn, fxb, launches)
+        for args in self._near_views[key][3]:
+            self.wp.launch(near_body, self.n, args, device=self.device)
 
     def _self_contacts(self, xn, moving: float, store: bool):
         from . import kernels as K

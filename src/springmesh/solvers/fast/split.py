@@ -128,33 +128,47 @@ class SplitPass:
                                     [views[name] for name in module.SCATTER_FLAGS], run))
         self._views: dict = {}
 
-    def _run_views(self, x, q, v, w) -> list:
-        """Per block of a run: flat float views of x, q, v, w starting at its a and b nodes (made once per arrays)."""
-        key = (x.ptr, q.ptr, v.ptr, w.ptr)
+    def _run_views(self, x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm) -> list:
+        """Per block of a run: flat float views of x, q, v, w starting at its a and b nodes, row views of the
+        accumulators F, T (kernels.VS) and Dt, Dr (kernels.SS) at the same nodes, and flat views of the CG
+        scheme's per-link arrays at its first link; made once for each set of arrays."""
+        key = tuple(arr.ptr for arr in (x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm))
         if key not in self._views:
             flat = [wp.array(ptr=arr.ptr, shape=(arr.shape[0] * width,), dtype=float, device=arr.device)
-                    for arr, width in ((x, 3), (q, 4), (v, 3), (w, 3))]
+                    for arr, width in ((x, 3), (q, 4), (v, 3), (w, 3), (st_u, 3), (st_s, 3), (st_arm, 3))]
+            fx, fq, fv, fw, fu, fs, fa = flat
+            rows = [acc[c] for acc in (F, T, Dt, Dr) for c in range(acc.shape[0])]
             per_block = []
-            for *_, run in self.blocks:
+            for first, *_, run in self.blocks:
                 if run is None:
                     per_block.append(None)
                     continue
                 a0, b0 = run
-                (fx, fq, fv, fw) = flat
-                per_block.append([fx[3 * a0:], fx[3 * b0:], fq[4 * a0:], fq[4 * b0:], fv[3 * a0:], fv[3 * b0:],
-                                  fw[3 * a0:], fw[3 * b0:]])
-            self._views[key] = (flat, per_block)
-        return self._views[key][1]
+                per_block.append(([fx[3 * a0:], fx[3 * b0:], fq[4 * a0:], fq[4 * b0:], fv[3 * a0:], fv[3 * b0:],
+                                   fw[3 * a0:], fw[3 * b0:]],
+                                  [row[a0:] for row in rows], [row[b0:] for row in rows],
+                                  [fu[3 * first:], fs[3 * first:], fa[3 * first:]]))
+            self._views[key] = (flat, rows, per_block)
+        return self._views[key][2]
 
     def launch(self, a, b, x, q, v, w, h: float, moving: float, majorant: float, F, T, Dt, Dr, store: bool,
                st_u, st_s, st_arm, device: str) -> None:
         m = self.module
-        views = self._run_views(x, q, v, w) if any(blk[4] is not None for blk in self.blocks) else None
+        views = None
+        if any(blk[4] is not None for blk in self.blocks):
+            views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm)
         for k, (first, n, params, flags, run) in enumerate(self.blocks):
             if run is not None:
-                wp.launch(m.gather_run, n, [*views[k], *self.gathered], device=device)
+                nodes, at_a, at_b, stored = views[k]
+                wp.launch(m.gather_run, n, [*nodes, *self.gathered], device=device)
             else:
                 wp.launch(m.gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
             wp.launch(m.law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
-            wp.launch(m.scatter, n, [a, b, first, *flags, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
-                                     st_arm], device=device)
+            if run is not None:  # the two ends in two launches: within one, the views of a and b would overlap
+                wp.launch(m.scatter_run_a, n, [*flags, *self.results, *at_a], device=device)
+                wp.launch(m.scatter_run_b, n, [*flags, *self.results, *at_b], device=device)
+                if store:
+                    wp.launch(m.store_run, n, [*flags, *self.results, *stored], device=device)
+            else:
+                wp.launch(m.scatter, n, [a, b, first, *flags, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
+                                         st_arm], device=device)
