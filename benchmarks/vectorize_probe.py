@@ -65,20 +65,33 @@ def main() -> None:
             "Warp's flags alone": _rebuilt(mod.law, f"warp_{a.law}", warp_flags),
             "vectorization off": _rebuilt(mod.law, f"scalar_{a.law}", "-march=native -fno-vectorize -fno-slp-vectorize")}
 
-    def gathered():
-        for first, n, _params, _flags in ra.blocks:
+    views = ra._run_views(fs.xp, fs.qp, fs.v, fs.w, fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)
+
+    def gather_block(k):  # as SplitPass.launch: a run's block from flat views, any other through the ends
+        first, n, _params, _flags, run = ra.blocks[k]
+        if run is not None:
+            wp.launch(mod.gather_run, n, [*views[k][0], *ra.gathered], device="cpu")
+        else:
             wp.launch(mod.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, first, *ra.gathered], device="cpu")
 
+    def gathered():
+        for k in range(len(ra.blocks)):
+            gather_block(k)
+
     def law(kernel):  # over the first block: gather once, then the law alone
-        _first, n, params, _flags = ra.blocks[0]
+        _first, n, params, _flags, _run = ra.blocks[0]
         wp.launch(kernel, n, [*ra.gathered, *params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
 
     def scattered():
-        for first, n, _params, flags in ra.blocks:
-            wp.launch(mod.scatter, n, [fs.l_a, fs.l_b, first, *flags, *ra.results, fs.F, fs.T, fs.Dt, fs.Dr,
-                                       0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")
+        for k, (first, n, _params, flags, run) in enumerate(ra.blocks):
+            if run is not None:
+                wp.launch(mod.scatter_run_a, n, [*flags, *ra.results, *views[k][1]], device="cpu")
+                wp.launch(mod.scatter_run_b, n, [*flags, *ra.results, *views[k][2]], device="cpu")
+            else:
+                wp.launch(mod.scatter, n, [fs.l_a, fs.l_b, first, *flags, *ra.results, fs.F, fs.T, fs.Dt, fs.Dr,
+                                           0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")
 
-    wp.launch(mod.gather, ra.blocks[0][1], [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, 0, *ra.gathered], device="cpu")
+    gather_block(0)
     results = {}
     for name, kernel in laws.items():
         law(kernel)
@@ -91,7 +104,9 @@ def main() -> None:
     runs = {"gather": (gathered, ra.count),
             **{f"law, {name}": ((lambda k=kernel: law(k)), n_law) for name, kernel in laws.items()},
             "scatter": (scattered, ra.count)}
-    print(f"{a.law} {a.size}x{a.size}, {ra.count} links through {mod.__name__} in blocks of {ra.block}, after {a.after} steps "
+    n_runs = sum(blk[4] is not None for blk in ra.blocks)
+    print(f"{a.law} {a.size}x{a.size}, {ra.count} links through {mod.__name__} in {len(ra.blocks)} blocks ({n_runs} of "
+          f"them runs), after {a.after} steps "
           "(ns per link; each line one round)")
     for _round in range(2):  # this machine's speed drifts: compare within a round
         print("  " + "   ".join(f"{name}: {_best(run) / count * 1e9:.1f}" for name, (run, count) in runs.items()))

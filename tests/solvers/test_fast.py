@@ -172,6 +172,39 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
         np.testing.assert_allclose(got, want, atol=1e-5 * scale, err_msg=name)
 
 
+def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
+    """split.layout on the paper's 50x50 grid: its four families (offsets 1, 50, 51, 52) become four runs, with
+    a dummy link at each row end (148), and every link is in exactly one slot with its own ends. On a lattice
+    with 45% of its links taken away at random the runs break where gaps exceed MAX_GAP, and the same
+    holds: each real link once, dummies only inside runs, and every run affine (slot k joins a0 + k, b0 + k)."""
+    from springmesh.solvers.fast import split
+
+    ends = sm.build(sheet_scene("SJ", 50)).link_ends
+    rng = np.random.default_rng(11)
+    for case, (a, b) in {"grid": ends.T, "thinned": ends[rng.random(len(ends)) < 0.55].T}.items():
+        link, sa, sb, segments = split.layout(a, b)
+        real = link >= 0
+        assert np.array_equal(np.sort(link[real]), np.arange(a.size)), case
+        assert np.array_equal(sa[real], a[link[real]]) and np.array_equal(sb[real], b[link[real]]), case
+        covered = 0
+        for first, count, affine in segments:
+            assert first == covered
+            covered += count
+            k = np.arange(count)
+            if affine:
+                assert count >= split.MIN_RUN
+                assert np.array_equal(sa[first:first + count], sa[first] + k)
+                assert np.array_equal(sb[first:first + count], sb[first] + k)
+            else:
+                assert np.all(real[first:first + count])  # no dummies outside runs
+        assert covered == link.size
+        if case == "grid":
+            assert len(segments) == 4 and all(affine for *_, affine in segments)
+            assert np.count_nonzero(~real) == 148
+        else:  # both kinds of segment
+            assert {affine for *_, affine in segments} == {True, False}
+
+
 def test_flat_kernels_do_what_the_general_ones_do(monkeypatch):
     """flat.py's update_nodes and predict (flat float views, selects, the turn's sine and cosine by doubling)
     against kernels.update and kernels.predict on the same state, forces and blocks: the predicted positions and
@@ -405,11 +438,11 @@ def test_every_kernel_compiles_for_an_h100(tmp_path):
     left unguarded, an intrinsic the GPU lacks) fails here instead of on the first GPU run."""
     import warp as wp
 
-    from springmesh.solvers.fast import configurable, kernels, radial
+    from springmesh.solvers.fast import configurable, flat, kernels, radial
 
     if 90 not in wp.get_cuda_supported_archs():
         pytest.skip("this Warp build has no NVRTC for sm_90")
-    for module, least in ((kernels, 20), (radial, 3), (configurable, 3)):
+    for module, least in ((kernels, 20), (radial, 6), (configurable, 6), (flat, 3)):
         (ptx,) = wp.compile_aot_module(module, arch=90, module_dir=tmp_path, use_ptx=True)
         entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines()
                    if line.startswith(".visible .entry")}

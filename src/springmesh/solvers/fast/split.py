@@ -15,8 +15,17 @@ return type cannot be vectorized"). A split pass therefore runs a group of links
 
 Two passes use this: radial.py (distance and anchor links: the SpringJoint) and configurable.py (the
 ConfigurableJoint). Their kernels share one signature each, so `SplitPass` launches either. On the CPU the
-three launches go block by block (`CPU_BLOCK` links), so that a block's inputs and results stay in cache
-between them; on CUDA each is one launch over the pass's links, plain coalesced kernels.
+launches go block by block (`CPU_BLOCK` links), so that a block's inputs and results stay in cache between
+them; on CUDA each is one launch over the pass's links, plain coalesced kernels.
+
+**Runs.** Through a link's ends, the gather and the scatter stay scalar. But a lattice's links fall into
+families of one offset between their ends, and `layout` orders each family into runs where link k joins
+nodes a0 + k and b0 + k, with dummy links (no stiffness, no damping) across small gaps such as a grid's row
+ends. On the CPU a run's block is gathered from flat float views of the node arrays starting at a0 and b0
+(`gather_run`) and scattered into the accumulators' rows (kernels.VS, kernels.SS) at a0 and b0, one end per
+launch so that the two views do not overlap (`scatter_run_a`, `scatter_run_b`; `store_run` for the CG
+scheme's blocks): all of it consecutive floats, which the CPU vectorizes too. Links outside long runs keep
+the indexed gather and scatter.
 """
 
 from __future__ import annotations
@@ -38,7 +47,7 @@ def module_options() -> dict:
 
 
 CPU_BLOCK = 4096
-"""Links per launch on the CPU: the gathered inputs and the results of a block (about 150 bytes a link) stay
+"""Links per launch on the CPU: the gathered inputs and the results of a block (up to 228 bytes a link) stay
 in the core's 2 MB L2 cache from gather to scatter. In one block radial.py's pass was 1.4x slower than
 kernels.links on a 316x316 sheet; on CUDA a pass is one launch each."""
 
