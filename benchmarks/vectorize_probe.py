@@ -11,8 +11,9 @@ link, of `radial.law` (SJ) or `configurable.law` (CJ) (springmesh/solvers/fast/)
   default limit allows, and leaves the loop scalar ("too many memory checks needed");
 * with vectorization off;
 
-beside the gather and scatter launches around it, which index nodes through the link ends and stay scalar.
-The three builds' results are checked equal before anything is timed.
+beside the gather through the links' ends (scalar) and the whole pass as the solver runs it, where runs of
+links are read and added from consecutive nodes (split.py). The three builds' results are checked equal
+before anything is timed.
 """
 
 from __future__ import annotations
@@ -65,14 +66,9 @@ def main() -> None:
             "Warp's flags alone": _rebuilt(mod.law, f"warp_{a.law}", warp_flags),
             "vectorization off": _rebuilt(mod.law, f"scalar_{a.law}", "-march=native -fno-vectorize -fno-slp-vectorize")}
 
-    views = ra._run_views(fs.xp, fs.qp, fs.v, fs.w, fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)
-
-    def gather_block(k):  # as SplitPass.launch: a run's block from flat views, any other through the ends
-        first, n, _params, _flags, run = ra.blocks[k]
-        if run is not None:
-            wp.launch(mod.gather_run, n, [*views[k][0], *ra.gathered], device="cpu")
-        else:
-            wp.launch(mod.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, first, *ra.gathered], device="cpu")
+    def gather_block(k):  # through the links' ends (a run's block is gathered inside law_run)
+        first, n, _params, _flags, _run = ra.blocks[k]
+        wp.launch(mod.gather, n, [fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, first, *ra.gathered], device="cpu")
 
     def gathered():
         for k in range(len(ra.blocks)):
@@ -82,14 +78,9 @@ def main() -> None:
         _first, n, params, _flags, _run = ra.blocks[0]
         wp.launch(kernel, n, [*ra.gathered, *params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
 
-    def scattered():
-        for k, (first, n, _params, flags, run) in enumerate(ra.blocks):
-            if run is not None:
-                wp.launch(mod.scatter_run_a, n, [*flags, *ra.results, *views[k][1]], device="cpu")
-                wp.launch(mod.scatter_run_b, n, [*flags, *ra.results, *views[k][2]], device="cpu")
-            else:
-                wp.launch(mod.scatter, n, [fs.l_a, fs.l_b, first, *flags, *ra.results, fs.F, fs.T, fs.Dt, fs.Dr,
-                                           0, fs.st_u, fs.st_s, fs.st_arm], device="cpu")
+    def whole():  # the pass as the solver runs it (runs through law_run and scatter_run_b)
+        ra.launch(fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, fs.h, 1.0, 1.0, fs.F, fs.T, fs.Dt, fs.Dr, False,
+                  fs.st_u, fs.st_s, fs.st_arm, "cpu")
 
     gather_block(0)
     results = {}
@@ -101,9 +92,9 @@ def main() -> None:
         if not np.allclose(res, first_result, rtol=1e-5, atol=1e-6 * np.abs(first_result).max()):
             raise SystemExit(f"{mod.__name__}.law built {name} gives other results: not the same computation")
     n_law = ra.blocks[0][1]
-    runs = {"gather": (gathered, ra.count),
+    runs = {"indexed gather": (gathered, ra.count),
             **{f"law, {name}": ((lambda k=kernel: law(k)), n_law) for name, kernel in laws.items()},
-            "scatter": (scattered, ra.count)}
+            "whole pass": (whole, ra.count)}
     n_runs = sum(blk[4] is not None for blk in ra.blocks)
     print(f"{a.law} {a.size}x{a.size}, {ra.count} links through {mod.__name__} in {len(ra.blocks)} blocks ({n_runs} of "
           f"them runs), after {a.after} steps "

@@ -86,74 +86,38 @@ def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dt
     sz[e] = t[2]
 
 
-@wp.kernel
-def gather_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
-               dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
-               px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1):
-    """`gather` over a run of links (split.layout): link e joins the nodes e of the flat views ending in a
-    (node a's first) and in b (node b's first)."""
-    e = wp.tid()
-    e3 = 3 * e
-    e4 = 4 * e
-    dx[e] = xa[e3] - xb[e3]
-    dy[e] = xa[e3 + 1] - xb[e3 + 1]
-    dz[e] = xa[e3 + 2] - xb[e3 + 2]
-    vx[e] = va[e3] - vb[e3]
-    vy[e] = va[e3 + 1] - vb[e3 + 1]
-    vz[e] = va[e3 + 2] - vb[e3 + 2]
-    qx[e] = qb[e4]
-    qy[e] = qb[e4 + 1]
-    qz[e] = qb[e4 + 2]
-    qw[e] = qb[e4 + 3]
-    wx[e] = wb[e3]
-    wy[e] = wb[e3 + 1]
-    wz[e] = wb[e3 + 2]
-    px[e] = qa[e4]
-    py[e] = qa[e4 + 1]
-    pz[e] = qa[e4 + 2]
-    pw[e] = qa[e4 + 3]
-    sx[e] = wa[e3] - wb[e3]
-    sy[e] = wa[e3 + 1] - wb[e3 + 1]
-    sz[e] = wa[e3 + 2] - wb[e3 + 2]
-
-
-@wp.kernel
-def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
-        px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1,
-        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1,
-        k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
-        h: float, moving: float, majorant: float,
-        fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
-        s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
+@wp.func
+def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float, qw: float, wx: float, wy: float, wz: float, px: float, py: float, pz: float, pw: float, sx: float, sy: float, sz: float,
+        ox: float, oy: float, oz: float, bx: float, by: float, bz: float, limit: float, k: float, c: float, k_lim: float, c_lim: float, k_ang: float, c_ang: float, groups: float, turning: float, angular: float, spin_groups: float,
+        h: float, moving: float, majorant: float):
     """kernels.links for the configurable law, written per component (see the module docstring)."""
-    e = wp.tid()  # the block's slot (the parameters are the block's views)
     # the arm: the rest offset turned by q_b where the attachment point turns with b (radial.law's formula)
-    rx = qx[e]
-    ry = qy[e]
-    rz = qz[e]
-    rw = qw[e]
-    ofx = ox[e]
-    ofy = oy[e]
-    ofz = oz[e]
-    tn = turning[e]
+    rx = qx
+    ry = qy
+    rz = qz
+    rw = qw
+    ofx = ox
+    ofy = oy
+    ofz = oz
+    tn = turning
     c2 = 2.0 * rw * rw - 1.0
     dd = 2.0 * (rx * ofx + ry * ofy + rz * ofz)
     armx = ofx + tn * (ofx * c2 + rx * dd + 2.0 * rw * (ry * ofz - rz * ofy) - ofx)
     army = ofy + tn * (ofy * c2 + ry * dd + 2.0 * rw * (rz * ofx - rx * ofz) - ofy)
     armz = ofz + tn * (ofz * c2 + rz * dd + 2.0 * rw * (rx * ofy - ry * ofx) - ofz)
     # Delta = (X0_a - X0_b - arm) + (x_a - x_b), and its rate
-    ex = (bx[e] - armx) + dx[e]
-    ey = (by[e] - army) + dy[e]
-    ez = (bz[e] - armz) + dz[e]
-    spx = wx[e]
-    spy = wy[e]
-    spz = wz[e]
-    gx = (vx[e] - (spy * armz - spz * army)) * moving
-    gy = (vy[e] - (spz * armx - spx * armz)) * moving
-    gz = (vz[e] - (spx * army - spy * armx)) * moving
+    ex = (bx - armx) + dx
+    ey = (by - army) + dy
+    ez = (bz - armz) + dz
+    spx = wx
+    spy = wy
+    spz = wz
+    gx = (vx - (spy * armz - spz * army)) * moving
+    gy = (vy - (spz * armx - spx * armz)) * moving
+    gz = (vz - (spx * army - spy * armx)) * moving
     # the soft limit: a direction only beyond it (inside, the drive is isotropic)
     len2 = ex * ex + ey * ey + ez * ez
-    lim = limit[e]
+    lim = limit
     length = wp.sqrt(len2)
     beyond = length > lim
     real = beyond and length > EPS_LENGTH
@@ -162,13 +126,13 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
     ny = ey * inv
     nz = ez * inv
     ext = wp.where(beyond, length - lim, 0.0)
-    cu = wp.where(beyond, c_lim[e] * wp.min(ext / (LIMIT_RAMP * lim), 1.0), 0.0)
-    kl = k_lim[e]
+    cu = wp.where(beyond, c_lim * wp.min(ext / (LIMIT_RAMP * lim), 1.0), 0.0)
+    kl = k_lim
     radial = real and ext != 0.0
     trans = wp.where(radial, wp.max(kl * ext / wp.max(length, EPS_LENGTH), 0.0), 0.0)
     kh_u = wp.where(radial, kl - trans, 0.0)
-    kd = k[e]
-    cd = c[e]
+    kd = k
+    cd = c
     kh_i = kd + trans
     ke = wp.where(radial, kl * ext, 0.0)
     g0 = kd * ex + ke * nx
@@ -178,14 +142,14 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
     f0 = g0 + cn * nx + cd * gx
     f1 = g1 + cn * ny + cd * gy
     f2 = g2 + cn * nz + cd * gz
-    gm = 1.0 + majorant * (groups[e] - 1.0)
+    gm = 1.0 + majorant * (groups - 1.0)
     su = gm * (h * cu + h * h * kh_u)
     si = gm * (h * cd + h * h * kh_i)
     # the angular drive on q_a q_b^-1 = (m, mw), its rotation vector through the quarter angle
-    ax_ = px[e]
-    ay_ = py[e]
-    az_ = pz[e]
-    aw_ = pw[e]
+    ax_ = px
+    ay_ = py
+    az_ = pz
+    aw_ = pw
     mx = rw * ax_ - aw_ * rx + (ry * az_ - rz * ay_)
     my = rw * ay_ - aw_ * ry + (rz * ax_ - rx * az_)
     mz = rw * az_ - aw_ * rz + (rx * ay_ - ry * ax_)
@@ -206,33 +170,121 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
     high = (PI_4 + y * (1.0 + zy * (((8.05374449538e-2 * zy - 1.38776856032e-1) * zy + 1.99777106478e-1) * zy
                                     - 3.33329491539e-1))) / wp.max(t, TAN_PI_8)
     scale = 4.0 * wp.where(t > TAN_PI_8, high, low) / den  # phi = m 4 atan(t) / (t den)
-    on = angular[e]
-    ka = k_ang[e] * on
-    ca = c_ang[e] * on * moving
-    taux = ka * mx * scale + ca * sx[e]
-    tauy = ka * my * scale + ca * sy[e]
-    tauz = ka * mz * scale + ca * sz[e]
-    sa = on * (h * c_ang[e] + h * h * k_ang[e])
-    fx[e] = f0
-    fy[e] = f1
-    fz[e] = f2
-    tax[e] = -taux
-    tay[e] = -tauy
-    taz[e] = -tauz
-    tbx[e] = tn * (army * f2 - armz * f1) + taux
-    tby[e] = tn * (armz * f0 - armx * f2) + tauy
-    tbz[e] = tn * (armx * f1 - army * f0) + tauz
-    ux[e] = nx
-    uy[e] = ny
-    uz[e] = nz
-    s_u[e] = su
-    s_i[e] = si
-    s_ang[e] = sa
-    r_ang[e] = (1.0 + majorant * (spin_groups[e] - 1.0)) * sa
-    geo[e] = majorant * gm * h * h * wp.sqrt((g0 * g0 + g1 * g1 + g2 * g2) * (armx * armx + army * army + armz * armz))
-    ax[e] = armx
-    ay[e] = army
-    az[e] = armz
+    on = angular
+    ka = k_ang * on
+    ca = c_ang * on * moving
+    taux = ka * mx * scale + ca * sx
+    tauy = ka * my * scale + ca * sy
+    tauz = ka * mz * scale + ca * sz
+    sa = on * (h * c_ang + h * h * k_ang)
+    o_fx = f0
+    o_fy = f1
+    o_fz = f2
+    o_tax = -taux
+    o_tay = -tauy
+    o_taz = -tauz
+    o_tbx = tn * (army * f2 - armz * f1) + taux
+    o_tby = tn * (armz * f0 - armx * f2) + tauy
+    o_tbz = tn * (armx * f1 - army * f0) + tauz
+    o_ux = nx
+    o_uy = ny
+    o_uz = nz
+    o_s_u = su
+    o_s_i = si
+    o_s_ang = sa
+    o_r_ang = (1.0 + majorant * (spin_groups - 1.0)) * sa
+    o_geo = majorant * gm * h * h * wp.sqrt((g0 * g0 + g1 * g1 + g2 * g2) * (armx * armx + army * army + armz * armz))
+    o_ax = armx
+    o_ay = army
+    o_az = armz
+    return o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az
+
+
+@wp.kernel
+def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
+        px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1,
+        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1,
+        k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+        h: float, moving: float, majorant: float,
+        fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
+        s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
+    """kernels.links for the configurable law, written per component (see the module docstring)."""
+    e = wp.tid()  # the block's slot (the parameters are the block's views)
+    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
+        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], px[e], py[e], pz[e], pw[e], sx[e], sy[e], sz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    fx[e] = o_fx
+    fy[e] = o_fy
+    fz[e] = o_fz
+    tax[e] = o_tax
+    tay[e] = o_tay
+    taz[e] = o_taz
+    tbx[e] = o_tbx
+    tby[e] = o_tby
+    tbz[e] = o_tbz
+    ux[e] = o_ux
+    uy[e] = o_uy
+    uz[e] = o_uz
+    s_u[e] = o_s_u
+    s_i[e] = o_s_i
+    s_ang[e] = o_s_ang
+    r_ang[e] = o_r_ang
+    geo[e] = o_geo
+    ax[e] = o_ax
+    ay[e] = o_ay
+    az[e] = o_az
+
+
+@wp.kernel
+def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
+            ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1, k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+            h: float, moving: float, majorant: float,
+            fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1,
+            F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
+            D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
+    """`gather`, `law` and `scatter`'s a side in one launch over a run of links (split.layout): link e joins node e
+    of the flat views xa, qa, va, wa (node a's first) and of xb, qb, vb, wb (node b's first), and adds into node e
+    of the accumulators' rows from node a (F, T, Dt, Dr: kernels.VS, kernels.SS). The b side is scatter_run_b's."""
+    e = wp.tid()
+    e3 = 3 * e
+    e4 = 4 * e
+    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
+        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2], qa[e4], qa[e4 + 1], qa[e4 + 2], qa[e4 + 3], wa[e3] - wb[e3], wa[e3 + 1] - wb[e3 + 1], wa[e3 + 2] - wb[e3 + 2],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    fx[e] = o_fx
+    fy[e] = o_fy
+    fz[e] = o_fz
+    tax[e] = o_tax
+    tay[e] = o_tay
+    taz[e] = o_taz
+    tbx[e] = o_tbx
+    tby[e] = o_tby
+    tbz[e] = o_tbz
+    ux[e] = o_ux
+    uy[e] = o_uy
+    uz[e] = o_uz
+    s_u[e] = o_s_u
+    s_i[e] = o_s_i
+    s_ang[e] = o_s_ang
+    r_ang[e] = o_r_ang
+    geo[e] = o_geo
+    ax[e] = o_ax
+    ay[e] = o_ay
+    az[e] = o_az
+    F0[e] = F0[e] - o_fx
+    F1_[e] = F1_[e] - o_fy
+    F2[e] = F2[e] - o_fz
+    D0[e] = D0[e] + (o_s_u * o_ux * o_ux + o_s_i)
+    D1[e] = D1[e] + o_s_u * o_ux * o_uy
+    D2[e] = D2[e] + o_s_u * o_ux * o_uz
+    D3[e] = D3[e] + (o_s_u * o_uy * o_uy + o_s_i)
+    D4[e] = D4[e] + o_s_u * o_uy * o_uz
+    D5[e] = D5[e] + (o_s_u * o_uz * o_uz + o_s_i)
+    T0[e] = T0[e] + o_tax
+    T1[e] = T1[e] + o_tay
+    T2[e] = T2[e] + o_taz
+    R0[e] = R0[e] + o_r_ang
+    R3[e] = R3[e] + o_r_ang
+    R5[e] = R5[e] + o_r_ang
 
 
 @wp.kernel
@@ -271,36 +323,6 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning:
         st_u[p] = u
         st_s[p] = wp.vec3(su, si, s_ang[e])
         st_arm[p] = arm
-
-
-@wp.kernel
-def scatter_run_a(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1,
-                  tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1,
-                  az: F1, F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
-                  D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
-    """`scatter`'s a side over a run of links (split.layout): link e into node e of the row views (node a's first)."""
-    e = wp.tid()
-    F0[e] = F0[e] - fx[e]
-    F1_[e] = F1_[e] - fy[e]
-    F2[e] = F2[e] - fz[e]
-    a = ux[e]
-    b = uy[e]
-    c = uz[e]
-    su = s_u[e]
-    si = s_i[e]
-    D0[e] = D0[e] + (su * a * a + si)
-    D1[e] = D1[e] + su * a * b
-    D2[e] = D2[e] + su * a * c
-    D3[e] = D3[e] + (su * b * b + si)
-    D4[e] = D4[e] + su * b * c
-    D5[e] = D5[e] + (su * c * c + si)
-    T0[e] = T0[e] + tax[e]
-    T1[e] = T1[e] + tay[e]
-    T2[e] = T2[e] + taz[e]
-    ra = r_ang[e]
-    R0[e] = R0[e] + ra
-    R3[e] = R3[e] + ra
-    R5[e] = R5[e] + ra
 
 
 @wp.kernel

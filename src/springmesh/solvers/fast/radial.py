@@ -65,27 +65,72 @@ def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dt
     wz[e] = s[2]
 
 
-@wp.kernel
-def gather_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
-               dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1):
-    """`gather` over a run of links (split.layout): link e joins the nodes e of the flat views xa, va (node a's
-    first) and xb, qb, vb, wb (node b's first). qa and wa are not read (configurable.gather_run's signature)."""
-    e = wp.tid()
-    e3 = 3 * e
-    e4 = 4 * e
-    dx[e] = xa[e3] - xb[e3]
-    dy[e] = xa[e3 + 1] - xb[e3 + 1]
-    dz[e] = xa[e3 + 2] - xb[e3 + 2]
-    vx[e] = va[e3] - vb[e3]
-    vy[e] = va[e3 + 1] - vb[e3 + 1]
-    vz[e] = va[e3 + 2] - vb[e3 + 2]
-    qx[e] = qb[e4]
-    qy[e] = qb[e4 + 1]
-    qz[e] = qb[e4 + 2]
-    qw[e] = qb[e4 + 3]
-    wx[e] = wb[e3]
-    wy[e] = wb[e3 + 1]
-    wz[e] = wb[e3 + 2]
+@wp.func
+def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float, qw: float, wx: float, wy: float, wz: float,
+        ox: float, oy: float, oz: float, bx: float, by: float, bz: float, upper: float, lower: float, rest: float, k: float, c: float, groups: float, turning: float, distance: float,
+        h: float, moving: float, majorant: float):
+    """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
+    # the arm: the rest offset turned by q_b (wp.quat_rotate) where the attachment point turns with b
+    rx = qx
+    ry = qy
+    rz = qz
+    rw = qw
+    px = ox
+    py = oy
+    pz = oz
+    tn = turning
+    c2 = 2.0 * rw * rw - 1.0
+    dd = 2.0 * (rx * px + ry * py + rz * pz)
+    armx = px + tn * (px * c2 + rx * dd + 2.0 * rw * (ry * pz - rz * py) - px)
+    army = py + tn * (py * c2 + ry * dd + 2.0 * rw * (rz * px - rx * pz) - py)
+    armz = pz + tn * (pz * c2 + rz * dd + 2.0 * rw * (rx * py - ry * px) - pz)
+    # Delta = (X0_a - X0_b - arm) + (x_a - x_b), in kernels.links' order
+    ex = (bx - armx) + dx
+    ey = (by - army) + dy
+    ez = (bz - armz) + dz
+    sx = wx
+    sy = wy
+    sz = wz
+    gx = (vx - (sy * armz - sz * army)) * moving
+    gy = (vy - (sz * armx - sx * armz)) * moving
+    gz = (vz - (sx * army - sy * armx)) * moving
+    length = wp.sqrt(ex * ex + ey * ey + ez * ez)
+    real = length > EPS_LENGTH
+    inv = wp.where(real, 1.0 / wp.max(length, EPS_LENGTH), 0.0)
+    nx = ex * inv
+    ny = ey * inv
+    nz = ez * inv
+    dist = distance != 0.0
+    dead = wp.max(length - upper, 0.0) + wp.min(length - lower, 0.0)
+    ext = wp.where(real, wp.where(dist, length - rest, dead), 0.0)
+    kr = k
+    cu = c
+    stretched = ext != 0.0
+    # the radial spring k e along u: k u u^T, plus the tension part k e / L across (dropped in compression)
+    trans = wp.where(stretched, wp.max(kr * ext / wp.max(length, EPS_LENGTH), 0.0), 0.0)
+    kh_u = wp.where(stretched, kr - trans, wp.where(dist and real, kr, 0.0))
+    ke = kr * ext
+    cd = cu * (nx * gx + ny * gy + nz * gz)
+    f0 = ke * nx + cd * nx
+    f1 = ke * ny + cd * ny
+    f2 = ke * nz + cd * nz
+    gm = 1.0 + majorant * (groups - 1.0)
+    o_fx = f0
+    o_fy = f1
+    o_fz = f2
+    o_tx = army * f2 - armz * f1
+    o_ty = armz * f0 - armx * f2
+    o_tz = armx * f1 - army * f0
+    o_ux = nx
+    o_uy = ny
+    o_uz = nz
+    o_s_u = gm * (h * cu + h * h * kh_u)
+    o_s_i = gm * (h * h * trans)
+    o_geo = majorant * gm * h * h * wp.abs(ke) * wp.sqrt(armx * armx + army * army + armz * armz)
+    o_ax = armx
+    o_ay = army
+    o_az = armz
+    return o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az
 
 
 @wp.kernel
@@ -96,66 +141,65 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
         ax: F1, ay: F1, az: F1):
     """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
     e = wp.tid()  # the block's slot (the parameters are the block's views)
-    # the arm: the rest offset turned by q_b (wp.quat_rotate) where the attachment point turns with b
-    rx = qx[e]
-    ry = qy[e]
-    rz = qz[e]
-    rw = qw[e]
-    px = ox[e]
-    py = oy[e]
-    pz = oz[e]
-    tn = turning[e]
-    c2 = 2.0 * rw * rw - 1.0
-    dd = 2.0 * (rx * px + ry * py + rz * pz)
-    armx = px + tn * (px * c2 + rx * dd + 2.0 * rw * (ry * pz - rz * py) - px)
-    army = py + tn * (py * c2 + ry * dd + 2.0 * rw * (rz * px - rx * pz) - py)
-    armz = pz + tn * (pz * c2 + rz * dd + 2.0 * rw * (rx * py - ry * px) - pz)
-    # Delta = (X0_a - X0_b - arm) + (x_a - x_b), in kernels.links' order
-    ex = (bx[e] - armx) + dx[e]
-    ey = (by[e] - army) + dy[e]
-    ez = (bz[e] - armz) + dz[e]
-    sx = wx[e]
-    sy = wy[e]
-    sz = wz[e]
-    gx = (vx[e] - (sy * armz - sz * army)) * moving
-    gy = (vy[e] - (sz * armx - sx * armz)) * moving
-    gz = (vz[e] - (sx * army - sy * armx)) * moving
-    length = wp.sqrt(ex * ex + ey * ey + ez * ez)
-    real = length > EPS_LENGTH
-    inv = wp.where(real, 1.0 / wp.max(length, EPS_LENGTH), 0.0)
-    nx = ex * inv
-    ny = ey * inv
-    nz = ez * inv
-    dist = distance[e] != 0.0
-    dead = wp.max(length - upper[e], 0.0) + wp.min(length - lower[e], 0.0)
-    ext = wp.where(real, wp.where(dist, length - rest[e], dead), 0.0)
-    kr = k[e]
-    cu = c[e]
-    stretched = ext != 0.0
-    # the radial spring k e along u: k u u^T, plus the tension part k e / L across (dropped in compression)
-    trans = wp.where(stretched, wp.max(kr * ext / wp.max(length, EPS_LENGTH), 0.0), 0.0)
-    kh_u = wp.where(stretched, kr - trans, wp.where(dist and real, kr, 0.0))
-    ke = kr * ext
-    cd = cu * (nx * gx + ny * gy + nz * gz)
-    f0 = ke * nx + cd * nx
-    f1 = ke * ny + cd * ny
-    f2 = ke * nz + cd * nz
-    gm = 1.0 + majorant * (groups[e] - 1.0)
-    fx[e] = f0
-    fy[e] = f1
-    fz[e] = f2
-    tx[e] = army * f2 - armz * f1
-    ty[e] = armz * f0 - armx * f2
-    tz[e] = armx * f1 - army * f0
-    ux[e] = nx
-    uy[e] = ny
-    uz[e] = nz
-    s_u[e] = gm * (h * cu + h * h * kh_u)
-    s_i[e] = gm * (h * h * trans)
-    geo[e] = majorant * gm * h * h * wp.abs(ke) * wp.sqrt(armx * armx + army * army + armz * armz)
-    ax[e] = armx
-    ay[e] = army
-    az[e] = armz
+    o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
+        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+    fx[e] = o_fx
+    fy[e] = o_fy
+    fz[e] = o_fz
+    tx[e] = o_tx
+    ty[e] = o_ty
+    tz[e] = o_tz
+    ux[e] = o_ux
+    uy[e] = o_uy
+    uz[e] = o_uz
+    s_u[e] = o_s_u
+    s_i[e] = o_s_i
+    geo[e] = o_geo
+    ax[e] = o_ax
+    ay[e] = o_ay
+    az[e] = o_az
+
+
+@wp.kernel
+def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
+            ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1, turning: F1, distance: F1,
+            h: float, moving: float, majorant: float,
+            fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1, ax: F1, ay: F1, az: F1,
+            F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
+            D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
+    """`gather`, `law` and `scatter`'s a side in one launch over a run of links (split.layout): link e joins node e
+    of the flat views xa, qa, va, wa (node a's first) and of xb, qb, vb, wb (node b's first), and adds into node e
+    of the accumulators' rows from node a (F, T, Dt, Dr: kernels.VS, kernels.SS). The b side is scatter_run_b's."""
+    e = wp.tid()
+    e3 = 3 * e
+    e4 = 4 * e
+    o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
+        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+    fx[e] = o_fx
+    fy[e] = o_fy
+    fz[e] = o_fz
+    tx[e] = o_tx
+    ty[e] = o_ty
+    tz[e] = o_tz
+    ux[e] = o_ux
+    uy[e] = o_uy
+    uz[e] = o_uz
+    s_u[e] = o_s_u
+    s_i[e] = o_s_i
+    geo[e] = o_geo
+    ax[e] = o_ax
+    ay[e] = o_ay
+    az[e] = o_az
+    F0[e] = F0[e] - o_fx
+    F1_[e] = F1_[e] - o_fy
+    F2[e] = F2[e] - o_fz
+    D0[e] = D0[e] + (o_s_u * o_ux * o_ux + o_s_i)
+    D1[e] = D1[e] + o_s_u * o_ux * o_uy
+    D2[e] = D2[e] + o_s_u * o_ux * o_uz
+    D3[e] = D3[e] + (o_s_u * o_uy * o_uy + o_s_i)
+    D4[e] = D4[e] + o_s_u * o_uy * o_uz
+    D5[e] = D5[e] + (o_s_u * o_uz * o_uz + o_s_i)
 
 
 @wp.kernel
@@ -196,29 +240,6 @@ def rotation_sym(ux: float, uy: float, uz: float, ax: float, ay: float, az: floa
     aa = ax * ax + ay * ay + az * az
     return (si * (aa - ax * ax) + geo + su * c0 * c0, -si * ax * ay + su * c0 * c1, -si * ax * az + su * c0 * c2,
             si * (aa - ay * ay) + geo + su * c1 * c1, -si * ay * az + su * c1 * c2, si * (aa - az * az) + geo + su * c2 * c2)
-
-
-@wp.kernel
-def scatter_run_a(turning: F1, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1,
-                  geo: F1, ax: F1, ay: F1, az: F1, F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
-                  D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
-    """`scatter`'s a side over a run of links (split.layout): link e into node e of the row views (node a's
-    first). T and Dr are not touched (configurable.scatter_run_a's signature)."""
-    e = wp.tid()
-    F0[e] = F0[e] - fx[e]
-    F1_[e] = F1_[e] - fy[e]
-    F2[e] = F2[e] - fz[e]
-    a = ux[e]
-    b = uy[e]
-    c = uz[e]
-    su = s_u[e]
-    si = s_i[e]
-    D0[e] = D0[e] + (su * a * a + si)
-    D1[e] = D1[e] + su * a * b
-    D2[e] = D2[e] + su * a * c
-    D3[e] = D3[e] + (su * b * b + si)
-    D4[e] = D4[e] + su * b * c
-    D5[e] = D5[e] + (su * c * c + si)
 
 
 @wp.kernel

@@ -21,11 +21,11 @@ them; on CUDA each is one launch over the pass's links, plain coalesced kernels.
 **Runs.** Through a link's ends, the gather and the scatter stay scalar. But a lattice's links fall into
 families of one offset between their ends, and `layout` orders each family into runs where link k joins
 nodes a0 + k and b0 + k, with dummy links (no stiffness, no damping) across small gaps such as a grid's row
-ends. On the CPU a run's block is gathered from flat float views of the node arrays starting at a0 and b0
-(`gather_run`) and scattered into the accumulators' rows (kernels.VS, kernels.SS) at a0 and b0, one end per
-launch so that the two views do not overlap (`scatter_run_a`, `scatter_run_b`; `store_run` for the CG
-scheme's blocks): all of it consecutive floats, which the CPU vectorizes too. Links outside long runs keep
-the indexed gather and scatter.
+ends. On the CPU a run's block reads flat float views of the node arrays starting at a0 and b0 and adds
+into the accumulators' rows (kernels.VS, kernels.SS) at a0 and b0: all of it consecutive floats, which the
+CPU vectorizes too. It takes two launches: `law_run` (the gather, the law, as a wp.func shared with `law`,
+and node a's side) and `scatter_run_b` (node b's side; in one launch the views at a and at b would overlap),
+with `store_run` for the CG scheme's blocks. Links outside long runs keep the indexed gather and scatter.
 """
 
 from __future__ import annotations
@@ -168,16 +168,15 @@ class SplitPass:
             views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm)
         for k, (first, n, params, flags, run) in enumerate(self.blocks):
             if run is not None:
+                # gather, law and the a side in one launch; the b side in another, since within one the
+                # accumulators' views at a and at b would overlap
                 nodes, at_a, at_b, stored = views[k]
-                wp.launch(m.gather_run, n, [*nodes, *self.gathered], device=device)
-            else:
-                wp.launch(m.gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
-            wp.launch(m.law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
-            if run is not None:  # the two ends in two launches: within one, the views of a and b would overlap
-                wp.launch(m.scatter_run_a, n, [*flags, *self.results, *at_a], device=device)
+                wp.launch(m.law_run, n, [*nodes, *params, h, moving, majorant, *self.results, *at_a], device=device)
                 wp.launch(m.scatter_run_b, n, [*flags, *self.results, *at_b], device=device)
                 if store:
                     wp.launch(m.store_run, n, [*flags, *self.results, *stored], device=device)
             else:
+                wp.launch(m.gather, n, [a, b, x, q, v, w, first, *self.gathered], device=device)
+                wp.launch(m.law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
                 wp.launch(m.scatter, n, [a, b, first, *flags, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
                                          st_arm], device=device)
