@@ -5,12 +5,10 @@ direction of their own: distance (a rest-length spring) and anchor (the SpringJo
 its dead zone). The law is kernels.links' arithmetic for these two laws, written per component with branches as
 selects.
 
-On the 50x50 SJ sheet this took the link pass from about 23 ns to 14 ns a link on the project's Xeon
-(`python benchmarks/bench_fast.py profile --laws SJ`, with `--links-in-one-kernel` for the other way; the
-law itself 2.8 ns against 23 ns built without the raised alias-check limit: `python
-benchmarks/vectorize_probe.py`). On larger sheets the gain fades: about par with kernels.links at 316x316
-(10^5 nodes), where the node arrays no longer fit in cache and the gather and the scatter each read them from
-memory.
+On the 50x50 SJ sheet the pass, in runs (split.py), costs about 9 ns a link against about 20 ns in
+kernels.links (`python benchmarks/vectorize_probe.py --law SJ`); the law alone 3 ns against 21 ns built
+without the raised alias-check limit. On larger sheets the gain fades: at 316x316 (10^5 nodes) the node
+arrays no longer fit in cache.
 """
 
 from __future__ import annotations
