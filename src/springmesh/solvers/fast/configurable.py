@@ -21,7 +21,7 @@ import warp as wp
 
 from . import split
 from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
-from .radial import rotation_sym
+from .radial import arm_and_delta, rotation_sym
 
 wp.set_module_options(split.module_options())
 
@@ -91,30 +91,9 @@ def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: 
         ox: float, oy: float, oz: float, bx: float, by: float, bz: float, limit: float, k: float, c: float, k_lim: float, c_lim: float, k_ang: float, c_ang: float, groups: float, turning: float, angular: float, spin_groups: float,
         h: float, moving: float, majorant: float):
     """kernels.links for the configurable law, written per component (see the module docstring)."""
-    # the arm: the rest offset turned by q_b where the attachment point turns with b (radial.law's formula)
-    rx = qx
-    ry = qy
-    rz = qz
-    rw = qw
-    ofx = ox
-    ofy = oy
-    ofz = oz
     tn = turning
-    c2 = 2.0 * rw * rw - 1.0
-    dd = 2.0 * (rx * ofx + ry * ofy + rz * ofz)
-    armx = ofx + tn * (ofx * c2 + rx * dd + 2.0 * rw * (ry * ofz - rz * ofy) - ofx)
-    army = ofy + tn * (ofy * c2 + ry * dd + 2.0 * rw * (rz * ofx - rx * ofz) - ofy)
-    armz = ofz + tn * (ofz * c2 + rz * dd + 2.0 * rw * (rx * ofy - ry * ofx) - ofz)
-    # Delta = (X0_a - X0_b - arm) + (x_a - x_b), and its rate
-    ex = (bx - armx) + dx
-    ey = (by - army) + dy
-    ez = (bz - armz) + dz
-    spx = wx
-    spy = wy
-    spz = wz
-    gx = (vx - (spy * armz - spz * army)) * moving
-    gy = (vy - (spz * armx - spx * armz)) * moving
-    gz = (vz - (spx * army - spy * armx)) * moving
+    armx, army, armz, ex, ey, ez, gx, gy, gz = arm_and_delta(qx, qy, qz, qw, ox, oy, oz, tn, bx, by, bz, dx, dy, dz,
+                                                             vx, vy, vz, wx, wy, wz, moving)
     # the soft limit: a direction only beyond it (inside, the drive is isotropic)
     len2 = ex * ex + ey * ey + ez * ez
     lim = limit
@@ -146,14 +125,10 @@ def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: 
     su = gm * (h * cu + h * h * kh_u)
     si = gm * (h * cd + h * h * kh_i)
     # the angular drive on q_a q_b^-1 = (m, mw), its rotation vector through the quarter angle
-    ax_ = px
-    ay_ = py
-    az_ = pz
-    aw_ = pw
-    mx = rw * ax_ - aw_ * rx + (ry * az_ - rz * ay_)
-    my = rw * ay_ - aw_ * ry + (rz * ax_ - rx * az_)
-    mz = rw * az_ - aw_ * rz + (rx * ay_ - ry * ax_)
-    mw = aw_ * rw + (ax_ * rx + ay_ * ry + az_ * rz)
+    mx = qw * px - pw * qx + (qy * pz - qz * py)
+    my = qw * py - pw * qy + (qz * px - qx * pz)
+    mz = qw * pz - pw * qz + (qx * py - qy * px)
+    mw = pw * qw + (px * qx + py * qy + pz * qz)
     sg = wp.where(mw < 0.0, -1.0, 1.0)  # the shorter rotation
     mx = mx * sg
     my = my * sg

@@ -64,34 +64,32 @@ def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dt
 
 
 @wp.func
+def arm_and_delta(qx: float, qy: float, qz: float, qw: float, ox: float, oy: float, oz: float, tn: float, bx: float,
+                  by: float, bz: float, dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, wx: float,
+                  wy: float, wz: float, moving: float):
+    """A link's arm, the rest offset o turned by q_b (wp.quat_rotate) where it turns with b (tn = 1), then
+    Delta = (X0_a - X0_b - arm) + (x_a - x_b) in kernels.links' order, and its rate (v_a - v_b - w_b x arm)."""
+    c2 = 2.0 * qw * qw - 1.0
+    dd = 2.0 * (qx * ox + qy * oy + qz * oz)
+    armx = ox + tn * (ox * c2 + qx * dd + 2.0 * qw * (qy * oz - qz * oy) - ox)
+    army = oy + tn * (oy * c2 + qy * dd + 2.0 * qw * (qz * ox - qx * oz) - oy)
+    armz = oz + tn * (oz * c2 + qz * dd + 2.0 * qw * (qx * oy - qy * ox) - oz)
+    ex = (bx - armx) + dx
+    ey = (by - army) + dy
+    ez = (bz - armz) + dz
+    gx = (vx - (wy * armz - wz * army)) * moving
+    gy = (vy - (wz * armx - wx * armz)) * moving
+    gz = (vz - (wx * army - wy * armx)) * moving
+    return armx, army, armz, ex, ey, ez, gx, gy, gz
+
+
+@wp.func
 def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float, qw: float, wx: float, wy: float, wz: float,
         ox: float, oy: float, oz: float, bx: float, by: float, bz: float, upper: float, lower: float, rest: float, k: float, c: float, groups: float, turning: float, distance: float,
         h: float, moving: float, majorant: float):
     """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
-    # the arm: the rest offset turned by q_b (wp.quat_rotate) where the attachment point turns with b
-    rx = qx
-    ry = qy
-    rz = qz
-    rw = qw
-    px = ox
-    py = oy
-    pz = oz
-    tn = turning
-    c2 = 2.0 * rw * rw - 1.0
-    dd = 2.0 * (rx * px + ry * py + rz * pz)
-    armx = px + tn * (px * c2 + rx * dd + 2.0 * rw * (ry * pz - rz * py) - px)
-    army = py + tn * (py * c2 + ry * dd + 2.0 * rw * (rz * px - rx * pz) - py)
-    armz = pz + tn * (pz * c2 + rz * dd + 2.0 * rw * (rx * py - ry * px) - pz)
-    # Delta = (X0_a - X0_b - arm) + (x_a - x_b), in kernels.links' order
-    ex = (bx - armx) + dx
-    ey = (by - army) + dy
-    ez = (bz - armz) + dz
-    sx = wx
-    sy = wy
-    sz = wz
-    gx = (vx - (sy * armz - sz * army)) * moving
-    gy = (vy - (sz * armx - sx * armz)) * moving
-    gz = (vz - (sx * army - sy * armx)) * moving
+    armx, army, armz, ex, ey, ez, gx, gy, gz = arm_and_delta(qx, qy, qz, qw, ox, oy, oz, turning, bx, by, bz, dx, dy,
+                                                             dz, vx, vy, vz, wx, wy, wz, moving)
     length = wp.sqrt(ex * ex + ey * ey + ez * ez)
     real = length > EPS_LENGTH
     inv = wp.where(real, 1.0 / wp.max(length, EPS_LENGTH), 0.0)
