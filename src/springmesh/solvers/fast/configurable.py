@@ -21,7 +21,7 @@ import warp as wp
 
 from . import split
 from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
-from .radial import arm_and_delta, rotation_sym
+from .radial import add_link_block, arm_and_delta, rotation_sym
 
 wp.set_module_options(split.module_options())
 
@@ -245,15 +245,7 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     ax[e] = o_ax
     ay[e] = o_ay
     az[e] = o_az
-    F0[e] = F0[e] - o_fx
-    F1_[e] = F1_[e] - o_fy
-    F2[e] = F2[e] - o_fz
-    D0[e] = D0[e] + (o_s_u * o_ux * o_ux + o_s_i)
-    D1[e] = D1[e] + o_s_u * o_ux * o_uy
-    D2[e] = D2[e] + o_s_u * o_ux * o_uz
-    D3[e] = D3[e] + (o_s_u * o_uy * o_uy + o_s_i)
-    D4[e] = D4[e] + o_s_u * o_uy * o_uz
-    D5[e] = D5[e] + (o_s_u * o_uz * o_uz + o_s_i)
+    add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
     T0[e] = T0[e] + o_tax
     T1[e] = T1[e] + o_tay
     T2[e] = T2[e] + o_taz
@@ -307,20 +299,12 @@ def scatter_run_b(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay
                   D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
     """`scatter`'s b side over a run of links: link e into node e of the row views (node b's first)."""
     e = wp.tid()
-    F0[e] = F0[e] + fx[e]
-    F1_[e] = F1_[e] + fy[e]
-    F2[e] = F2[e] + fz[e]
     a = ux[e]
     b = uy[e]
     c = uz[e]
     su = s_u[e]
     si = s_i[e]
-    D0[e] = D0[e] + (su * a * a + si)
-    D1[e] = D1[e] + su * a * b
-    D2[e] = D2[e] + su * a * c
-    D3[e] = D3[e] + (su * b * b + si)
-    D4[e] = D4[e] + su * b * c
-    D5[e] = D5[e] + (su * c * c + si)
+    add_link_block(e, 1.0, fx[e], fy[e], fz[e], a, b, c, su, si, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
     T0[e] = T0[e] + tbx[e]
     T1[e] = T1[e] + tby[e]
     T2[e] = T2[e] + tbz[e]

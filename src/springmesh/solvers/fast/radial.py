@@ -187,15 +187,7 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     ax[e] = o_ax
     ay[e] = o_ay
     az[e] = o_az
-    F0[e] = F0[e] - o_fx
-    F1_[e] = F1_[e] - o_fy
-    F2[e] = F2[e] - o_fz
-    D0[e] = D0[e] + (o_s_u * o_ux * o_ux + o_s_i)
-    D1[e] = D1[e] + o_s_u * o_ux * o_uy
-    D2[e] = D2[e] + o_s_u * o_ux * o_uz
-    D3[e] = D3[e] + (o_s_u * o_uy * o_uy + o_s_i)
-    D4[e] = D4[e] + o_s_u * o_uy * o_uz
-    D5[e] = D5[e] + (o_s_u * o_uz * o_uz + o_s_i)
+    add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
 
 
 @wp.kernel
@@ -228,6 +220,22 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning:
 
 
 @wp.func
+def add_link_block(e: int, s: float, f0: float, f1: float, f2: float, a: float, b: float, c: float, su: float,
+                   si: float, F0: F1, F1_: F1, F2: F1, D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1):
+    """Into node e of the row views: s times the link's force f (s = -1 on node a, +1 on node b) and its
+    translation block s_u u u^T + s_i I (kernels.translation_block's six upper entries)."""
+    F0[e] = F0[e] + s * f0
+    F1_[e] = F1_[e] + s * f1
+    F2[e] = F2[e] + s * f2
+    D0[e] = D0[e] + (su * a * a + si)
+    D1[e] = D1[e] + su * a * b
+    D2[e] = D2[e] + su * a * c
+    D3[e] = D3[e] + (su * b * b + si)
+    D4[e] = D4[e] + su * b * c
+    D5[e] = D5[e] + (su * c * c + si)
+
+
+@wp.func
 def rotation_sym(ux: float, uy: float, uz: float, ax: float, ay: float, az: float, su: float, si: float, geo: float):
     """kernels.rotation_block's six upper entries, s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T) + geo I."""
     c0 = uy * az - uz * ay
@@ -244,20 +252,12 @@ def scatter_run_b(turning: F1, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, u
                   D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
     """`scatter`'s b side over a run of links: link e into node e of the row views (node b's first)."""
     e = wp.tid()
-    F0[e] = F0[e] + fx[e]
-    F1_[e] = F1_[e] + fy[e]
-    F2[e] = F2[e] + fz[e]
     a = ux[e]
     b = uy[e]
     c = uz[e]
     su = s_u[e]
     si = s_i[e]
-    D0[e] = D0[e] + (su * a * a + si)
-    D1[e] = D1[e] + su * a * b
-    D2[e] = D2[e] + su * a * c
-    D3[e] = D3[e] + (su * b * b + si)
-    D4[e] = D4[e] + su * b * c
-    D5[e] = D5[e] + (su * c * c + si)
+    add_link_block(e, 1.0, fx[e], fy[e], fz[e], a, b, c, su, si, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
     tn = turning[e]
     px = ax[e] * tn
     py = ay[e] * tn
