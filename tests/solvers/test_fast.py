@@ -154,6 +154,8 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
             assert len(runs) >= 4 and dummies > 0
         else:
             assert not runs and dummies == 0
+        # outside the CG scheme's store a run is one link_run launch, node a's side in a second set (flat.merge)
+        assert (fs.parts is not None) == bool(runs)
         fs.load(s)
         fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
         real = fs.link_order >= 0

@@ -48,6 +48,8 @@ scalars (s_u u u^T + s_i I; the angular drive's s_ang, and r_ang I, the majorant
 both rotation blocks; the turning arm's geometric bound) and the arm."""
 SCATTER_FLAGS = ("turning", "angular")
 """Parameters the scatter reads as well."""
+A_SIDE = ("F", "T", "Dt", "Dr")
+"""The accumulators link_run adds node a's side into (split.SplitPass.launch's parts): all four: the angular drive acts on a too."""
 
 
 @wp.kernel
@@ -339,3 +341,39 @@ def store_run(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1
     st_arm[e3] = ax[e] * tn
     st_arm[e3 + 1] = ay[e] * tn
     st_arm[e3 + 2] = az[e] * tn
+
+
+@wp.kernel
+def link_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
+             ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1, k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+             h: float, moving: float, majorant: float,
+             A0: F1, A1: F1, A2: F1, AT0: F1, AT1: F1, AT2: F1,
+             AD0: F1, AD1: F1, AD2: F1, AD3: F1, AD4: F1, AD5: F1, AR0: F1, AR1: F1, AR2: F1, AR3: F1, AR4: F1, AR5: F1,
+             F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
+             D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
+    """law_run and scatter_run_b in one launch, with no per-link results (radial.link_run says how)."""
+    e = wp.tid()
+    e3 = 3 * e
+    e4 = 4 * e
+    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
+        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2], qa[e4], qa[e4 + 1], qa[e4 + 2], qa[e4 + 3], wa[e3] - wb[e3], wa[e3 + 1] - wb[e3 + 1], wa[e3 + 2] - wb[e3 + 2],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, A0, A1, A2, AD0, AD1, AD2, AD3, AD4, AD5)
+    AT0[e] = AT0[e] + o_tax
+    AT1[e] = AT1[e] + o_tay
+    AT2[e] = AT2[e] + o_taz
+    AR0[e] = AR0[e] + o_r_ang
+    AR3[e] = AR3[e] + o_r_ang
+    AR5[e] = AR5[e] + o_r_ang
+    add_link_block(e, 1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
+    T0[e] = T0[e] + o_tbx
+    T1[e] = T1[e] + o_tby
+    T2[e] = T2[e] + o_tbz
+    tn = turning[e]
+    r0, r1, r2, r3, r4, r5 = rotation_sym(o_ux, o_uy, o_uz, o_ax * tn, o_ay * tn, o_az * tn, o_s_u, o_s_i, o_geo)
+    R0[e] = R0[e] + (r0 * tn + o_r_ang)
+    R1[e] = R1[e] + r1 * tn
+    R2[e] = R2[e] + r2 * tn
+    R3[e] = R3[e] + (r3 * tn + o_r_ang)
+    R4[e] = R4[e] + r4 * tn
+    R5[e] = R5[e] + (r5 * tn + o_r_ang)

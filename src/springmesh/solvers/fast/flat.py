@@ -82,28 +82,31 @@ def half_turn(t2: float):
 
 
 @wp.kernel
-def update_nodes(mass: F1, inertia: F1, free_t: F1, free_r: F1, weight: F1, drag: F1, angular_drag: F1, spin: I1,
+def update_nodes(mass: F1, inertia: F1, ft0: F1, ft1: F1, ft2: F1, fr0: F1, fr1: F1, fr2: F1, g0: F1, g1: F1, g2: F1,
+                 drag: F1, angular_drag: F1, spin: I1,
                  Fx: F1, Fy: F1, Fz: F1, Tx: F1, Ty: F1, Tz: F1, D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1,
                  R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1, h: float, x: F1, q: F1, v: F1, w: F1):
-    """kernels.update for node i (every node is dynamic), on flat float views of the vec3 arrays (3 floats a
-    node) and quat arrays (4), and the rows of the accumulators (kernels.VS, kernels.SS: F, T, Dt, Dr)."""
+    """kernels.update for node i (every node is dynamic), on flat float views of the state's vec3 arrays (3 floats
+    a node) and quat arrays (4), and rows: the accumulators' (kernels.VS, kernels.SS: F, T, Dt, Dr) and the fixed
+    parameters' (the sphere's moment of inertia, the free axes ft and fr, the weight g), which the CPU loads 8
+    nodes at a time where the interleaved arrays need a shuffle."""
     i = wp.tid()
     i3 = 3 * i
     i4 = 4 * i
     m = mass[i]
     dr = drag[i]
-    f0 = free_t[i3]
-    f1 = free_t[i3 + 1]
-    f2 = free_t[i3 + 2]
+    f0 = ft0[i]
+    f1 = ft1[i]
+    f2 = ft2[i]
     v0 = v[i3]
     v1 = v[i3 + 1]
     v2 = v[i3 + 2]
     # the block-Jacobi velocity update, m (1 + h drag) I + Dt on the free axes
     md = m * (1.0 + h * dr)
     dv0, dv1, dv2 = solve(md + D0[i], D1[i], D2[i], D1[i], md + D3[i], D4[i], D2[i], D4[i], md + D5[i], f0, f1, f2,
-                          (Fx[i] + weight[i3] - m * dr * v0) * h * f0,
-                          (Fy[i] + weight[i3 + 1] - m * dr * v1) * h * f1,
-                          (Fz[i] + weight[i3 + 2] - m * dr * v2) * h * f2)
+                          (Fx[i] + g0[i] - m * dr * v0) * h * f0,
+                          (Fy[i] + g1[i] - m * dr * v1) * h * f1,
+                          (Fz[i] + g2[i] - m * dr * v2) * h * f2)
     moves = f0 + f1 + f2 > 0.0
     n0 = v0 + dv0
     n1 = v1 + dv1
@@ -115,11 +118,11 @@ def update_nodes(mass: F1, inertia: F1, free_t: F1, free_r: F1, weight: F1, drag
     x[i3 + 1] = wp.where(moves, x[i3 + 1] + n1 * h, x[i3 + 1])
     x[i3 + 2] = wp.where(moves, x[i3 + 2] + n2 * h, x[i3 + 2])
     # the spin: J (1 + h angular drag) I + Dr on the free axes (a sphere: no gyroscopic torque)
-    J = inertia[i3]
+    J = inertia[i]
     ad = angular_drag[i]
-    r0 = free_r[i3]
-    r1 = free_r[i3 + 1]
-    r2 = free_r[i3 + 2]
+    r0 = fr0[i]
+    r1 = fr1[i]
+    r2 = fr2[i]
     w0 = w[i3]
     w1 = w[i3 + 1]
     w2 = w[i3 + 2]
@@ -193,3 +196,12 @@ def near_body(x0: F1, xn: F1, x0_all: F1, xb_all: F1, j: int, reach2: F1, near: 
 def view(a, count: int, width: int):
     """A flat float view of the first `count` entries of a Warp array of `width` floats each (no copy)."""
     return wp.array(ptr=a.ptr, shape=(count * width,), dtype=float, device=a.device)
+
+
+@wp.kernel
+def merge(total: F1, part: F1):
+    """total += part, and part cleared: a second set of accumulator rows (split.SplitPass.launch's parts) added
+    into the first."""
+    i = wp.tid()
+    total[i] = total[i] + part[i]
+    part[i] = 0.0

@@ -167,6 +167,11 @@ flat.predict; on the CPU flat.near_body marks the nodes within reach of each bod
 False: kernels.update and kernels.predict, and every pair through kernels.contacts' own tests (the
 comparison in tests)."""
 
+FUSED_RUNS = True
+"""On the CPU, outside the CG scheme's store: a run's law and both its sides in one launch (split.py's link_run,
+node a's side into a second set of accumulators), in place of law_run and scatter_run_b with the per-link
+results between them. False: the two launches (the comparison in tests)."""
+
 NEAR_MARGIN = 1.01
 """flat.near_body marks a node within sqrt(1.01) times the reach of closest()'s own first test, so that float32
 round-off in either never drops a contact closest() would find."""
@@ -414,6 +419,20 @@ class FastSolver:
         # diagonal blocks' six upper entries
         self.F, self.T = (wp.zeros((3, tot), dtype=float, device=dev) for _ in range(2))
         self.Dt, self.Dr = (wp.zeros((6, tot), dtype=float, device=dev) for _ in range(2))
+        self.parts = None
+        """a second set of the four for split.py's runs, or None: link_run adds node a's side here, and _links
+        adds the set into F, T, Dt, Dr (flat.merge, which clears it again)"""
+        self._merges = []
+        """(flat view of an accumulator, flat view of its part) for each accumulator a run's link_run writes"""
+        if FUSED_RUNS and any(p_.has_runs for p_ in self.passes):
+            from .flat import view
+
+            accs = {"F": self.F, "T": self.T, "Dt": self.Dt, "Dr": self.Dr}
+            parts = {name: wp.zeros(acc.shape, dtype=float, device=dev) for name, acc in accs.items()}
+            self.parts = tuple(parts.values())
+            written = {name for p_ in self.passes if p_.has_runs for name in p_.module.A_SIDE}
+            self._merges = [(view(accs[name], *accs[name].shape), view(parts[name], *accs[name].shape))
+                            for name in accs if name in written]
         self.norms = wp.zeros((B, 2), dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
         self._node_update = None
@@ -426,13 +445,13 @@ class FastSolver:
                              self.h, view(self.xp, tot, 3), view(self.qp, tot, 4)]
             """flat.predict's arguments: flat float views of the state and the predicted state"""
             if self.scheme == "jacobi" and N:
-                self._node_update = [self.a_mass, view(self.a_inertia, N, 3), view(self.a_free_t, N, 3),
-                                     view(self.a_free_r, N, 3), view(self.a_weight, N, 3), self.a_drag, self.a_ang_drag,
-                                     self.a_spin, *(acc[c] for acc in (self.F, self.T, self.Dt, self.Dr)
-                                                    for c in range(acc.shape[0])), self.h,
-                                     view(self.x, N, 3), view(self.q, N, 4),
-                                     view(self.v, N, 3), view(self.w, N, 3)]
-                """flat.update_nodes' arguments: flat float views of the nodes' part of the arrays"""
+                rows = [inertia[:N, 0], *free_t[:N].T, *free_r[:N].T, *weight[:N].T]
+                self._node_rows = [arr(np.ascontiguousarray(row), f32) for row in rows]
+                self._node_update = [self.a_mass, *self._node_rows, self.a_drag, self.a_ang_drag, self.a_spin,
+                                     *(acc[c] for acc in (self.F, self.T, self.Dt, self.Dr) for c in range(acc.shape[0])),
+                                     self.h, view(self.x, N, 3), view(self.q, N, 4), view(self.v, N, 3), view(self.w, N, 3)]
+                """flat.update_nodes' arguments: rows of the nodes' fixed parameters (inertia, free axes, weight) and
+                of the accumulators, and flat float views of the nodes' part of the state"""
         measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
         self.a_measured = arr(measured, wp.int32)
         self._X0 = np.concatenate([cat(lambda mm: mm.node_position), cat(lambda mm: mm.body_position)])
@@ -542,9 +561,15 @@ class FastSolver:
         majorant = 0.0 if store else 1.0
         for acc in (self.F, self.T, self.Dt, self.Dr, self.contact, self.friction):
             acc.zero_()  # a memset, in the captured graph as well
+        parts = None if store else self.parts
         for split_pass in self.passes:
             split_pass.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
-                              self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device)
+                              self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device, parts=parts)
+        if parts is not None:
+            from .flat import merge
+
+            for total, part in self._merges:
+                wp.launch(merge, total.shape[0], [total, part], device=self.device)
         if self.L > self.L_split:
             wp.launch(K.links, self.L - self.L_split,
                       [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,

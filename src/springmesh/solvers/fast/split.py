@@ -23,9 +23,13 @@ families of one offset between their ends, and `layout` orders each family into 
 nodes a0 + k and b0 + k, with dummy links (no stiffness, no damping) across small gaps such as a grid's row
 ends. On the CPU a run's block reads flat float views of the node arrays starting at a0 and b0 and adds
 into the accumulators' rows (kernels.VS, kernels.SS) at a0 and b0: all of it consecutive floats, which the
-CPU vectorizes too. It takes two launches: `law_run` (the gather, the law, as a wp.func shared with `law`,
-and node a's side) and `scatter_run_b` (node b's side; in one launch the views at a and at b would overlap),
-with `store_run` for the CG scheme's blocks. Links outside long runs keep the indexed gather and scatter.
+CPU vectorizes too. Within one launch the accumulators' views at a and at b would overlap (a run's nodes are
+both ends of its links), and LLVM's run-time alias check would send the loop to scalar code. A run is
+therefore one launch, `link_run` (the gather, the law, as a wp.func shared with `law`, node b's side into
+the accumulators and node a's side into a second set of them, which the solver adds in afterwards:
+flat.merge), or, for the CG scheme, which keeps each link's blocks, two with the law's results between them:
+`law_run` (the gather, the law and node a's side), `scatter_run_b` (node b's side) and `store_run` (the
+blocks). Links outside long runs keep the indexed gather and scatter.
 """
 
 from __future__ import annotations
@@ -137,16 +141,18 @@ class SplitPass:
                                     [views[name] for name in module.SCATTER_FLAGS], run))
         self._views: dict = {}
 
-    def _run_views(self, x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm) -> list:
+    def _run_views(self, x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, parts) -> list:
         """Per block of a run: flat float views of x, q, v, w starting at its a and b nodes, row views of the
-        accumulators F, T (kernels.VS) and Dt, Dr (kernels.SS) at the same nodes, and flat views of the CG
-        scheme's per-link arrays at its first link; made once for each set of arrays."""
-        key = tuple(arr.ptr for arr in (x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm))
+        accumulators F, T (kernels.VS) and Dt, Dr (kernels.SS) at the same nodes, the rows of `parts` (a second
+        set of the four, for link_run's a side; or None) at its a nodes, and flat views of the CG scheme's
+        per-link arrays at its first link; made once for each set of arrays."""
+        key = tuple(arr.ptr for arr in (x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, *(parts or ())))
         if key not in self._views:
             flat = [wp.array(ptr=arr.ptr, shape=(arr.shape[0] * width,), dtype=float, device=arr.device)
                     for arr, width in ((x, 3), (q, 4), (v, 3), (w, 3), (st_u, 3), (st_s, 3), (st_arm, 3))]
             fx, fq, fv, fw, fu, fs, fa = flat
             rows = [acc[c] for acc in (F, T, Dt, Dr) for c in range(acc.shape[0])]
+            part_rows = [acc[c] for acc in parts for c in range(acc.shape[0])] if parts else None
             per_block = []
             for first, *_, run in self.blocks:
                 if run is None:
@@ -156,21 +162,28 @@ class SplitPass:
                 per_block.append(([fx[3 * a0:], fx[3 * b0:], fq[4 * a0:], fq[4 * b0:], fv[3 * a0:], fv[3 * b0:],
                                    fw[3 * a0:], fw[3 * b0:]],
                                   [row[a0:] for row in rows], [row[b0:] for row in rows],
-                                  [fu[3 * first:], fs[3 * first:], fa[3 * first:]]))
-            self._views[key] = (flat, rows, per_block)
-        return self._views[key][2]
+                                  [fu[3 * first:], fs[3 * first:], fa[3 * first:]],
+                                  [row[a0:] for row in part_rows] if part_rows else None))
+            self._views[key] = (flat, rows, part_rows, per_block)
+        return self._views[key][3]
 
     def launch(self, a, b, x, q, v, w, h: float, moving: float, majorant: float, F, T, Dt, Dr, store: bool,
-               st_u, st_s, st_arm, device: str) -> None:
+               st_u, st_s, st_arm, device: str, parts=None) -> None:
+        """The pass's links into the accumulators F, T, Dt, Dr. parts: a second set of the four (zero on entry),
+        into which a run's a side goes in the module's link_run (one launch, no per-link results; the caller
+        adds the set's rows A_SIDE into F, T, Dt, Dr afterwards); None, or store: law_run and scatter_run_b."""
         m = self.module
         views = None
         if any(blk[4] is not None for blk in self.blocks):
-            views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm)
+            views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, None if store else parts)
         for k, (first, n, params, flags, run) in enumerate(self.blocks):
             if run is not None:
+                nodes, at_a, at_b, stored, parts_a = views[k]
+                if parts_a is not None:
+                    wp.launch(m.link_run, n, [*nodes, *params, h, moving, majorant, *parts_a, *at_b], device=device)
+                    continue
                 # gather, law and the a side in one launch; the b side in another, since within one the
                 # accumulators' views at a and at b would overlap
-                nodes, at_a, at_b, stored = views[k]
                 wp.launch(m.law_run, n, [*nodes, *params, h, moving, majorant, *self.results, *at_a], device=device)
                 wp.launch(m.scatter_run_b, n, [*flags, *self.results, *at_b], device=device)
                 if store:
@@ -180,3 +193,7 @@ class SplitPass:
                 wp.launch(m.law, n, [*self.gathered, *params, h, moving, majorant, *self.results], device=device)
                 wp.launch(m.scatter, n, [a, b, first, *flags, *self.results, F, T, Dt, Dr, int(store), st_u, st_s,
                                          st_arm], device=device)
+
+    @property
+    def has_runs(self) -> bool:
+        return any(blk[4] is not None for blk in self.blocks)
