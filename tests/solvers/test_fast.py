@@ -210,12 +210,14 @@ def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
 def test_flat_kernels_do_what_the_general_ones_do(monkeypatch):
     """flat.py's update_nodes and predict (flat float views, selects, the turn's sine and cosine by doubling)
     against kernels.update and kernels.predict on the same state, forces and blocks: the predicted positions and
-    rotations, then velocities, positions, spins and rotations after one jacobi update of the nodes. The sheet has nodes locked in position (the perimeter), in rotation (three nodes), in
+    rotations (predict_rows' too, and its rows: exact copies of the predicted state), then velocities, positions, spins and rotations after one jacobi update of the nodes. The sheet has nodes locked in position (the perimeter), in rotation (three nodes), in
     one translation or rotation axis (six nodes, one for each axis), and spins from 1e-3 to 4 rad of half-angle
     a substep, so the series and the doubled series are both met. float32 round-off: 1e-5 of each quantity's
     largest value (the rotations: of 1)."""
     from springmesh.solvers.fast import solver as fast_solver
+    from springmesh.solvers.fast import split
 
+    monkeypatch.setattr(split, "MIN_RUN", 4)  # runs on this small sheet, and so link_run's rows
     data = sheet(mesh__nodes__kind="rigid", links__law="configurable", mesh__nodes__radius=0.0,
                  mesh__nodes__angular_drag=0.05, mesh__nodes__drag=0.1, mesh__nodes__gravity=True)
     data["freeze"] = [{"select": "perimeter", "lock": "position"},
@@ -240,7 +242,16 @@ def test_flat_kernels_do_what_the_general_ones_do(monkeypatch):
         s2 = s.copy()
         s2.angular_velocities = w  # on locked axes too: neither update may turn a node that cannot spin
         fs.load(s2)
+        if vectorized:  # predict_rows: predict, and the predicted state as rows for link_run, copied exactly
+            assert fs._predict_all(rows=True)
+            xp, qp = fs.xp.numpy(), fs.qp.numpy()
+            for rows, want in zip(fs.rows, (xp, qp, fs.v.numpy(), fs.w.numpy())):
+                np.testing.assert_array_equal(rows.numpy(), want.T)
+            fs.xp.zero_()
         fs._predict_all()
+        if vectorized:
+            np.testing.assert_array_equal(fs.xp.numpy(), xp)
+            np.testing.assert_array_equal(fs.qp.numpy(), qp)
         fs._links(fs.x, fs.q, 1.0)
         fs._contacts(fs.x, fs.x, fs.q, 1.0, 0)
         if vectorized:  # what _substep launches for the nodes

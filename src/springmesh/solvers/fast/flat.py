@@ -205,3 +205,51 @@ def merge(total: F1, part: F1):
     i = wp.tid()
     total[i] = total[i] + part[i]
     part[i] = 0.0
+
+
+@wp.func
+def to_rows(i: int, x0: float, x1: float, x2: float, q: F1, v: F1, w: F1, X0: F1, X1: F1, X2: F1, Q0: F1, Q1: F1,
+            Q2: F1, Q3: F1, V0: F1, V1: F1, V2: F1, W0: F1, W1: F1, W2: F1):
+    """Node i's x (given), q, v and w (flat views) into the rows X, Q, V, W."""
+    i3 = 3 * i
+    i4 = 4 * i
+    X0[i] = x0
+    X1[i] = x1
+    X2[i] = x2
+    Q0[i] = q[i4]
+    Q1[i] = q[i4 + 1]
+    Q2[i] = q[i4 + 2]
+    Q3[i] = q[i4 + 3]
+    V0[i] = v[i3]
+    V1[i] = v[i3 + 1]
+    V2[i] = v[i3 + 2]
+    W0[i] = w[i3]
+    W1[i] = w[i3 + 1]
+    W2[i] = w[i3 + 2]
+
+
+@wp.kernel
+def predict_rows(x: F1, q: F1, v: F1, w: F1, h: float, xp: F1, qp: F1, X0: F1, X1: F1, X2: F1, Q0: F1, Q1: F1,
+                 Q2: F1, Q3: F1, V0: F1, V1: F1, V2: F1, W0: F1, W1: F1, W2: F1):
+    """predict, and the predicted state (xp, qp, v, w) into rows, component by component, as split.py's link_run
+    reads it: a run reads each node at consecutive addresses, which the CPU loads 8 at a time where the
+    interleaved arrays need shuffles (about 10 us of 72 a substep on the 50x50 SJ sheet)."""
+    i = wp.tid()
+    i3 = 3 * i
+    p0 = x[i3] + v[i3] * h
+    p1 = x[i3 + 1] + v[i3 + 1] * h
+    p2 = x[i3 + 2] + v[i3 + 2] * h
+    xp[i3] = p0
+    xp[i3 + 1] = p1
+    xp[i3 + 2] = p2
+    turn(q, 4 * i, w[i3], w[i3 + 1], w[i3 + 2], h, True, qp)
+    to_rows(i, p0, p1, p2, qp, v, w, X0, X1, X2, Q0, Q1, Q2, Q3, V0, V1, V2, W0, W1, W2)
+
+
+@wp.kernel
+def rows(x: F1, q: F1, v: F1, w: F1, X0: F1, X1: F1, X2: F1, Q0: F1, Q1: F1, Q2: F1, Q3: F1, V0: F1, V1: F1, V2: F1,
+         W0: F1, W1: F1, W2: F1):
+    """A state (x, q, v, w) into rows, for a link pass on a state that predict_rows did not make."""
+    i = wp.tid()
+    i3 = 3 * i
+    to_rows(i, x[i3], x[i3 + 1], x[i3 + 2], q, v, w, X0, X1, X2, Q0, Q1, Q2, Q3, V0, V1, V2, W0, W1, W2)

@@ -295,20 +295,22 @@ def store_run(turning: F1, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F
 
 
 @wp.kernel
-def link_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
+def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1: F1, qa2: F1, qa3: F1, qb0: F1, qb1: F1,
+             qb2: F1, qb3: F1, va0: F1, va1: F1, va2: F1, vb0: F1, vb1: F1, vb2: F1, wa0: F1, wa1: F1, wa2: F1, wb0: F1,
+             wb1: F1, wb2: F1,
              ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1, turning: F1, distance: F1,
              h: float, moving: float, majorant: float,
              A0: F1, A1: F1, A2: F1, AT0: F1, AT1: F1, AT2: F1,
              AD0: F1, AD1: F1, AD2: F1, AD3: F1, AD4: F1, AD5: F1, AR0: F1, AR1: F1, AR2: F1, AR3: F1, AR4: F1, AR5: F1,
              F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
              D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
-    """law_run and scatter_run_b in one launch, with no per-link results: node a's side into the rows A.. of a
-    second set of accumulators (split.py: the two sides in one set would overlap), node b's into F, T, Dt, Dr."""
+    """law_run and scatter_run_b in one launch, with no per-link results: the nodes' state from rows (x, q, v, w
+    component by component: split.SplitPass.launch's rows) at the run's a and b nodes, node a's side into the
+    rows A.. of a second set of accumulators (split.py: the two sides in one set would overlap), node b's into
+    F, T, Dt, Dr."""
     e = wp.tid()
-    e3 = 3 * e
-    e4 = 4 * e
     o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
-        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2],
+        xa0[e] - xb0[e], xa1[e] - xb1[e], xa2[e] - xb2[e], va0[e] - vb0[e], va1[e] - vb1[e], va2[e] - vb2[e], qb0[e], qb1[e], qb2[e], qb3[e], wb0[e], wb1[e], wb2[e],
         ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, A0, A1, A2, AD0, AD1, AD2, AD3, AD4, AD5)
     add_link_block(e, 1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)

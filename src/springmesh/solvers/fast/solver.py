@@ -169,8 +169,10 @@ comparison in tests)."""
 
 FUSED_RUNS = True
 """On the CPU, outside the CG scheme's store: a run's law and both its sides in one launch (split.py's link_run,
-node a's side into a second set of accumulators), in place of law_run and scatter_run_b with the per-link
-results between them. False: the two launches (the comparison in tests)."""
+node a's side into a second set of accumulators, self.parts), reading the state as rows (self.rows, written by
+flat.predict_rows), in place of law_run and scatter_run_b with the per-link results between them. On the 50x50
+jacobi sheets, side by side in one process: 6% (SJ) and 12% (CJ) less wall time a step. False: the two
+launches."""
 
 NEAR_MARGIN = 1.01
 """flat.near_body marks a node within sqrt(1.01) times the reach of closest()'s own first test, so that float32
@@ -419,7 +421,7 @@ class FastSolver:
         # diagonal blocks' six upper entries
         self.F, self.T = (wp.zeros((3, tot), dtype=float, device=dev) for _ in range(2))
         self.Dt, self.Dr = (wp.zeros((6, tot), dtype=float, device=dev) for _ in range(2))
-        self.parts = None
+        self.parts = self.rows = None
         """a second set of the four for split.py's runs, or None: link_run adds node a's side here, and _links
         adds the set into F, T, Dt, Dr (flat.merge, which clears it again)"""
         self._merges = []
@@ -433,6 +435,9 @@ class FastSolver:
             written = {name for p_ in self.passes if p_.has_runs for name in p_.module.A_SIDE}
             self._merges = [(view(accs[name], *accs[name].shape), view(parts[name], *accs[name].shape))
                             for name in accs if name in written]
+            self.rows = tuple(wp.zeros((width, tot), dtype=float, device=dev) for width in (3, 4, 3, 3))
+            """the state link_run reads, component by component: x, q, v, w as (3|4, total) arrays"""
+            self._row_views = [arr[c] for arr in self.rows for c in range(arr.shape[0])]
         self.norms = wp.zeros((B, 2), dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
         self._node_update = None
@@ -552,9 +557,10 @@ class FastSolver:
         return out
 
     # ------------------------------------------------------------------ kernels
-    def _links(self, x, q, moving: float, store: bool = False):
+    def _links(self, x, q, moving: float, store: bool = False, rows_made: bool = False):
         """Clear the accumulators, then links and material elements; store = True: the CG scheme's pass
-        (exact diagonal blocks, each element's blocks kept for A p)."""
+        (exact diagonal blocks, each element's blocks kept for A p). rows_made: self.rows hold x, q, v, w
+        already (flat.predict_rows made them for x = xp, q = qp)."""
         wp = self.wp
         from . import kernels as K
 
@@ -562,9 +568,15 @@ class FastSolver:
         for acc in (self.F, self.T, self.Dt, self.Dr, self.contact, self.friction):
             acc.zero_()  # a memset, in the captured graph as well
         parts = None if store else self.parts
+        if parts is not None and not rows_made:
+            from .flat import rows, view
+
+            wp.launch(rows, self.total, [view(x, self.total, 3), view(q, self.total, 4), view(self.v, self.total, 3),
+                                         view(self.w, self.total, 3), *self._row_views], device=self.device)
         for split_pass in self.passes:
             split_pass.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
-                              self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device, parts=parts)
+                              self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device, parts=parts,
+                              rows=self.rows)
         if parts is not None:
             from .flat import merge
 
@@ -695,10 +707,16 @@ class FastSolver:
                                              self.Dt, self.Dr, self.h, start, self.x, self.q, self.v, self.w],
                            device=self.device)
 
-    def _predict_all(self):
-        """xp, qp: where every node and body would be after h at its current velocity."""
+    def _predict_all(self, rows: bool = False) -> bool:
+        """xp, qp: where every node and body would be after h at its current velocity; rows = True: and the
+        predicted state into self.rows where link_run reads them (flat.predict_rows). -> whether it did."""
         from . import kernels as K
 
+        if rows and self.rows is not None and self._predict is not None:
+            from .flat import predict_rows
+
+            self.wp.launch(predict_rows, self.total, [*self._predict, *self._row_views], device=self.device)
+            return True
         if self._predict is not None:
             from .flat import predict
 
@@ -706,13 +724,14 @@ class FastSolver:
         else:
             self.wp.launch(K.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp],
                            device=self.device)
+        return False
 
     def _substep(self):
         """Nodes, then bodies (kernels.contacts explains the order), then the friction springs."""
         wp = self.wp
         dev = self.device
-        self._predict_all()
-        self._links(self.xp, self.qp, 1.0)
+        made = self._predict_all(rows=True)
+        self._links(self.xp, self.qp, 1.0, rows_made=made)
         self._contacts(self.xp, self.xp, self.qp, 1.0, 0)
         if self._node_update is not None:
             from .flat import update_nodes

@@ -141,18 +141,20 @@ class SplitPass:
                                     [views[name] for name in module.SCATTER_FLAGS], run))
         self._views: dict = {}
 
-    def _run_views(self, x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, parts) -> list:
+    def _run_views(self, x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, parts, state) -> list:
         """Per block of a run: flat float views of x, q, v, w starting at its a and b nodes, row views of the
-        accumulators F, T (kernels.VS) and Dt, Dr (kernels.SS) at the same nodes, the rows of `parts` (a second
-        set of the four, for link_run's a side; or None) at its a nodes, and flat views of the CG scheme's
-        per-link arrays at its first link; made once for each set of arrays."""
-        key = tuple(arr.ptr for arr in (x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, *(parts or ())))
+        accumulators F, T (kernels.VS) and Dt, Dr (kernels.SS) at the same nodes, flat views of the CG scheme's
+        per-link arrays at its first link, and for link_run (or None): the rows of `parts` (a second set of the
+        four, for node a's side) at its a nodes, and the state's rows (x, q, v, w) at its a and b nodes; made
+        once for each set of arrays."""
+        key = tuple(arr.ptr for arr in (x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, *(parts or ()), *(state or ())))
         if key not in self._views:
             flat = [wp.array(ptr=arr.ptr, shape=(arr.shape[0] * width,), dtype=float, device=arr.device)
                     for arr, width in ((x, 3), (q, 4), (v, 3), (w, 3), (st_u, 3), (st_s, 3), (st_arm, 3))]
             fx, fq, fv, fw, fu, fs, fa = flat
             rows = [acc[c] for acc in (F, T, Dt, Dr) for c in range(acc.shape[0])]
             part_rows = [acc[c] for acc in parts for c in range(acc.shape[0])] if parts else None
+            state_rows = [[arr[c] for c in range(arr.shape[0])] for arr in state] if state else None
             per_block = []
             for first, *_, run in self.blocks:
                 if run is None:
@@ -163,24 +165,31 @@ class SplitPass:
                                    fw[3 * a0:], fw[3 * b0:]],
                                   [row[a0:] for row in rows], [row[b0:] for row in rows],
                                   [fu[3 * first:], fs[3 * first:], fa[3 * first:]],
-                                  [row[a0:] for row in part_rows] if part_rows else None))
+                                  ([row[a0:] for row in part_rows],
+                                   [row[at:] for comps in state_rows for at in (a0, b0) for row in comps])
+                                  if part_rows else None))
             self._views[key] = (flat, rows, part_rows, per_block)
         return self._views[key][3]
 
     def launch(self, a, b, x, q, v, w, h: float, moving: float, majorant: float, F, T, Dt, Dr, store: bool,
-               st_u, st_s, st_arm, device: str, parts=None) -> None:
+               st_u, st_s, st_arm, device: str, parts=None, rows=None) -> None:
         """The pass's links into the accumulators F, T, Dt, Dr. parts: a second set of the four (zero on entry),
         into which a run's a side goes in the module's link_run (one launch, no per-link results; the caller
-        adds the set's rows A_SIDE into F, T, Dt, Dr afterwards); None, or store: law_run and scatter_run_b."""
+        adds the set's A_SIDE into F, T, Dt, Dr afterwards), and rows: the state x, q, v, w, component by
+        component ((3|4, nodes) arrays: flat.predict_rows), which link_run reads; None, or store: law_run and
+        scatter_run_b."""
         m = self.module
         views = None
         if any(blk[4] is not None for blk in self.blocks):
-            views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, None if store else parts)
+            fused = parts is not None and not store
+            views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, parts if fused else None,
+                                    rows if fused else None)
         for k, (first, n, params, flags, run) in enumerate(self.blocks):
             if run is not None:
-                nodes, at_a, at_b, stored, parts_a = views[k]
-                if parts_a is not None:
-                    wp.launch(m.link_run, n, [*nodes, *params, h, moving, majorant, *parts_a, *at_b], device=device)
+                nodes, at_a, at_b, stored, fused_views = views[k]
+                if fused_views is not None:
+                    parts_a, state = fused_views
+                    wp.launch(m.link_run, n, [*state, *params, h, moving, majorant, *parts_a, *at_b], device=device)
                     continue
                 # gather, law and the a side in one launch; the b side in another, since within one the
                 # accumulators' views at a and at b would overlap
