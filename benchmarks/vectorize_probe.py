@@ -11,9 +11,10 @@ link, of `radial.law` (SJ) or `configurable.law` (CJ) (springmesh/solvers/fast/)
   default limit allows, and leaves the loop scalar ("too many memory checks needed");
 * with vectorization off;
 
-beside the gather through the links' ends (scalar) and the whole pass as the solver runs it, where runs of
-links are read and added from consecutive nodes (split.py). The three builds' results are checked equal
-before anything is timed.
+beside the gather through the links' ends (scalar) and the whole pass as the jacobi scheme runs it, where
+runs of links are read and added from consecutive nodes (split.py: one link_run launch a run), and as the
+CG scheme runs it (two launches a run, law_run and scatter_run_b). The three builds' results are checked
+equal before anything is timed.
 """
 
 from __future__ import annotations
@@ -78,7 +79,17 @@ def main() -> None:
         _first, n, params, _flags, _run = ra.blocks[0]
         wp.launch(kernel, n, [*ra.gathered, *params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
 
-    def whole():  # the pass as the solver runs it (runs through law_run and scatter_run_b)
+    from springmesh.solvers.fast.flat import merge, predict_rows
+
+    wp.launch(predict_rows, fs.total, [*fs._predict, *fs._row_views], device="cpu")  # the state as rows
+
+    def whole():  # the pass as the jacobi scheme runs it: runs through link_run, node a's side merged in
+        ra.launch(fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, fs.h, 1.0, 1.0, fs.F, fs.T, fs.Dt, fs.Dr, False,
+                  fs.st_u, fs.st_s, fs.st_arm, "cpu", parts=fs.parts, rows=fs.rows)
+        for total, part in fs._merges:
+            wp.launch(merge, total.shape[0], [total, part], device="cpu")
+
+    def two_launches():  # runs through law_run and scatter_run_b, with the law's results between them
         ra.launch(fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, fs.h, 1.0, 1.0, fs.F, fs.T, fs.Dt, fs.Dr, False,
                   fs.st_u, fs.st_s, fs.st_arm, "cpu")
 
@@ -94,7 +105,7 @@ def main() -> None:
     n_law = ra.blocks[0][1]
     runs = {"indexed gather": (gathered, ra.count),
             **{f"law, {name}": ((lambda k=kernel: law(k)), n_law) for name, kernel in laws.items()},
-            "whole pass": (whole, ra.count)}
+            "whole pass": (whole, ra.count), "whole pass in two launches a run": (two_launches, ra.count)}
     n_runs = sum(blk[4] is not None for blk in ra.blocks)
     print(f"{a.law} {a.size}x{a.size}, {ra.count} links through {mod.__name__} in {len(ra.blocks)} blocks ({n_runs} of "
           f"them runs), after {a.after} steps "

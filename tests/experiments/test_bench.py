@@ -14,10 +14,25 @@ def test_chunks_take_turns_and_rotate_who_goes_first():
     advances = {name: (lambda k, name=name: calls.append((name, k))) for name in ("a", "b", "c")}
     times = bench._chunks(advances, 30)
     assert {n: len(t) for n, t in times.items()} == {"a": bench.CHUNKS, "b": bench.CHUNKS, "c": bench.CHUNKS}
-    assert all(k == 3 for _, k in calls)
+    assert bench.WARM_STEPS == 1
+    warm, timed = calls[0::2], calls[1::2]
+    assert [n for n, _ in warm] == [n for n, _ in timed]  # each chunk follows an untimed step of its own solver
+    assert all(k == 1 for _, k in warm) and all(k == 3 for _, k in timed)
+    calls = timed
     rounds = [[n for n, _ in calls[3 * r:3 * r + 3]] for r in range(bench.CHUNKS)]
     assert all(sorted(r) == ["a", "b", "c"] for r in rounds)  # every round runs each solver once
     assert [r[0] for r in rounds[:3]] == ["a", "b", "c"]  # and a different one starts it
+
+
+def test_the_warm_step_before_a_chunk_is_not_timed():
+    import time
+
+    def advance(k):  # a warm step of 20 ms; the timed chunks of 5 steps cost nothing
+        if k == bench.WARM_STEPS:
+            time.sleep(0.02)
+
+    times = bench._chunks({"a": advance, "b": advance}, 5 * bench.CHUNKS)
+    assert max(max(t) for t in times.values()) < 0.002  # 20 ms over 5 steps would be 4 ms a step
 
 
 def test_paired_ratio_is_the_median_of_the_rounds_ratios():

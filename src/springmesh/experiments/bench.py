@@ -53,6 +53,11 @@ def sheet(law: str, cells: int, *, dt: float = 0.01) -> Scene:
 
 CHUNKS = 10
 """Timed steps are run in this many chunks: a row keeps the median chunk's cost per step and the best one's."""
+WARM_STEPS = 1
+"""Untimed steps of a solver before each of its chunks, where solvers take turns: the chunk then starts with
+its own data in the cache, as in a run of its own, not with what the solver before it left there (on the
+50x50 SJ sheet a 10-step chunk of the fast solver is about 3 ms, and the native solver's chunk before it
+works through tens of megabytes)."""
 
 
 class Prepared:
@@ -80,13 +85,15 @@ def _chunks(advances: dict, steps: int) -> dict[str, list[float]]:
 
     Each round runs one chunk of every solver, starting with a different one each round, so a slow spell of
     the machine (this one's timings drift by up to 2x over seconds) falls on all of them alike, and the chunks
-    of one round can be compared pair by pair.
+    of one round can be compared pair by pair. Each chunk follows WARM_STEPS untimed steps of its solver.
     """
     chunk = max(1, steps // CHUNKS)
     names = list(advances)
     times: dict[str, list[float]] = {n: [] for n in names}
     for r in range(max(1, steps // chunk)):
         for name in names[r % len(names):] + names[:r % len(names)]:
+            if len(names) > 1 and WARM_STEPS:
+                advances[name](WARM_STEPS)  # untimed: the chunk starts with its own data in the cache
             t0 = time.perf_counter()
             advances[name](chunk)
             times[name].append((time.perf_counter() - t0) / chunk)
