@@ -116,9 +116,10 @@ def test_mixed_link_laws_match_native(moving):
     np.testing.assert_allclose(got, ref, atol=1e-5 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("fused", [True, False])
 @pytest.mark.parametrize("block,min_run", [(None, None), (7, None), (None, 4), (7, 4)])
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_run, monkeypatch):
+def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_run, fused, monkeypatch):
     """split.py's passes (radial.py for distance and anchor links, configurable.py for ConfigurableJoints)
     against kernels.links, on the same links: forces, torques, the diagonal blocks (Jacobi's majorant with
     it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The native comparison above
@@ -126,7 +127,9 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
     blocks of 7 links (the last one short), as large sheets run them on the CPU. min_run = 4: runs of 4 links
     and more are gathered as runs (split.layout; on this small sheet none reaches the default), with dummy
     links across the gaps. The random state turns nodes up to 180 degrees against their neighbours, so both
-    ranges of configurable.py's arctangent, and links beyond and inside the soft limit, are met."""
+    ranges of configurable.py's arctangent, and links beyond and inside the soft limit, are met. fused =
+    False: above solver.FUSED_MAX_NODES, where the jacobi scheme's runs take two launches too (law_run,
+    scatter_run_b), as the CG scheme's do."""
     from springmesh.solvers.fast import configurable, radial, split
     from springmesh.solvers.fast import solver as fast_solver
 
@@ -134,6 +137,8 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
         monkeypatch.setattr(split, "CPU_BLOCK", block)
     if min_run is not None:
         monkeypatch.setattr(split, "MIN_RUN", min_run)
+    if not fused:
+        monkeypatch.setattr(fast_solver, "FUSED_MAX_NODES", 0)
 
     model = _mixed_laws()
     s = _random_state(model, np.random.default_rng(6), turn=1.5)
@@ -155,7 +160,7 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
         else:
             assert not runs and dummies == 0
         # outside the CG scheme's store a run is one link_run launch, node a's side in a second set (flat.merge)
-        assert (fs.parts is not None) == bool(runs)
+        assert (fs.parts is not None) == (bool(runs) and fused)
         fs.load(s)
         fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
         real = fs.link_order >= 0

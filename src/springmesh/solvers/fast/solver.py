@@ -174,6 +174,12 @@ flat.predict_rows), in place of law_run and scatter_run_b with the per-link resu
 jacobi sheets, side by side in one process: 6% (SJ) and 12% (CJ) less wall time a step. False: the two
 launches."""
 
+FUSED_MAX_NODES = 8192
+"""FUSED_RUNS up to this many nodes (all scenes of a batch together). The second set of accumulators, its merge
+and the rows cost memory traffic that pays only while a link pass's data stays in the core's 2 MB cache: whole
+jacobi steps with FUSED_RUNS on against off (SJ; CJ), alternating in one process, on the project's 2-core Xeon:
+32x32 nodes 5% less wall time; 70x70 (4,900 nodes) 4%; 11%; 100x100 -1%; 4%; 140x140 -25%; 316x316 -25%; -48%."""
+
 NEAR_MARGIN = 1.01
 """flat.near_body marks a node within sqrt(1.01) times the reach of closest()'s own first test, so that float32
 round-off in either never drops a contact closest() would find."""
@@ -426,7 +432,7 @@ class FastSolver:
         adds the set into F, T, Dt, Dr (flat.merge, which clears it again)"""
         self._merges = []
         """(flat view of an accumulator, flat view of its part) for each accumulator a run's link_run writes"""
-        if FUSED_RUNS and any(p_.has_runs for p_ in self.passes):
+        if FUSED_RUNS and self.N <= FUSED_MAX_NODES and any(p_.has_runs for p_ in self.passes):
             from .flat import view
 
             accs = {"F": self.F, "T": self.T, "Dt": self.Dt, "Dr": self.Dr}
