@@ -248,12 +248,7 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     ay[e] = o_ay
     az[e] = o_az
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
-    T0[e] = T0[e] + o_tax
-    T1[e] = T1[e] + o_tay
-    T2[e] = T2[e] + o_taz
-    R0[e] = R0[e] + o_r_ang
-    R3[e] = R3[e] + o_r_ang
-    R5[e] = R5[e] + o_r_ang
+    add_drive_a(e, o_tax, o_tay, o_taz, o_r_ang, T0, T1, T2, R0, R3, R5)
 
 
 @wp.kernel
@@ -294,6 +289,35 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning:
         st_arm[p] = arm
 
 
+@wp.func
+def add_drive_a(e: int, tx: float, ty: float, tz: float, r_ang: float, T0: F1, T1: F1, T2: F1, R0: F1, R3: F1, R5: F1):
+    """Into node e of the row views: node a's side of the angular drive, its torque and r_ang I."""
+    T0[e] = T0[e] + tx
+    T1[e] = T1[e] + ty
+    T2[e] = T2[e] + tz
+    R0[e] = R0[e] + r_ang
+    R3[e] = R3[e] + r_ang
+    R5[e] = R5[e] + r_ang
+
+
+@wp.func
+def add_rotation_b(e: int, tn: float, tx: float, ty: float, tz: float, ux: float, uy: float, uz: float, su: float,
+                   si: float, geo: float, ax: float, ay: float, az: float, r_ang: float, T0: F1, T1: F1, T2: F1, R0: F1,
+                   R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
+    """Into node e of the row views: node b's torque, and its rotation block, r_ang I and, where b's attachment
+    turns (tn = 1), rotation_sym of the arm a."""
+    T0[e] = T0[e] + tx
+    T1[e] = T1[e] + ty
+    T2[e] = T2[e] + tz
+    r0, r1, r2, r3, r4, r5 = rotation_sym(ux, uy, uz, ax * tn, ay * tn, az * tn, su, si, geo)
+    R0[e] = R0[e] + (r0 * tn + r_ang)
+    R1[e] = R1[e] + r1 * tn
+    R2[e] = R2[e] + r2 * tn
+    R3[e] = R3[e] + (r3 * tn + r_ang)
+    R4[e] = R4[e] + r4 * tn
+    R5[e] = R5[e] + (r5 * tn + r_ang)
+
+
 @wp.kernel
 def scatter_run_b(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1,
                   tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1,
@@ -307,21 +331,8 @@ def scatter_run_b(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay
     su = s_u[e]
     si = s_i[e]
     add_link_block(e, 1.0, fx[e], fy[e], fz[e], a, b, c, su, si, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
-    T0[e] = T0[e] + tbx[e]
-    T1[e] = T1[e] + tby[e]
-    T2[e] = T2[e] + tbz[e]
-    tn = turning[e]
-    px = ax[e] * tn
-    py = ay[e] * tn
-    pz = az[e] * tn
-    ra = r_ang[e]
-    r0, r1, r2, r3, r4, r5 = rotation_sym(a, b, c, px, py, pz, su, si, geo[e])
-    R0[e] = R0[e] + (r0 * tn + ra)
-    R1[e] = R1[e] + r1 * tn
-    R2[e] = R2[e] + r2 * tn
-    R3[e] = R3[e] + (r3 * tn + ra)
-    R4[e] = R4[e] + r4 * tn
-    R5[e] = R5[e] + (r5 * tn + ra)
+    add_rotation_b(e, turning[e], tbx[e], tby[e], tbz[e], a, b, c, su, si, geo[e], ax[e], ay[e], az[e], r_ang[e],
+                   T0, T1, T2, R0, R1, R2, R3, R4, R5)
 
 
 @wp.kernel
@@ -360,21 +371,7 @@ def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1:
         xa0[e] - xb0[e], xa1[e] - xb1[e], xa2[e] - xb2[e], va0[e] - vb0[e], va1[e] - vb1[e], va2[e] - vb2[e], qb0[e], qb1[e], qb2[e], qb3[e], wb0[e], wb1[e], wb2[e], qa0[e], qa1[e], qa2[e], qa3[e], wa0[e] - wb0[e], wa1[e] - wb1[e], wa2[e] - wb2[e],
         ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, A0, A1, A2, AD0, AD1, AD2, AD3, AD4, AD5)
-    AT0[e] = AT0[e] + o_tax
-    AT1[e] = AT1[e] + o_tay
-    AT2[e] = AT2[e] + o_taz
-    AR0[e] = AR0[e] + o_r_ang
-    AR3[e] = AR3[e] + o_r_ang
-    AR5[e] = AR5[e] + o_r_ang
+    add_drive_a(e, o_tax, o_tay, o_taz, o_r_ang, AT0, AT1, AT2, AR0, AR3, AR5)
     add_link_block(e, 1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
-    T0[e] = T0[e] + o_tbx
-    T1[e] = T1[e] + o_tby
-    T2[e] = T2[e] + o_tbz
-    tn = turning[e]
-    r0, r1, r2, r3, r4, r5 = rotation_sym(o_ux, o_uy, o_uz, o_ax * tn, o_ay * tn, o_az * tn, o_s_u, o_s_i, o_geo)
-    R0[e] = R0[e] + (r0 * tn + o_r_ang)
-    R1[e] = R1[e] + r1 * tn
-    R2[e] = R2[e] + r2 * tn
-    R3[e] = R3[e] + (r3 * tn + o_r_ang)
-    R4[e] = R4[e] + r4 * tn
-    R5[e] = R5[e] + (r5 * tn + o_r_ang)
+    add_rotation_b(e, turning[e], o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, o_r_ang,
+                   T0, T1, T2, R0, R1, R2, R3, R4, R5)

@@ -248,6 +248,24 @@ def rotation_sym(ux: float, uy: float, uz: float, ax: float, ay: float, az: floa
             si * (aa - ay * ay) + geo + su * c1 * c1, -si * ay * az + su * c1 * c2, si * (aa - az * az) + geo + su * c2 * c2)
 
 
+@wp.func
+def add_turning_block(e: int, tn: float, tx: float, ty: float, tz: float, ux: float, uy: float, uz: float, su: float,
+                      si: float, geo: float, ax: float, ay: float, az: float, T0: F1, T1: F1, T2: F1, R0: F1, R1: F1,
+                      R2: F1, R3: F1, R4: F1, R5: F1):
+    """Into node e of the row views, where b's attachment turns (tn = 1; 0 adds nothing): the link's torque about b
+    and its rotation block (rotation_sym of the arm a)."""
+    T0[e] = T0[e] + tx * tn
+    T1[e] = T1[e] + ty * tn
+    T2[e] = T2[e] + tz * tn
+    r0, r1, r2, r3, r4, r5 = rotation_sym(ux, uy, uz, ax * tn, ay * tn, az * tn, su, si, geo)
+    R0[e] = R0[e] + r0 * tn
+    R1[e] = R1[e] + r1 * tn
+    R2[e] = R2[e] + r2 * tn
+    R3[e] = R3[e] + r3 * tn
+    R4[e] = R4[e] + r4 * tn
+    R5[e] = R5[e] + r5 * tn
+
+
 @wp.kernel
 def scatter_run_b(turning: F1, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1,
                   geo: F1, ax: F1, ay: F1, az: F1, F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
@@ -260,20 +278,8 @@ def scatter_run_b(turning: F1, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, u
     su = s_u[e]
     si = s_i[e]
     add_link_block(e, 1.0, fx[e], fy[e], fz[e], a, b, c, su, si, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
-    tn = turning[e]
-    px = ax[e] * tn
-    py = ay[e] * tn
-    pz = az[e] * tn
-    T0[e] = T0[e] + tx[e] * tn
-    T1[e] = T1[e] + ty[e] * tn
-    T2[e] = T2[e] + tz[e] * tn
-    r0, r1, r2, r3, r4, r5 = rotation_sym(a, b, c, px, py, pz, su, si, geo[e])
-    R0[e] = R0[e] + r0 * tn
-    R1[e] = R1[e] + r1 * tn
-    R2[e] = R2[e] + r2 * tn
-    R3[e] = R3[e] + r3 * tn
-    R4[e] = R4[e] + r4 * tn
-    R5[e] = R5[e] + r5 * tn
+    add_turning_block(e, turning[e], tx[e], ty[e], tz[e], a, b, c, su, si, geo[e], ax[e], ay[e], az[e], T0, T1, T2,
+                      R0, R1, R2, R3, R4, R5)
 
 
 @wp.kernel
@@ -314,14 +320,5 @@ def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1:
         ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, A0, A1, A2, AD0, AD1, AD2, AD3, AD4, AD5)
     add_link_block(e, 1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
-    tn = turning[e]
-    T0[e] = T0[e] + o_tx * tn
-    T1[e] = T1[e] + o_ty * tn
-    T2[e] = T2[e] + o_tz * tn
-    r0, r1, r2, r3, r4, r5 = rotation_sym(o_ux, o_uy, o_uz, o_ax * tn, o_ay * tn, o_az * tn, o_s_u, o_s_i, o_geo)
-    R0[e] = R0[e] + r0 * tn
-    R1[e] = R1[e] + r1 * tn
-    R2[e] = R2[e] + r2 * tn
-    R3[e] = R3[e] + r3 * tn
-    R4[e] = R4[e] + r4 * tn
-    R5[e] = R5[e] + r5 * tn
+    add_turning_block(e, turning[e], o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, T0, T1,
+                      T2, R0, R1, R2, R3, R4, R5)
