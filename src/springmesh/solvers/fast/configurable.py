@@ -20,8 +20,8 @@ from __future__ import annotations
 import warp as wp
 
 from . import split
-from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
-from .radial import add_link_block, arm_and_delta, rotation_sym
+from .kernels import SS, VS, add_sym, add_vec, rotation_block
+from .radial import add_link_block, add_link_pair, arm_and_delta, gather_link, rotation_sym
 
 wp.set_module_options(split.module_options())
 
@@ -56,29 +56,13 @@ A_SIDE = ("F", "T", "Dt", "Dr")
 def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dtype=wp.quat), v: V3, w: V3, first: int,
            dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
            px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1):
-    """Link first + e's inputs into the block's slot e."""
+    """Link first + e's inputs into the block's slot e: radial.gather_link's, node a's rotation and w_a - w_b."""
     e = wp.tid()
     i = a[first + e]
     j = b[first + e]
-    d = x[i] - x[j]
-    u = v[i] - v[j]
-    r = q[j]
-    s = w[j]
+    gather_link(e, i, j, x, q, v, w, dx, dy, dz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz)
     p = q[i]
-    t = w[i] - s
-    dx[e] = d[0]
-    dy[e] = d[1]
-    dz[e] = d[2]
-    vx[e] = u[0]
-    vy[e] = u[1]
-    vz[e] = u[2]
-    qx[e] = r[0]
-    qy[e] = r[1]
-    qz[e] = r[2]
-    qw[e] = r[3]
-    wx[e] = s[0]
-    wy[e] = s[1]
-    wz[e] = s[2]
+    t = w[i] - w[j]
     px[e] = p[0]
     py[e] = p[1]
     pz[e] = p[2]
@@ -177,18 +161,13 @@ def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: 
     return o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az
 
 
-@wp.kernel
-def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
-        px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1,
-        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1,
-        k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
-        h: float, moving: float, majorant: float,
-        fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
-        s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
-    """kernels.links for the configurable law, written per component (see the module docstring)."""
-    e = wp.tid()  # the block's slot (the parameters are the block's views)
-    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
-        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], px[e], py[e], pz[e], pw[e], sx[e], sy[e], sz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+@wp.func
+def put_results(e: int, o_fx: float, o_fy: float, o_fz: float, o_tax: float, o_tay: float, o_taz: float,
+                o_tbx: float, o_tby: float, o_tbz: float, o_ux: float, o_uy: float, o_uz: float, o_s_u: float,
+                o_s_i: float, o_s_ang: float, o_r_ang: float, o_geo: float, o_ax: float, o_ay: float, o_az: float,
+                fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1,
+                uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
+    """The law's results into slot e of the RESULTS arrays (law and law_run keep them for the scatter)."""
     fx[e] = o_fx
     fy[e] = o_fy
     fz[e] = o_fz
@@ -209,6 +188,23 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
     ax[e] = o_ax
     ay[e] = o_ay
     az[e] = o_az
+
+
+@wp.kernel
+def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
+        px: F1, py: F1, pz: F1, pw: F1, sx: F1, sy: F1, sz: F1,
+        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1,
+        k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+        h: float, moving: float, majorant: float,
+        fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
+        s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
+    """kernels.links for the configurable law, written per component (see the module docstring)."""
+    e = wp.tid()  # the block's slot (the parameters are the block's views)
+    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
+        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], px[e], py[e], pz[e], pw[e], sx[e], sy[e], sz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    put_results(e, o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i,
+                o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az, fx, fy, fz, tax, tay, taz, tbx, tby, tbz, ux, uy, uz,
+                s_u, s_i, s_ang, r_ang, geo, ax, ay, az)
 
 
 @wp.kernel
@@ -227,26 +223,9 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
         xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2], qa[e4], qa[e4 + 1], qa[e4 + 2], qa[e4 + 3], wa[e3] - wb[e3], wa[e3 + 1] - wb[e3 + 1], wa[e3 + 2] - wb[e3 + 2],
         ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
-    fx[e] = o_fx
-    fy[e] = o_fy
-    fz[e] = o_fz
-    tax[e] = o_tax
-    tay[e] = o_tay
-    taz[e] = o_taz
-    tbx[e] = o_tbx
-    tby[e] = o_tby
-    tbz[e] = o_tbz
-    ux[e] = o_ux
-    uy[e] = o_uy
-    uz[e] = o_uz
-    s_u[e] = o_s_u
-    s_i[e] = o_s_i
-    s_ang[e] = o_s_ang
-    r_ang[e] = o_r_ang
-    geo[e] = o_geo
-    ax[e] = o_ax
-    ay[e] = o_ay
-    az[e] = o_az
+    put_results(e, o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i,
+                o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az, fx, fy, fz, tax, tay, taz, tbx, tby, tbz, ux, uy, uz,
+                s_u, s_i, s_ang, r_ang, geo, ax, ay, az)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
     add_drive_a(e, o_tax, o_tay, o_taz, o_r_ang, T0, T1, T2, R0, R3, R5)
 
@@ -261,15 +240,10 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning:
     p = first + e
     i = a[p]
     j = b[p]
-    f = wp.vec3(fx[e], fy[e], fz[e])
-    sub_vec(F, i, f)
-    add_vec(F, j, f)
     u = wp.vec3(ux[e], uy[e], uz[e])
     su = s_u[e]
     si = s_i[e]
-    S = translation_block(u, su, si)
-    add_sym(Dt, i, S)
-    add_sym(Dt, j, S)
+    add_link_pair(i, j, wp.vec3(fx[e], fy[e], fz[e]), u, su, si, F, Dt)
     turns = turning[e] != 0.0
     drives = angular[e] != 0.0
     arm = wp.vec3(0.0)

@@ -193,11 +193,6 @@ def near_body(x0: F1, xn: F1, x0_all: F1, xb_all: F1, j: int, reach2: F1, near: 
     near[i] = wp.where(d0 * d0 + d1 * d1 + d2 * d2 <= reach2[i], 1.0, 0.0)
 
 
-def view(a, count: int, width: int):
-    """A flat float view of the first `count` entries of a Warp array of `width` floats each (no copy)."""
-    return wp.array(ptr=a.ptr, shape=(count * width,), dtype=float, device=a.device)
-
-
 @wp.kernel
 def merge(total: F1, part: F1):
     """total += part, and part cleared: a second set of accumulator rows (split.SplitPass.launch's parts) added

@@ -44,8 +44,13 @@ def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dt
            dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1):
     """Link first + e's inputs into the block's slot e."""
     e = wp.tid()
-    i = a[first + e]
-    j = b[first + e]
+    gather_link(e, a[first + e], b[first + e], x, q, v, w, dx, dy, dz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz)
+
+
+@wp.func
+def gather_link(e: int, i: int, j: int, x: V3, q: wp.array(dtype=wp.quat), v: V3, w: V3, dx: F1, dy: F1, dz: F1,
+                vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1):
+    """Link (i, j)'s inputs both laws read into slot e: x_i - x_j, v_i - v_j, and node j's rotation and spin."""
     d = x[i] - x[j]
     u = v[i] - v[j]
     r = q[j]
@@ -131,16 +136,12 @@ def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float,
     return o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az
 
 
-@wp.kernel
-def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
-        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1,
-        turning: F1, distance: F1, h: float, moving: float, majorant: float,
-        fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1,
-        ax: F1, ay: F1, az: F1):
-    """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
-    e = wp.tid()  # the block's slot (the parameters are the block's views)
-    o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
-        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+@wp.func
+def put_results(e: int, o_fx: float, o_fy: float, o_fz: float, o_tx: float, o_ty: float, o_tz: float, o_ux: float,
+                o_uy: float, o_uz: float, o_s_u: float, o_s_i: float, o_geo: float, o_ax: float, o_ay: float,
+                o_az: float, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1,
+                s_i: F1, geo: F1, ax: F1, ay: F1, az: F1):
+    """The law's results into slot e of the RESULTS arrays (law and law_run keep them for the scatter)."""
     fx[e] = o_fx
     fy[e] = o_fy
     fz[e] = o_fz
@@ -156,6 +157,20 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
     ax[e] = o_ax
     ay[e] = o_ay
     az[e] = o_az
+
+
+@wp.kernel
+def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, qw: F1, wx: F1, wy: F1, wz: F1,
+        ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1,
+        turning: F1, distance: F1, h: float, moving: float, majorant: float,
+        fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1,
+        ax: F1, ay: F1, az: F1):
+    """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
+    e = wp.tid()  # the block's slot (the parameters are the block's views)
+    o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
+        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+    put_results(e, o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, fx,
+                fy, fz, tx, ty, tz, ux, uy, uz, s_u, s_i, geo, ax, ay, az)
 
 
 @wp.kernel
@@ -174,22 +189,20 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
         xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2],
         ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
-    fx[e] = o_fx
-    fy[e] = o_fy
-    fz[e] = o_fz
-    tx[e] = o_tx
-    ty[e] = o_ty
-    tz[e] = o_tz
-    ux[e] = o_ux
-    uy[e] = o_uy
-    uz[e] = o_uz
-    s_u[e] = o_s_u
-    s_i[e] = o_s_i
-    geo[e] = o_geo
-    ax[e] = o_ax
-    ay[e] = o_ay
-    az[e] = o_az
+    put_results(e, o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, fx,
+                fy, fz, tx, ty, tz, ux, uy, uz, s_u, s_i, geo, ax, ay, az)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
+
+
+@wp.func
+def add_link_pair(i: int, j: int, f: wp.vec3, u: wp.vec3, su: float, si: float, F: VS, Dt: SS):
+    """A link's force f into its nodes (-f on a = i, +f on b = j) and its translation block s_u u u^T + s_i I
+    into both their diagonal blocks: the indexed scatter's part common to both laws."""
+    sub_vec(F, i, f)
+    add_vec(F, j, f)
+    S = translation_block(u, su, si)
+    add_sym(Dt, i, S)
+    add_sym(Dt, j, S)
 
 
 @wp.kernel
@@ -201,15 +214,10 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning:
     p = first + e
     i = a[p]
     j = b[p]
-    f = wp.vec3(fx[e], fy[e], fz[e])
-    sub_vec(F, i, f)
-    add_vec(F, j, f)
     u = wp.vec3(ux[e], uy[e], uz[e])
     su = s_u[e]
     si = s_i[e]
-    S = translation_block(u, su, si)
-    add_sym(Dt, i, S)
-    add_sym(Dt, j, S)
+    add_link_pair(i, j, wp.vec3(fx[e], fy[e], fz[e]), u, su, si, F, Dt)
     arm = wp.vec3(0.0)
     if turning[e] != 0.0:
         arm = wp.vec3(ax[e], ay[e], az[e])

@@ -433,7 +433,7 @@ class FastSolver:
         self._merges = []
         """(flat view of an accumulator, flat view of its part) for each accumulator a run's link_run writes"""
         if FUSED_RUNS and self.N <= FUSED_MAX_NODES and any(p_.has_runs for p_ in self.passes):
-            from .flat import view
+            from .split import view
 
             accs = {"F": self.F, "T": self.T, "Dt": self.Dt, "Dr": self.Dr}
             parts = {name: wp.zeros(acc.shape, dtype=float, device=dev) for name, acc in accs.items()}
@@ -444,12 +444,13 @@ class FastSolver:
             self.rows = tuple(wp.zeros((width, tot), dtype=float, device=dev) for width in (3, 4, 3, 3))
             """the state link_run reads, component by component: x, q, v, w as (3|4, total) arrays"""
             self._row_views = [arr[c] for arr in self.rows for c in range(arr.shape[0])]
+            self._state_views: dict = {}
         self.norms = wp.zeros((B, 2), dtype=float, device=dev)
         self.speed = wp.zeros(1, dtype=float, device=dev)
         self._node_update = None
         self._predict = None
         if FLAT_KERNELS:
-            from .flat import view
+            from .split import view
 
             N = self.N  # the nodes come first in every per-body array; their inertia is a sphere's
             self._predict = [view(self.x, tot, 3), view(self.q, tot, 4), view(self.v, tot, 3), view(self.w, tot, 3),
@@ -575,10 +576,14 @@ class FastSolver:
             acc.zero_()  # a memset, in the captured graph as well
         parts = None if store else self.parts
         if parts is not None and not rows_made:
-            from .flat import rows, view
+            from .flat import rows
+            from .split import view
 
-            wp.launch(rows, self.total, [view(x, self.total, 3), view(q, self.total, 4), view(self.v, self.total, 3),
-                                         view(self.w, self.total, 3), *self._row_views], device=self.device)
+            key = (x.ptr, q.ptr)
+            if key not in self._state_views:  # flat views of the state the pass reads, made once
+                tot = self.total
+                self._state_views[key] = [view(x, tot, 3), view(q, tot, 4), view(self.v, tot, 3), view(self.w, tot, 3)]
+            wp.launch(rows, self.total, [*self._state_views[key], *self._row_views], device=self.device)
         for split_pass in self.passes:
             split_pass.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
                               self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device, parts=parts,
@@ -622,12 +627,12 @@ class FastSolver:
     def _mark_near(self, xn, xb):
         """flat.near_body for every body of every scene: which nodes kernels.contacts needs to look at."""
         from .flat import near_body
+        from .split import view
 
         key = (xn.ptr, xb.ptr)
         if key not in self._near_views:
-            wp, n, nb = self.wp, self.n, self.nb
-            flat = lambda a: wp.array(ptr=a.ptr, shape=(a.shape[0] * 3,), dtype=float, device=a.device)  # noqa: E731
-            fx0, fxn, fxb = flat(self.x0), flat(xn), flat(xb)
+            n, nb = self.n, self.nb
+            fx0, fxn, fxb = (view(a, a.shape[0], 3) for a in (self.x0, xn, xb))
             launches = []
             for r in range(self.batch):
                 for jl in range(nb):

@@ -44,6 +44,11 @@ may emit to vectorize a loop (by default 8 and 128), raised so that a law over 4
 with and without them)."""
 
 
+def view(a, count: int, width: int):
+    """A flat float view of the first `count` entries of a Warp array of `width` floats each (no copy)."""
+    return wp.array(ptr=a.ptr, shape=(count * width,), dtype=float, device=a.device)
+
+
 def module_options() -> dict:
     """Options for wp.set_module_options in a split pass's kernel module."""
     return {"enable_backward": False,
@@ -149,7 +154,7 @@ class SplitPass:
         once for each set of arrays."""
         key = tuple(arr.ptr for arr in (x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, *(parts or ()), *(state or ())))
         if key not in self._views:
-            flat = [wp.array(ptr=arr.ptr, shape=(arr.shape[0] * width,), dtype=float, device=arr.device)
+            flat = [view(arr, arr.shape[0], width)
                     for arr, width in ((x, 3), (q, 4), (v, 3), (w, 3), (st_u, 3), (st_s, 3), (st_arm, 3))]
             fx, fq, fv, fw, fu, fs, fa = flat
             rows = [acc[c] for acc in (F, T, Dt, Dr) for c in range(acc.shape[0])]
@@ -180,7 +185,7 @@ class SplitPass:
         scatter_run_b."""
         m = self.module
         views = None
-        if any(blk[4] is not None for blk in self.blocks):
+        if self.has_runs:
             fused = parts is not None and not store
             views = self._run_views(x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, parts if fused else None,
                                     rows if fused else None)
@@ -205,4 +210,5 @@ class SplitPass:
 
     @property
     def has_runs(self) -> bool:
+        """Whether any of the pass's blocks is a run (split.layout's affine segments)."""
         return any(blk[4] is not None for blk in self.blocks)
