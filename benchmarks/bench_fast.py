@@ -9,6 +9,7 @@
                                              [--links-in-one-kernel]      # kernel by kernel
     python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
     python benchmarks/bench_fast.py split    [--sizes 20,50,100,316] [--laws SJ,CJ]  # split passes against one kernel
+    python benchmarks/bench_fast.py fused    [--sizes 32,50,70,100,140,316] [--laws SJ,CJ]  # a run in one launch or two
 
 Figures, not assertions: each mode prints a table and writes results/bench-fast/<mode>/. The speed and
 scaling modes are `springmesh bench` with the matching options; accuracy runs every solver until its
@@ -148,36 +149,56 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         print(f"  {'a substep':20s} {total * 1e6:8.1f} us")
 
 
-def split_passes(sizes: list[int], laws: list[str], rounds: int = 8) -> None:
-    """A jacobi step with split.py's vectorized passes (radial.py for distance and anchor links, configurable.py
-    for ConfigurableJoints) and with every link in kernels.links (SPLIT_PASSES off), both solvers built in one
-    process and timed in alternating chunks of about 0.03 s each, so that the machine's drift falls on both
-    alike."""
+def _alternate(sizes: list[int], laws: list[str], settings: dict[str, dict], rounds: int = 8) -> None:
+    """A jacobi step of the paper's sheets with the solver module's switches set two ways (settings: label ->
+    {name: value}), both solvers built in one process and timed in alternating chunks of about 0.03 s each, so
+    that the machine's drift falls on both alike. Prints each way's median step and the ratio of the second to
+    the first."""
     from springmesh.solvers.fast import FastSolver
     from springmesh.solvers.fast import solver as fast_solver
 
+    saved = {name: getattr(fast_solver, name) for way in settings.values() for name in way}
+    (first, _), (second, _) = settings.items()
     for law in laws:
         for size in sizes:
             model = sm.build(bench.sheet(law, size))
             solvers = {}
-            for split in (True, False):
-                fast_solver.SPLIT_PASSES = split
-                solvers[split] = FastSolver(model, device="cpu", scheme="jacobi")
-                solvers[split].advance(20)
-            fast_solver.SPLIT_PASSES = True
+            try:
+                for label, way in settings.items():
+                    for name, value in way.items():
+                        setattr(fast_solver, name, value)
+                    solvers[label] = FastSolver(model, device="cpu", scheme="jacobi")
+                    solvers[label].advance(20)
+            finally:
+                for name, value in saved.items():
+                    setattr(fast_solver, name, value)
             t0 = time.perf_counter()
-            solvers[True].advance(5)
+            solvers[first].advance(5)
             chunk = max(1, int(0.03 / ((time.perf_counter() - t0) / 5)))
-            cost: dict[bool, list[float]] = {True: [], False: []}
+            cost: dict[str, list[float]] = {label: [] for label in settings}
             for r in range(rounds):
-                for split in ((True, False) if r % 2 == 0 else (False, True)):
+                for label in (list(settings) if r % 2 == 0 else list(settings)[::-1]):
                     t0 = time.perf_counter()
-                    solvers[split].advance(chunk)
-                    solvers[split].metrics()
-                    cost[split].append((time.perf_counter() - t0) / chunk)
-            split, one = (float(np.median(cost[k])) for k in (True, False))
-            print(f"{law} {size}x{size} ({model.node_count} nodes, {model.link_count} links): a step {split * 1e6:.0f} us "
-                  f"with the split passes, {one * 1e6:.0f} us with every link in kernels.links: {one / split:.2f}x")
+                    solvers[label].advance(chunk)
+                    solvers[label].metrics()
+                    cost[label].append((time.perf_counter() - t0) / chunk)
+            one, two = (float(np.median(cost[label])) for label in (first, second))
+            print(f"{law} {size}x{size} ({model.node_count} nodes, {model.link_count} links): a step {one * 1e6:.0f} us "
+                  f"{first}, {two * 1e6:.0f} us {second}: {two / one:.2f}x")
+
+
+def split_passes(sizes: list[int], laws: list[str]) -> None:
+    """A jacobi step with split.py's vectorized passes (radial.py for distance and anchor links, configurable.py
+    for ConfigurableJoints) and with every link in kernels.links (SPLIT_PASSES off)."""
+    _alternate(sizes, laws, {"with the split passes": {"SPLIT_PASSES": True},
+                             "with every link in kernels.links": {"SPLIT_PASSES": False}})
+
+
+def fused_runs(sizes: list[int], laws: list[str]) -> None:
+    """A jacobi step with a run of links in one launch on the state's rows (FUSED_RUNS, at any size: the solver
+    uses it up to FUSED_MAX_NODES) and in two launches (law_run, scatter_run_b): where the limit comes from."""
+    _alternate(sizes, laws, {"in one launch a run": {"FUSED_RUNS": True, "FUSED_MAX_NODES": 1 << 62},
+                             "in two launches a run": {"FUSED_RUNS": False}})
 
 
 def friction(size: int, laws: list[str]) -> None:
@@ -198,7 +219,8 @@ def friction(size: int, laws: list[str]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction", "split"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction", "split",
+                                     "fused"])
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--size", type=int, default=None,
                     help="grid cells per side (accuracy and friction: 20, subnormals and profile: 50)")
@@ -225,6 +247,9 @@ def main() -> None:
     laws = [v.strip().upper() for v in a.laws.split(",")]
     if a.mode == "split":
         split_passes([int(v) for v in (a.sizes or "20,50,100,316").split(",")], laws)
+        return
+    if a.mode == "fused":
+        fused_runs([int(v) for v in (a.sizes or "32,50,70,100,140,316").split(",")], laws)
         return
     if a.mode == "friction":
         friction(a.size or 20, laws)

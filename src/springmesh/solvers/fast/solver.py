@@ -170,15 +170,17 @@ comparison in tests)."""
 FUSED_RUNS = True
 """On the CPU, outside the CG scheme's store: a run's law and both its sides in one launch (split.py's link_run,
 node a's side into a second set of accumulators, self.parts), reading the state as rows (self.rows, written by
-flat.predict_rows), in place of law_run and scatter_run_b with the per-link results between them. On the 50x50
-jacobi sheets, side by side in one process: 6% (SJ) and 12% (CJ) less wall time a step. False: the two
-launches."""
+flat.predict_rows), in place of law_run and scatter_run_b with the per-link results between them: a jacobi step
+of the 50x50 sheets 1.06x (SJ) and 1.11x (CJ) faster (`python benchmarks/bench_fast.py fused`, on the project's
+2-core Xeon). False: the two launches."""
 
 FUSED_MAX_NODES = 8192
 """FUSED_RUNS up to this many nodes (all scenes of a batch together). The second set of accumulators, its merge
-and the rows cost memory traffic that pays only while a link pass's data stays in the core's 2 MB cache: whole
-jacobi steps with FUSED_RUNS on against off (SJ; CJ), alternating in one process, on the project's 2-core Xeon:
-32x32 nodes 5% less wall time; 70x70 (4,900 nodes) 4%; 11%; 100x100 -1%; 4%; 140x140 -25%; 316x316 -25%; -48%."""
+and the rows cost memory traffic that pays only while a link pass's data stays in the core's 2 MB cache.
+`python benchmarks/bench_fast.py fused` (a jacobi step in one launch a run against two, SJ and CJ sheets)
+on the project's 2-core Xeon: 1.02x and 1.10x faster at 32x32, 1.06x and 1.11x at 50x50, 1.05x and 1.08x at
+70x70 (5,041 nodes), 0.99x and 1.06x at 100x100 (10,201 nodes), 0.90x and 0.85x at 140x140, 0.91x and 0.62x
+at 316x316."""
 
 NEAR_MARGIN = 1.01
 """flat.near_body marks a node within sqrt(1.01) times the reach of closest()'s own first test, so that float32
