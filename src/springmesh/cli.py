@@ -93,11 +93,11 @@ def run(
         if device is not None:
             sc = sc.with_updates({"fast": {**(sc.fast.model_dump() if sc.fast else {}), "device": device}})
         model = build(sc)
+        sim = simulator(model, solver=solver)  # a solver refuses here what it cannot express
     except SpringmeshError as err:
         _fail(str(err))
     out = out or Path("results") / sc.name
     out.mkdir(parents=True, exist_ok=True)
-    sim = simulator(model, solver=solver)
     bar = _LazyProgress(f"{sc.name} [{solver}]", enabled=not json_out)
     rec = None
     if record:

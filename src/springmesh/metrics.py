@@ -70,8 +70,10 @@ def contact_force(model: Model, state: State) -> np.ndarray:
 
 def normal_force(state: State, body: int) -> np.ndarray:
     """The part of the mesh's contact force on a body that is not friction [N], (3,): what a gripper's jaw
-    squeezes with (each node squeezed d deep adds contact.stiffness x d)."""
-    return state.body_contact_force[body] - state.body_friction_force[body]
+    squeezes with (each node squeezed d deep adds contact.stiffness x d). Where a solver could not measure
+    friction (NaN), its contact force there is the normal force alone (docs/solvers.md)."""
+    friction = state.body_friction_force[body]
+    return state.body_contact_force[body] - np.where(np.isnan(friction), 0.0, friction)
 
 
 def penetration(model: Model, state: State) -> float:

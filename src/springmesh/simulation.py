@@ -10,6 +10,7 @@ import numpy as np
 
 from .errors import SimulationError
 from .model import Model
+from .solvers.base import Solver
 from .state import State
 
 SOLVERS = ("native", "fast", "physx", "mujoco")
@@ -18,7 +19,18 @@ SOLVERS = ("native", "fast", "physx", "mujoco")
 mujoco: bodies and tendons in MuJoCo (extra)."""
 
 
-def _make_solver(model: Model, name: str):
+SOLVER_MODULES = {"fast": "warp", "physx": "sapien", "mujoco": "mujoco"}
+"""The package each optional solver needs (its extra installs it)."""
+
+
+def installed_solvers() -> list[str]:
+    """The solvers whose extra is importable here, native first."""
+    import importlib.util
+
+    return [s for s in SOLVERS if s not in SOLVER_MODULES or importlib.util.find_spec(SOLVER_MODULES[s]) is not None]
+
+
+def _make_solver(model: Model, name: str) -> Solver:
     if name == "native":
         from .solvers.native import NativeSolver
 
@@ -97,14 +109,14 @@ class Simulator:
         m = self.model
         speed = self.solver.max_speed(self._state)
         # a float32 solver (fast) cannot hold a node stiller, or balance it closer, than its position round-off
-        if speed > max(m.settle_speed, getattr(self.solver, "speed_floor", 0.0)):
+        if speed > max(m.settle_speed, self.solver.speed_floor):
             return False, speed, float("nan")
         residual = self.solver.static_residual(self._state)
         if residual is None:
             return True, speed, float("nan")
         f_lin, f_rot = residual
         force = max(f_lin, f_rot)
-        return force <= max(m.settle_force, getattr(self.solver, "force_floor", 0.0)), speed, force
+        return force <= max(m.settle_force, self.solver.force_floor), speed, force
 
     def run(
         self,
@@ -136,7 +148,7 @@ class Simulator:
         interrupted = False
         speed = force = float("nan")
         hist = {"time_s": [], "d_mean_m": [], "load_y_m": [], "contact_force_N": []}
-        drift = None if getattr(self.solver, "has_residual", True) else _DriftWatch(hold, m.settle_speed)
+        drift = None if self.solver.has_residual else _DriftWatch(hold, m.settle_speed)
         try:
             while self._state.time < t_end - 1e-9:
                 self.step()

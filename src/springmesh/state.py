@@ -37,17 +37,18 @@ class State:
     body_contact_force: np.ndarray = field(default=None)  # type: ignore[assignment]
     """Total contact force the nodes exert on each body during the last step [N], (body_count, 3)."""
     node_contact_force: np.ndarray = field(default=None)  # type: ignore[assignment]
+    """Total contact force on each node from bodies and other nodes during the last step [N], (node_count, 3)."""
     body_friction_force: np.ndarray = field(default=None)  # type: ignore[assignment]
     """The friction part of body_contact_force [N], (body_count, 3); the rest is normal force."""
-    """Total contact force on each node from bodies and other nodes [N], (node_count, 3)."""
 
     def __post_init__(self):
+        # a force nobody measured is NaN, never a zero that reads as a measurement (docs/solvers.md)
         if self.body_contact_force is None:
-            self.body_contact_force = np.zeros_like(self.body_positions)
+            self.body_contact_force = np.full_like(self.body_positions, np.nan, dtype=float)
         if self.node_contact_force is None:
-            self.node_contact_force = np.zeros_like(self.positions)
+            self.node_contact_force = np.full_like(self.positions, np.nan, dtype=float)
         if self.body_friction_force is None:
-            self.body_friction_force = np.zeros_like(self.body_positions)
+            self.body_friction_force = np.full_like(self.body_positions, np.nan, dtype=float)
 
     @classmethod
     def initial(cls, model) -> "State":
@@ -63,6 +64,7 @@ class State:
             body_rotations=model.body_rotation.copy(),
             body_velocities=np.where(model.body_motion[:, None] == 0, model.body_velocity, 0.0),
             body_angular_velocities=np.zeros((b, 3)),
+            # before the first step no contact has been resolved: nothing measured yet
         )
 
     @classmethod

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from ..model import Model, Motion
 from ..state import State
+from .base import Solver
 
 
-class EngineSolver:
+class EngineSolver(Solver):
     """Base of a solver that runs a Model on an external engine and owns the engine's state.
 
     Engines do not expose a converged static residual (PhysX's PGS is not converged at the original's
@@ -16,18 +14,9 @@ class EngineSolver:
     """
 
     has_residual = False
-    model: Model
 
-    def static_residual(self, s: State):
+    def static_residual(self, s: State) -> None:
         return None
-
-    def max_speed(self, s: State) -> float:
-        """Largest speed of a node that can move, or of a dynamic body [m/s]."""
-        m = self.model
-        free_nodes = ~m.node_lock[:, :3].all(axis=1)
-        v = np.linalg.norm(s.velocities, axis=1)[free_nodes]
-        bv = np.linalg.norm(s.body_velocities, axis=1)[m.body_motion == Motion.DYNAMIC]
-        return float(np.concatenate([v, bv]).max(initial=0.0))
 
 
 __all__ = ["EngineSolver"]

@@ -90,7 +90,8 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
         "  <worldbody>",
     ]
     node_affinity = 2 if m.scene.contact.self_collision else 0
-    # the friction MuJoCo uses for a pair is the larger of the two geoms'; give nodes the combined value
+    # MuJoCo takes the larger of two geoms' friction unless one has the higher priority: nodes carry the combined
+    # value and priority 1, so theirs is the pair's
     mu_body = float(np.mean(m.body_friction_dynamic)) if m.body_count else 0.0
     mu_node = 0.5 * (m.node_friction_dynamic + mu_body) if m.body_count else m.node_friction_dynamic
     for i in range(m.node_count):
@@ -109,7 +110,7 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
             # with self-collision the nodes' conaffinity 2 lets them touch each other too (linked pairs included,
             # as the original's enableCollision = true joints and the native solver have them)
             lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" conaffinity="{node_affinity}" '
-                         f'friction="{mu_node[i]:.10g} 0.005 0.0001" mass="0"/>')
+                         f'friction="{mu_node[i]:.10g} 0.005 0.0001" priority="1" mass="0"/>')
         lines.append(f'      <site name="s{i}" pos="0 0 0" size="{0.1 * m.topology.spacing:.6g}"/>')
         for k in np.flatnonzero((b_all == i) & (m.link_law != LinkLaw.DISTANCE)):
             lines.append(f'      <site name="a{k}" pos="{_v(m.link_rest_offset[k])}"/>')
@@ -190,12 +191,19 @@ class MujocoSolver(EngineSolver):
         self._body_ids = np.array([self.mjm.body(f"b_{name}").id if Shape(m.body_shape[i]) != Shape.PLANE else -1
                                    for i, name in enumerate(m.body_name)], dtype=int)
         self._geom_body = {self.mjm.geom(name).id: i for i, name in enumerate(m.body_name)}
+        node_of_body = {int(bid): i for i, bid in enumerate(self._node_ids)}
+        self._geom_node = {g: node_of_body[int(bid)] for g, bid in enumerate(self.mjm.geom_bodyid)
+                           if int(bid) in node_of_body}
         self._mocap = {i: int(self.mjm.body_mocapid[self._body_ids[i]]) for i in range(m.body_count)
                        if self._body_ids[i] >= 0 and self.mjm.body_mocapid[self._body_ids[i]] >= 0}
         self._pushed = np.flatnonzero(np.any(m.node_force != 0, axis=1))
         self._bad = 0
         self._last = self._positions()
         self._dofs = self._joint_table()
+        # slide joints run along the world axes (as `load` writes them); a ball joint's qvel is the angular velocity
+        # in the turning body's own axes
+        self._slides = [(kind, i, k, da) for kind, i, k, qa, da in self._dofs if k >= 0]
+        self._spins = [(kind, i, da) for kind, i, k, qa, da in self._dofs if k < 0]
         self._returned: State | None = None
 
     def _joint_table(self):
@@ -237,8 +245,8 @@ class MujocoSolver(EngineSolver):
             d.mocap_quat[mid] = s.body_rotations[i]
         d.time = s.time
         self._mj.mj_forward(self.mjm, d)
-        X, B = self._positions()
-        self._last = (X - m.dt * s.velocities, B - m.dt * s.body_velocities)
+        # velocities are read as (x(t + dt) - x(t)) / dt: the loaded positions are x(t)
+        self._last = self._positions()
 
     def _positions(self):
         return self.data.xpos[self._node_ids].copy(), self.data.xpos[np.maximum(self._body_ids, 0)].copy()
@@ -258,8 +266,13 @@ class MujocoSolver(EngineSolver):
         d.xfrc_applied[:] = 0.0
         if self._pushed.size:
             d.xfrc_applied[self._node_ids[self._pushed], :3] = m.node_force[self._pushed]
+        # contacts come and go between substeps: the step's contact forces are their average over its substeps
+        forces = [np.zeros((m.body_count, 3)), np.zeros((m.body_count, 3)), np.zeros((m.node_count, 3))]
         for _ in range(self.substeps):
             mj.mj_step(self.mjm, d)
+            for total, f in zip(forces, self._contact_forces()):
+                total += f
+        self._forces = [f / self.substeps for f in forces]
         # mj_step leaves xpos / xquat at the last substep's start (its kinematics run before it integrates):
         # bring them to the new qpos, or every position read lags one substep behind
         mj.mj_kinematics(self.mjm, d)
@@ -284,27 +297,63 @@ class MujocoSolver(EngineSolver):
         no_body = self._body_ids < 0
         B[no_body] = m.body_position[no_body]
         BQ[no_body] = m.body_rotation[no_body]
+        body_f, friction_f, node_f = self._forces
+        W, BW = self._angular_velocities(Q, BQ)
+        V, BV = self._velocities(B, B0)
+        return State(
+            time=t1, step=s.step + 1, positions=X, velocities=V, rotations=Q,
+            angular_velocities=W, body_positions=B, body_rotations=BQ,
+            body_velocities=BV, body_angular_velocities=BW,
+            body_contact_force=body_f, node_contact_force=node_f, body_friction_force=friction_f,
+        )
+
+    def _velocities(self, B, B0):
+        """Node and body velocities at the end of the step [m/s]: the slide joints' qvel (a locked axis has none, and
+        its zero is exact); a kinematic (mocap) body's from its displacement over the step."""
+        m, d = self.model, self.data
+        V = np.zeros((m.node_count, 3))
+        BV = np.zeros((m.body_count, 3))
+        for kind, i, k, da in self._slides:
+            (V if kind == "node" else BV)[i, k] = d.qvel[da]
+        for i in self._mocap:
+            BV[i] = (B[i] - B0[i]) / m.dt
+        return V, BV
+
+    def _angular_velocities(self, Q, BQ):
+        """World-frame angular velocities of nodes and bodies [rad/s] from the ball joints' qvel; a node or body
+        without a ball joint has its rotation locked, so its zero is exact."""
+        from .. import rotations as rot
+
+        m, d = self.model, self.data
+        W = np.zeros((m.node_count, 3))
+        BW = np.zeros((m.body_count, 3))
+        for kind, i, da in self._spins:
+            out, q = (W, Q[i]) if kind == "node" else (BW, BQ[i])
+            out[i] = rot.rotate(q[None], d.qvel[da:da + 3][None])[0]
+        return W, BW
+
+    def _contact_forces(self):
+        """(force the nodes exert on each body, its friction part, contact force on each node) [N] from the last
+        substep's contacts, each split in MuJoCo's contact frame: row 0 the normal, rows 1-2 the tangent plane."""
+        m, d = self.model, self.data
         body_f = np.zeros((m.body_count, 3))
+        friction_f = np.zeros((m.body_count, 3))
         node_f = np.zeros((m.node_count, 3))
         f6 = np.zeros(6)
         for c in range(d.ncon):
             con = d.contact[c]
             g1, g2 = int(con.geom1), int(con.geom2)
-            if g1 not in self._geom_body and g2 not in self._geom_body:
-                continue
             self._mj.mj_contactForce(self.mjm, d, c, f6)
             frame = con.frame.reshape(3, 3)
             f_world = frame.T @ f6[:3]  # the force geom1 exerts on geom2, in world axes
-            if g2 in self._geom_body:
-                body_f[self._geom_body[g2]] += f_world
-            if g1 in self._geom_body:
-                body_f[self._geom_body[g1]] -= f_world
-        return State(
-            time=t1, step=s.step + 1, positions=X, velocities=(X - X0) / m.dt, rotations=Q,
-            angular_velocities=np.zeros((m.node_count, 3)), body_positions=B, body_rotations=BQ,
-            body_velocities=(B - B0) / m.dt, body_angular_velocities=np.zeros((m.body_count, 3)),
-            body_contact_force=body_f, node_contact_force=node_f,
-        )
+            f_tangent = frame[1:].T @ f6[1:3]
+            for g, other, sign in ((g2, g1, 1.0), (g1, g2, -1.0)):
+                if g in self._geom_node:
+                    node_f[self._geom_node[g]] += sign * f_world
+                elif g in self._geom_body and other in self._geom_node:  # what the mesh exerts, not the ground
+                    body_f[self._geom_body[g]] += sign * f_world
+                    friction_f[self._geom_body[g]] += sign * f_tangent
+        return body_f, friction_f, node_f
 
 
 __all__ = ["MujocoSolver", "to_mjcf"]

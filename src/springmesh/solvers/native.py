@@ -34,6 +34,7 @@ from ..errors import SimulationError
 from ..links import LinkLaw, anchor_law, angular_drive_law, configurable_law, distance_law
 from ..model import Model, Motion, combine
 from ..state import State
+from .base import Solver
 from . import contacts
 
 # Chord iterations reuse the factorization while each cuts the residual at least this much.
@@ -164,7 +165,7 @@ class _System:
     time: float  # the step's end
 
 
-class NativeSolver:
+class NativeSolver(Solver):
     """Reference solver: float64, implicit, every law and contact; see the module docstring."""
 
     name = "native"
@@ -482,7 +483,8 @@ class NativeSolver:
         _scatter(node_f, i, -f)
         rel = sum(_apply(J, vel[bb, c : c + 3]) for bb, c, J in groups)
         vt = rel - np.sum(rel * normal, axis=1)[:, None] * normal
-        asm.friction = (i, j, normal, s, fn, sliding, vt, kt)
+        # the step's slip direction goes along: for a contact that arrived sliding it exists only here
+        asm.friction = (i, j, normal, s, fn, sliding, vt, kt, slip_dir)
 
     def _update_anchors(self, asm, X, Q):
         """After a step: switch stick/slip regimes, keep anchors of lasting contacts, drop the rest.
@@ -501,7 +503,7 @@ class NativeSolver:
         if fr is None:
             return
         m = self.model
-        i, j, normal, s, fn, sliding, vt, kt = fr
+        i, j, normal, s, fn, sliding, vt, kt, slip_dir = fr
         mu_s = combine(m.node_friction_static[i], m.body_friction_static[j], self._contact.friction_combine)
         mu_d = combine(m.node_friction_dynamic[i], m.body_friction_dynamic[j], self._contact.friction_combine)
         # A contact holds up to max(mu_s, mu_d) * fn: with mu_d > mu_s (the original's node material
@@ -511,7 +513,7 @@ class NativeSolver:
         stretch = np.linalg.norm(s, axis=1)
         speed = np.linalg.norm(vt, axis=1)
         start_slide = ~sliding & (kt * stretch > mu_s * fn)
-        keep_slide = sliding & (speed > self._contact.slip_speed) & (np.sum(vt * self._slip_dir[i, j], axis=1) > 0)
+        keep_slide = sliding & (speed > self._contact.slip_speed) & (np.sum(vt * slip_dir, axis=1) > 0)
         now_sliding = start_slide | keep_slide
         direction = np.where(start_slide[:, None], s / np.maximum(stretch, 1e-300)[:, None],
                              vt / np.maximum(speed, 1e-300)[:, None])

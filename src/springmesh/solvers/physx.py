@@ -231,6 +231,7 @@ class PhysxSolver(EngineSolver):
                 self.bodies[i].set_kinematic_target(self._sapien.Pose(_f32(p), _f32(q)))
         self.scene.step()
         out = self._read(t1, s.step + 1)
+        self._friction_from_momentum(s, out)
         if not (np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.body_positions))):
             from ..errors import SimulationError
 
@@ -239,6 +240,30 @@ class PhysxSolver(EngineSolver):
                 f"or raise [physx] position_iterations (now {self.position_iterations})", step=s.step + 1, time=t1)
         self._returned = out
         return out
+
+    def friction_measured(self) -> np.ndarray:
+        """Dynamic bodies' free axes: friction there is their momentum change less every other force."""
+        m = self.model
+        return (m.body_motion == Motion.DYNAMIC)[:, None] & ~m.body_lock[:, :3]
+
+    def _friction_from_momentum(self, s0: State, s1: State) -> None:
+        """SAPIEN reports each contact point's normal impulse only, so a dynamic body's friction is what its momentum
+        change leaves over: m (v1 - v0) / dt - weight + drag - normal force, in its free axes. Where that cannot be
+        told (a locked axis, a kinematic or static body) friction stays NaN and the contact force is the normal
+        force alone (docs/solvers.md)."""
+        m = self.model
+        friction = np.full((m.body_count, 3), np.nan)
+        measured = self.friction_measured()
+        for i in np.flatnonzero(measured.any(axis=1)):
+            free = measured[i]
+            weight = m.body_mass[i] * m.gravity if m.body_gravity[i] else np.zeros(3)
+            # PhysX damps velocity by v / (1 + c dt) each step
+            drag = m.body_mass[i] * m.body_drag[i] * s1.body_velocities[i]
+            total = m.body_mass[i] * (s1.body_velocities[i] - s0.body_velocities[i]) / m.dt - weight + drag
+            f = total - s1.body_contact_force[i]
+            friction[i, free] = f[free]
+            s1.body_contact_force[i, free] = total[free]
+        s1.body_friction_force[...] = friction
 
     def load(self, s: State) -> None:
         """Put a State into the engine: pose and velocities of every node and dynamic body, in one packed write."""
@@ -272,28 +297,39 @@ class PhysxSolver(EngineSolver):
         BV, BW = bodies[:, 7:10].copy(), bodies[:, 10:13].copy()
         BP[static], BQ[static] = m.body_position[static], m.body_rotation[static]
         BV[static], BW[static] = 0.0, 0.0
-        body_f, node_f = self._contact_forces()
+        body_f, friction_f, node_f = self._contact_forces()
         return State(time=t, step=step, positions=nodes[:, 4:7], velocities=nodes[:, 7:10], rotations=nodes[:, 0:4],
                      angular_velocities=nodes[:, 10:13], body_positions=BP, body_rotations=BQ, body_velocities=BV,
-                     body_angular_velocities=BW, body_contact_force=body_f, node_contact_force=node_f)
+                     body_angular_velocities=BW, body_contact_force=body_f, node_contact_force=node_f,
+                     body_friction_force=friction_f)
 
     def _contact_forces(self):
-        """Force the nodes exert on each body, and on each node, from the last step's contact impulses [N]."""
+        """(force the nodes exert on each body, its friction part, contact force on each node) [N], from the last
+        step's contact impulses; each point's impulse splits along its normal (normal force) and across it
+        (friction)."""
         m = self.model
         body_f = np.zeros((m.body_count, 3))
+        friction_f = np.zeros((m.body_count, 3))
         node_f = np.zeros((m.node_count, 3))
-        if not m.body_count:
-            return body_f, node_f
+        if not m.body_count and not m.scene.contact.self_collision:
+            return body_f, friction_f, node_f
         index = self._owner
         for c in self.scene.get_contacts():
             a, b = (index.get(id(x)) for x in c.bodies)
-            if a is None or b is None:
+            if a is None or b is None or not c.points:
                 continue
-            impulse = np.sum([p.impulse for p in c.points], axis=0) if c.points else np.zeros(3)
-            f = impulse / m.dt  # PhysX reports the impulse on the first body of the pair
-            for (kind, i), sign in ((a, 1.0), (b, -1.0)):
-                (body_f if kind == "b" else node_f)[i] += sign * f
-        return body_f, node_f
+            impulse = np.array([p.impulse for p in c.points], dtype=float)
+            normal = np.array([p.normal for p in c.points], dtype=float)
+            along = np.sum(impulse * normal, axis=1)[:, None] * normal
+            f = impulse.sum(axis=0) / m.dt  # PhysX reports the impulse on the first body of the pair
+            f_tangent = (impulse - along).sum(axis=0) / m.dt
+            for (kind, i), (other, _), sign in ((a, b, 1.0), (b, a, -1.0)):
+                if kind == "n":
+                    node_f[i] += sign * f
+                elif other == "n":  # what the mesh exerts on a body
+                    body_f[i] += sign * f
+                    friction_f[i] += sign * f_tangent
+        return body_f, friction_f, node_f
 
 
 __all__ = ["PhysxSolver"]

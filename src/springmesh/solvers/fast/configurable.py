@@ -17,7 +17,7 @@ root of a small number and no division by |v|.
 
 from __future__ import annotations
 
-import warp as wp
+from .runtime import wp
 
 from . import split
 from .kernels import SS, VS, add_sym, add_vec, rotation_block

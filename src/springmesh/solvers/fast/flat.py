@@ -26,7 +26,7 @@ keep kernels.update, and predict in both schemes.
 
 from __future__ import annotations
 
-import warp as wp
+from .runtime import wp
 
 from . import split
 

@@ -18,7 +18,7 @@ CUDA the order of the float32 sums varies from run to run by a few ulp.
 
 from __future__ import annotations
 
-import warp as wp
+from .runtime import wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: halves the compile time
 
@@ -185,6 +185,13 @@ def predict(x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(
     i = wp.tid()
     xp[i] = x[i] + v[i] * h
     qp[i] = turn(q[i], w[i], h)
+
+
+@wp.kernel
+def add_scaled(src: wp.array(dtype=wp.vec3), scale: float, dst: wp.array(dtype=wp.vec3)):
+    """dst += scale src: a step's contact forces as the mean over its substeps."""
+    i = wp.tid()
+    dst[i] = dst[i] + scale * src[i]
 
 
 @wp.kernel

@@ -13,7 +13,7 @@ arrays no longer fit in cache.
 
 from __future__ import annotations
 
-import warp as wp
+from .runtime import wp
 
 from . import split
 from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block

@@ -33,6 +33,7 @@ from ...errors import SceneError, SimulationError
 from ...links import LinkLaw
 from ...model import Model, Motion, combine
 from ...state import State
+from ..base import Solver
 
 SAFETY = 0.5
 """Substeps are chosen so that h^2 k_ii / m_i <= SAFETY for every node (docs/fast-solver.md: the
@@ -40,13 +41,9 @@ scheme is stable below 2); 0.5 leaves room for the couplings the bound leaves ou
 
 
 def _wp():
-    try:
-        import warp as wp
-    except ImportError as err:  # pragma: no cover - the extra is part of the test install
-        raise SceneError("the fast solver needs NVIDIA Warp: pip install 'springmesh[fast]'") from err
-    wp.config.quiet = True
-    wp.init()
-    return wp
+    from . import runtime
+
+    return runtime.init()
 
 
 def pick_device(device: str | None) -> str:
@@ -191,7 +188,7 @@ SCHEMES = ("cg", "jacobi")
 solver's dynamics; jacobi: one block-Jacobi sweep per substep, cheaper, exact rest states, slowed dynamics."""
 
 
-class FastSolver:
+class FastSolver(Solver):
     """Warp solver for one model or a batch of models of the same shape; see the module docstring."""
 
     name = "fast"
@@ -423,7 +420,8 @@ class FastSolver:
         # state and scratch
         tot = self.total
         for name, dtype in (("x", wp.vec3), ("q", wp.quat), ("v", wp.vec3), ("w", wp.vec3), ("xp", wp.vec3),
-                            ("qp", wp.quat), ("contact", wp.vec3), ("friction", wp.vec3)):
+                            ("qp", wp.quat), ("contact", wp.vec3), ("friction", wp.vec3),
+                            ("step_contact", wp.vec3), ("step_friction", wp.vec3)):
             setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
         # the accumulators, component by component (kernels.VS, kernels.SS): forces and torques, and the
         # diagonal blocks' six upper entries
@@ -547,7 +545,7 @@ class FastSolver:
         n, nb, B = self.n, self.nb, self.batch
         X, Q = self._X0 + self.x.numpy().astype(float), self.q.numpy().astype(float)[:, [3, 0, 1, 2]]
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
-        C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
+        C, Fr = self.step_contact.numpy().astype(float), self.step_friction.numpy().astype(float)
         reach = float(np.abs(X - self._X0).max(initial=0.0))
         if self.self_collide and not self.self_overflow_warned and int(self.s_overflow.numpy()[0]) > 0:
             self.self_overflow_warned = True
@@ -757,9 +755,16 @@ class FastSolver:
         self._friction_update()
 
     def _one_step(self):
+        """The step's substeps; its contact forces are their mean (a step's impulse over dt, as the other solvers)."""
+        from . import kernels as K
+
         sub = self._cg_substep if self.scheme == "cg" else self._substep
+        self.step_contact.zero_()
+        self.step_friction.zero_()
         for _ in range(self.substeps):
             sub()
+            for part, total in ((self.contact, self.step_contact), (self.friction, self.step_friction)):
+                self.wp.launch(K.add_scaled, self.total, [part, 1.0 / self.substeps, total], device=self.device)
 
     def _set_kinematic(self):
         """Kinematic bodies: pose at the step's start and the velocities that reach the next pose."""
@@ -872,18 +877,16 @@ class FastSolver:
 
     def scene_residuals(self) -> np.ndarray:
         """Per scene of the batch, at the state on the device: the static residual force and torque / lever [N],
-        (batch, 2). The contact forces of the last step are kept."""
+        (batch, 2). The last step's contact forces are kept (states() reads them from step_contact and
+        step_friction, which this pass does not touch)."""
         from . import kernels as K
 
-        keep = [a.numpy().copy() for a in (self.contact, self.friction)]
         self._links(self.x, self.q, 0.0)
         self._contacts(self.x, self.x, self.q, 0.0, 2)
         self.norms.zero_()
         self.wp.launch(K.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
                                                     self.a_lever, self.F, self.T, self.a_scene, self.norms],
                        device=self.device)
-        self.contact.assign(keep[0])
-        self.friction.assign(keep[1])
         return self.norms.numpy().astype(float)
 
     def max_speed(self, s: State) -> float:

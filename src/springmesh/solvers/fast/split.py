@@ -35,7 +35,7 @@ blocks). Links outside long runs keep the indexed gather and scatter.
 from __future__ import annotations
 
 import numpy as np
-import warp as wp
+from .runtime import wp
 
 VECTORIZE_FLAGS = "-mllvm=-runtime-memory-check-threshold=2000 -mllvm=-vectorize-memory-check-threshold=2000"
 """Compiler flags of a split pass's module, beside Warp's own: LLVM's limits on the run-time alias checks it
