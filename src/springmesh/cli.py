@@ -13,8 +13,9 @@ import typer
 
 from . import __version__
 from .errors import SpringmeshError
+from .simulation import SOLVERS_TEXT
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="Elastic sheets, cloth and pads as mass-spring-damper networks.")
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None, help="Elastic sheets, cloth and pads as mass-spring-damper networks.")
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -67,7 +68,7 @@ class _LazyProgress:
 @app.command()
 def run(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
-    solver: str = typer.Option("native", help="Solver: native (float64 implicit reference), fast (Warp kernels, float32, CPU or GPU), physx (PhysX via SAPIEN, the original's method) or mujoco."),
+    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}."),
     device: Optional[str] = typer.Option(None, help="fast solver only: cpu, cuda or auto (default: the scene's [fast] device, cpu)."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="Longest simulated time [s]; default: the scene's."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
@@ -190,7 +191,7 @@ def run(
         raise typer.Exit(3)
 
 
-experiment_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, reproduced and explained.")
+experiment_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help="The paper's experiments, reproduced and explained.")
 app.add_typer(experiment_app, name="experiment")
 
 
@@ -243,7 +244,7 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
 def experiment_paper(
     quick: bool = typer.Option(False, help="A representative subset (about a minute on 2 cores); CI runs it."),
     joint: str = typer.Option("both", help="SJ, CJ or both."),
-    solver: str = typer.Option("native", help="Solver: native, physx (PhysX via SAPIEN: the published values' engine) or mujoco."),
+    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}. physx at its default settings is the published values' engine."),
     out: Path = typer.Option(Path("results/paper"), help="Output folder (the database in it makes reruns resume)."),
     executor: str = typer.Option("local", help="local (this machine) or dask (a dask.distributed cluster)."),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
@@ -280,7 +281,7 @@ def experiment_paper(
 
 @app.command()
 def sweep(
-    file: Path = typer.Argument(..., help="A sweep TOML file: base scene, overrides, axes (see docs/sweeps.md)."),
+    file: Path = typer.Argument(..., help="A sweep TOML file: base scene, overrides, axes (see docs/experiments.md, 'Sweep files')."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<sweep name>."),
     executor: str = typer.Option("local", help="local or dask."),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),

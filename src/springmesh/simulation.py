@@ -10,13 +10,19 @@ import numpy as np
 
 from .errors import SimulationError
 from .model import Model
+from .settle import DriftWatch, SettleClock, is_quiet
 from .solvers.base import Solver
 from .state import State
 
-SOLVERS = ("native", "fast", "physx", "mujoco")
-"""native: the float64 implicit reference; fast: the same model on Warp kernels, float32, CPU or CUDA
-(extra); physx: PhysX rigid bodies and joints through SAPIEN (extra);
-mujoco: bodies and tendons in MuJoCo (extra)."""
+SOLVER_HELP = {
+    "native": "the float64 implicit reference",
+    "fast": "the same model on Warp kernels, float32, CPU or CUDA",
+    "physx": "PhysX rigid bodies and joints through SAPIEN, the original's engine",
+    "mujoco": "bodies and tendons in MuJoCo",
+}
+SOLVERS = tuple(SOLVER_HELP)
+"""Every solver by name; all but native come with an extra (SOLVER_MODULES)."""
+SOLVERS_TEXT = "; ".join(f"{name} ({text})" for name, text in SOLVER_HELP.items())
 
 
 SOLVER_MODULES = {"fast": "warp", "physx": "sapien", "mujoco": "mujoco"}
@@ -84,7 +90,7 @@ class Simulator:
         self.solver = _make_solver(model, solver)
         self.solver_name = solver
         self._state = State.initial(model)
-        self._quiet_since: float | None = None
+        self._clock = SettleClock(model)
 
     def state(self) -> State:
         """A copy of the current state."""
@@ -93,7 +99,7 @@ class Simulator:
     def set_state(self, state: State) -> None:
         """Continue from `state` (for example a perturbed copy of `state()`)."""
         self._state = state.copy()
-        self._quiet_since = None
+        self._clock.reset()
 
     def step(self, count: int = 1) -> State:
         for _ in range(count):
@@ -106,17 +112,16 @@ class Simulator:
         A solver without a static residual (an engine whose solve is not converged, such as PhysX PGS)
         is judged on speeds alone; its residual force is NaN.
         """
-        m = self.model
-        speed = self.solver.max_speed(self._state)
+        m, solver = self.model, self.solver
+        speed = solver.max_speed(self._state)
         # a float32 solver (fast) cannot hold a node stiller, or balance it closer, than its position round-off
-        if speed > max(m.settle_speed, self.solver.speed_floor):
+        if not is_quiet(m, speed, None, speed_floor=solver.speed_floor):
             return False, speed, float("nan")
-        residual = self.solver.static_residual(self._state)
+        residual = solver.static_residual(self._state)
         if residual is None:
             return True, speed, float("nan")
-        f_lin, f_rot = residual
-        force = max(f_lin, f_rot)
-        return force <= max(m.settle_force, self.solver.force_floor), speed, force
+        force = max(residual)
+        return is_quiet(m, speed, force, speed_floor=solver.speed_floor, force_floor=solver.force_floor), speed, force
 
     def run(
         self,
@@ -140,6 +145,7 @@ class Simulator:
         duration = m.duration if duration is None else duration
         stop = m.scene.simulation.stop_when_settled if until_settled is None else until_settled
         hold = m.scene.simulation.settle.hold
+        clock = self._clock
         t_end = self._state.time + duration
         t0 = _time.perf_counter()
         steps0 = self._state.step
@@ -148,7 +154,7 @@ class Simulator:
         interrupted = False
         speed = force = float("nan")
         hist = {"time_s": [], "d_mean_m": [], "load_y_m": [], "contact_force_N": []}
-        drift = None if self.solver.has_residual else _DriftWatch(hold, m.settle_speed)
+        drift = None if self.solver.has_residual else DriftWatch(hold, m.settle_speed)
         try:
             while self._state.time < t_end - 1e-9:
                 self.step()
@@ -161,13 +167,7 @@ class Simulator:
                     speed = self.solver.max_speed(self._state)
                     load_y = float(self._state.body_positions[m.load_index, 1]) if m.load_index >= 0 else 0.0
                     quiet = drift.update(t, metrics.d_mean(m, self._state), load_y)
-                if quiet:
-                    if self._quiet_since is None:
-                        self._quiet_since = t
-                    settled = t - self._quiet_since >= hold - 1e-9
-                else:
-                    self._quiet_since = None
-                    settled = False
+                settled = clock.update(t, quiet)
                 if (self._state.step - steps0) % record_every == 0:
                     if on_record is not None:
                         on_record(self._state)
@@ -191,7 +191,7 @@ class Simulator:
         return RunResult(
             state=self.state(),
             settled=settled and error is None,
-            settle_time=self._quiet_since if settled else None,
+            settle_time=clock.quiet_since if settled else None,
             steps=self._state.step - steps0,
             wall_time=_time.perf_counter() - t0,
             error=error,
@@ -200,33 +200,6 @@ class Simulator:
             history={k: v for k, v in hist.items() if v},
             interrupted=interrupted,
         )
-
-
-class _DriftWatch:
-    """Settle test for a solver without a static residual (an engine's unconverged solve jitters its
-    lightest nodes forever): quiet once the window-averaged D_mean and load height move less than
-    settle_speed x hold from one window of `hold` seconds to the next."""
-
-    def __init__(self, hold: float, speed: float):
-        self.hold = max(hold, 1e-9)
-        self.limit = speed * self.hold
-        self.start = None
-        self.sums = np.zeros(2)
-        self.count = 0
-        self.previous = None
-        self.quiet = False
-
-    def update(self, t: float, d_mean: float, load_y: float) -> bool:
-        if self.start is None:
-            self.start = t
-        self.sums += (d_mean, load_y)
-        self.count += 1
-        if t - self.start >= self.hold - 1e-9:
-            mean = self.sums / self.count
-            if self.previous is not None:
-                self.quiet = bool(np.all(np.abs(mean - self.previous) <= self.limit))
-            self.previous, self.start, self.sums, self.count = mean, None, np.zeros(2), 0
-        return self.quiet
 
 
 def simulator(model: Model, solver: str = "native") -> Simulator:

@@ -114,3 +114,17 @@ def test_fast_cases_of_one_shape_run_batched_and_match_one_by_one(sweep_file, tm
     # the cases differ, so the agreement is not one number repeated: D_mean ~ F / k takes 4 values over the 6 cases
     ratios = {r["scene"]["forces"][0]["force"][1] / r["scene"]["links"]["stiffness"] for r in together.values()}
     assert len({round(r["metrics"]["d_mean_m"], 5) for r in together.values()}) == len(ratios) == 4
+
+
+def test_a_batch_that_cannot_be_built_warns_and_records_why(sweep_file):
+    """Two mesh shapes cannot share one fast launch: both cases still run, one by one, and each row says why,
+    with a warning, instead of a silent fallback."""
+    pytest.importorskip("warp")
+    cases = [c.with_solver("fast") for c in load_sweep(sweep_file).cases()[:2]]
+    cases[1] = Case(scene=cases[1].scene.with_updates({"mesh.cells": [4, 4], "forces.0.indices": [12]}), solver="fast",
+                    params=cases[1].params, tags=cases[1].tags)
+    with pytest.warns(RuntimeWarning, match="one by one"):
+        rows = runner.run_batch([runner.payload(c, save_state=False) for c in cases])
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    for row in rows:
+        assert row["info"]["batch_error"] and "batch" not in row["info"]

@@ -3,9 +3,9 @@
     from springmesh.solvers.fast import FastSolver
     results = BatchRun(FastSolver([model_a, model_b, ...])).run()
 
-The settle test is the Simulator's (speed under settle_speed, beyond the float32 floor, and static
-residual under settle_force, held for `hold` s), checked every few steps rather than every step: a
-scene's rest state is the state at the first check that completes its quiet window.
+The settle test is springmesh.settle's, as in the Simulator (speed and static residual under the thresholds
+or the float32 floors, held for `hold` s after the last scripted event), checked every few steps rather than
+every step: a scene's rest state is the state at the first check that completes its quiet window.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..settle import SettleClock, is_quiet
 from ..state import State
 
 CHECKS_PER_HOLD = 10
@@ -47,7 +48,7 @@ class BatchRun:
         start = fs.time
         ends = np.array([start + mm.duration for mm in models])
         stop_when_settled = [mm.scene.simulation.stop_when_settled for mm in models]
-        quiet_since: list[float | None] = [None] * B
+        clocks = [SettleClock(mm) for mm in models]
         results: list[SceneResult | None] = [None] * B
         last_good = fs.states()
         steps0 = fs.steps
@@ -71,14 +72,10 @@ class BatchRun:
                 dyn = (mm.body_motion == 0) & ~mm.body_lock[:, :3].all(axis=1)
                 speed = max(speed, float(np.linalg.norm(st.body_velocities[dyn], axis=1).max(initial=0.0)))
                 force = float(residuals[r].max())
-                quiet = speed <= max(mm.settle_speed, fs.speed_floor) and force <= max(mm.settle_force, fs.force_floor)
-                if quiet:
-                    quiet_since[r] = t if quiet_since[r] is None else quiet_since[r]
-                else:
-                    quiet_since[r] = None
-                settled = quiet_since[r] is not None and t - quiet_since[r] >= self.hold - 1e-9
+                quiet = is_quiet(mm, speed, force, speed_floor=fs.speed_floor, force_floor=fs.force_floor)
+                settled = clocks[r].update(t, quiet)
                 if (settled and stop_when_settled[r]) or t >= ends[r] - 1e-9:
-                    results[r] = SceneResult(st, settled, quiet_since[r] if settled else None, st.step - steps0,
+                    results[r] = SceneResult(st, settled, clocks[r].quiet_since if settled else None, st.step - steps0,
                                              force, speed)
         return results  # type: ignore[return-value]
 

@@ -13,6 +13,7 @@ import platform
 import subprocess
 import time
 import traceback
+import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Callable, Iterable, Literal
@@ -162,7 +163,8 @@ def run_batch(payloads: list[dict[str, Any]]) -> list[dict[str, Any]]:
     Each scene is judged at rest on its own (the Simulator's criteria: speed and static residual held
     for `hold` s) and its row takes the state of that moment; the batch runs until every scene has
     settled or the longest duration is reached. A batch that cannot be built (shapes differ, an
-    unsupported feature) falls back to running its cases one by one, so every case still gets a row.
+    unsupported feature) falls back to running its cases one by one, so every case still gets a row; the
+    reason is warned about and recorded in each row's info["batch_error"].
     """
     from ..model import build
     from ..scene import scene_from_dict
@@ -173,8 +175,14 @@ def run_batch(payloads: list[dict[str, Any]]) -> list[dict[str, Any]]:
     try:
         models = [build(scene_from_dict(p["scene"], source=p["label"])) for p in payloads]
         solver = FastSolver(models)
-    except Exception:  # noqa: BLE001 - one by one instead, each failure recorded on its own row
-        return [run_case(p) for p in payloads]
+    except Exception as err:  # noqa: BLE001 - one by one instead, each failure recorded on its own row
+        reason = f"{type(err).__name__}: {err}"
+        warnings.warn(f"{len(payloads)} cases could not run as one fast-solver batch ({reason}); running them one by "
+                      "one", RuntimeWarning, stacklevel=2)
+        rows = [run_case(p) for p in payloads]
+        for row in rows:
+            row["info"]["batch_error"] = reason
+        return rows
     results = BatchRun(solver).run()
     wall = time.perf_counter() - t0
     rows = []
