@@ -26,12 +26,20 @@ def _fail(message: str, code: int = 2) -> None:
 def _clean(obj):
     """NaN and infinities become None so that the JSON is standard."""
     if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
+        return (obj if obj != 0 else 0.0) if math.isfinite(obj) else None  # -0.0 is round-off
     if isinstance(obj, dict):
         return {k: _clean(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_clean(v) for v in obj]
     return obj
+
+
+def _num(value, spec: str = ".4g") -> str:
+    """A number for people: `spec` digits, never "-0" (a negative zero is round-off), "n/a" for NaN or None."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    text = format(value, spec)
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 class _LazyProgress:
@@ -176,16 +184,20 @@ def run(
             typer.echo(f"settled at t = {result.settle_time:.2f} s (speed < {model.settle_speed:g} m/s, "
                        f"residual force < {model.settle_force:.3g} N for {sc.simulation.settle.hold:g} s)")
         else:
-            typer.echo(f"NOT SETTLED after {result.state.time:.2f} s: max speed {result.max_speed:.3g} m/s, "
-                       f"residual force {result.residual_force:.3g} N; the metrics below are not a rest state "
-                       "(raise simulation.duration)", err=True)
+            advice = "" if duration is not None else " (raise simulation.duration, or pass --duration)"
+            typer.echo(f"NOT SETTLED after {result.state.time:.2f} s: max speed {_num(result.max_speed, '.3g')} m/s, "
+                       f"residual force {_num(result.residual_force, '.3g')} N; the metrics below are not a rest "
+                       f"state{advice}")
+
         def fmt(v, unit):
-            return "n/a" if v is None else f"{v:.4g} {unit}"
+            return "n/a" if v is None else f"{_num(v)} {unit}"
         typer.echo(f"  D_mean = {fmt(m['d_mean_m'], 'm')}   D_max = {fmt(m['d_max_m'], 'm')}   "
                    f"K_eq = {fmt(m['k_eq_N_per_m'], 'N/m')}")
         if "contact_force_N" in m:
             typer.echo(f"  contact force on {m['load']} = {fmt(m['contact_force_N'], 'N')} "
                        f"(weight {m['load_weight_N']:.4g} N), penetration {fmt(m['penetration_m'], 'm')}")
+        for warning in m.get("warnings", []):
+            typer.echo(f"  warning: {warning}")
         typer.echo(f"  wall time {result.wall_time:.1f} s for {result.state.time:.2f} s simulated; wrote {out}/")
     if result.error:
         raise typer.Exit(3)

@@ -87,8 +87,14 @@ def penetration(model: Model, state: State) -> float:
     return float(depth.max()) if depth.size else 0.0
 
 
+LOAD_CARRIED_MIN = 0.01
+"""Below this fraction of its weight carried by the mesh, a load body rests on nothing the metrics measure (it
+missed the sheet, rolled off, or has not landed): K_eq = m g / |D_mean| would then read the weight over an
+undented sheet, so it is NaN and the summary says why."""
+
+
 def summary(model: Model, state: State) -> dict:
-    """Every metric of one state, as plain floats (JSON-ready)."""
+    """Every metric of one state, as plain floats (JSON-ready); `warnings` lists what makes a metric unusable."""
     out = {
         "time_s": state.time,
         "d_mean_m": d_mean(model, state),
@@ -99,9 +105,19 @@ def summary(model: Model, state: State) -> dict:
         "k_eq_1mm_N_per_m": k_eq(model, state, threshold=0.001),
         "load_weight_N": load_weight(model),
     }
+    warnings = []
     if model.load_index >= 0:
-        out["load"] = model.body_name[model.load_index]
+        name = model.body_name[model.load_index]
+        out["load"] = name
         out["contact_force_N"] = float(contact_force(model, state)[1])
         out["load_position_m"] = [float(v) for v in state.body_positions[model.load_index]]
         out["penetration_m"] = penetration(model, state)
+        weight = out["load_weight_N"]
+        carried = out["contact_force_N"] / weight if weight else float("nan")
+        out["load_carried_fraction"] = carried
+        if weight and math.isfinite(carried) and carried < LOAD_CARRIED_MIN:
+            out["k_eq_N_per_m"] = out["k_eq_1mm_N_per_m"] = float("nan")
+            warnings.append(f"the load '{name}' is carried by the mesh with {out['contact_force_N']:.3g} N of its "
+                            f"{weight:.3g} N weight (it missed the mesh, rolled off or has not landed): K_eq not given")
+    out["warnings"] = warnings
     return out

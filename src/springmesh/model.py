@@ -240,14 +240,51 @@ class Model:
         return self.body_name.index(name)
 
 
+BUILD_BYTES_PER_NODE = 1024
+"""Peak memory of `build` per node [B] (about 920 measured with tracemalloc on paper sheets of 50x50 to 200x200
+cells), used to refuse a mesh too large before allocating it."""
+
+
+def available_memory() -> float:
+    """Memory this process can still take [B]: MemAvailable on Linux; infinite where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return float("inf")
+
+
+def check_memory(node_count: int, bytes_per_node: float, what: str, field: str = "mesh.cells") -> None:
+    """Refuse, before allocating, work whose estimate exceeds the memory available, naming the field to change."""
+    need = node_count * bytes_per_node
+    have = available_memory()
+    if need > have:
+        raise SceneError(
+            f"field `{field}`: {what} needs about {need / 2**30:.3g} GiB for {node_count:,} nodes "
+            f"({bytes_per_node:g} B a node), and {have / 2**30:.3g} GiB are available; use fewer or larger cells")
+
+
+def _cells(m) -> tuple[int, int]:
+    if m.cells is not None:
+        return m.cells
+    if m.topology == "grid":
+        return (max(1, round(m.size[0] / m.spacing)), max(1, round(m.size[1] / m.spacing)))
+    return beehive_cells_for_extent(m.size[0], m.size[1], m.spacing)
+
+
+def estimated_node_count(scene: Scene) -> int:
+    """Nodes of the scene's mesh before any is removed, without building it (within a few percent)."""
+    cx, cz = _cells(scene.mesh)
+    return (cx + 1) * (cz + 1) * scene.mesh.layers
+
+
 def _topology(scene: Scene) -> Topology:
     m = scene.mesh
-    if m.cells is not None:
-        cells = m.cells
-    elif m.topology == "grid":
-        cells = (max(1, round(m.size[0] / m.spacing)), max(1, round(m.size[1] / m.spacing)))
-    else:
-        cells = beehive_cells_for_extent(m.size[0], m.size[1], m.spacing)
+    cells = _cells(m)
+    check_memory(estimated_node_count(scene), BUILD_BYTES_PER_NODE, "building the mesh")
     if m.topology == "grid":
         base = grid(*cells, m.spacing, connectivity=m.connectivity, origin=m.origin)
     else:
@@ -322,6 +359,16 @@ def _select(topo: Topology, select: str, indices: list[int], field: str, rings: 
     return mask
 
 
+def _selected(topo: Topology, select: str, indices: list[int], field: str, rings: int = 1) -> np.ndarray:
+    """_select, refusing a selection that matches no node: an entry that acts on nothing is a mistake."""
+    mask = _select(topo, select, indices, field, rings)
+    if not mask.any():
+        what = f"indices = {list(indices)}" if select == "indices" else f"select = '{select}'"
+        raise SceneError(f"field `{field}.select`: {what} matches no node of this {topo.node_count}-node mesh; "
+                         "choose a selection that does, or remove the entry")
+    return mask
+
+
 def _body_bottom_extent(b: BodySpec, q: np.ndarray) -> float:
     """How far the body reaches below its centre along y [m]."""
     if b.shape == "sphere":
@@ -349,7 +396,7 @@ def build(scene: Scene) -> Model:
 
     lock = np.zeros((n, 6), dtype=bool)
     for k, f in enumerate(scene.freeze):
-        sel = _select(topo, f.select, f.indices, f"freeze.{k}", f.rings)
+        sel = _selected(topo, f.select, f.indices, f"freeze.{k}", f.rings)
         if f.lock in ("position", "all"):
             for axis in f.axes:
                 lock[sel, "xyz".index(axis)] = True
@@ -360,7 +407,7 @@ def build(scene: Scene) -> Model:
 
     force = np.zeros((n, 3))
     for k, f in enumerate(scene.forces):
-        force[_select(topo, f.select, f.indices, f"forces.{k}")] += f.force
+        force[_selected(topo, f.select, f.indices, f"forces.{k}")] += f.force
 
     # --- links ---
     ls = scene.links
@@ -464,6 +511,10 @@ def build(scene: Scene) -> Model:
     else:
         dyn = [i for i, b_ in enumerate(bodies) if b_.motion == "dynamic"]
         load_index = dyn[0] if dyn else -1
+
+    if lock.all() and not np.any(motion != Motion.STATIC):
+        raise SceneError("field `freeze`: every node is locked in every direction and no body moves, so nothing can "
+                         "move; lock fewer nodes (for example select = 'perimeter') or add a body")
 
     settle = scene.simulation.settle
     return Model(

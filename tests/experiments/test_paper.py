@@ -96,3 +96,50 @@ def test_a_cube_that_went_through_the_sheet_gets_no_k_eq():
     row = next(line for line in report.load_growth_table(recs).splitlines() if "no-limit" in line)
     assert "fell through" in row and "e+" not in row
     assert "under 20 kg the cube went through" in report.growth_findings(recs)
+
+
+def _synthetic(factor: float, solver: str = "native", joints=("SJ", "CJ")):
+    """Protocol records whose |D_mean| is the published one divided by `factor` (> 1: ours stiffer)."""
+    recs = []
+    for p in paper.published_cases():
+        if p.joint not in joints:
+            continue
+        n = int(p.grid.split("x")[0])
+        recs.append({"status": "ok", "joint": p.joint, "variant": "original", "cells": n, "grid": p.grid,
+                     "cube_m": p.cube_m, "load_kg": 10.0, "d_mean_m": -p.d_mean_m / factor, "solver": solver,
+                     "load": "cube", "load_weight_N": 98.1, "contact_force_N": 98.1})
+    return recs
+
+
+@pytest.mark.parametrize("factor,word", [(1.3, "stiffer"), (0.8, "softer"), (1.01, "agrees")])
+def test_the_comparison_with_the_published_values_follows_the_numbers(factor, word):
+    """Rows 20% softer than published must not read "stiffer" (the report used to print it whatever the data)."""
+    text = report.explanations(_synthetic(factor))
+    for joint in ("SJ", "CJ"):
+        line = next(l for l in text.splitlines() if l.startswith(f"- **{joint} on native"))
+        assert word in line, line
+        others = {"stiffer", "softer", "agrees"} - {word}
+        assert not any(o in line for o in others), line
+    if word == "stiffer":
+        assert "unity-original.md section 9" in text and f"{1.3:.2f}" in text
+    if word == "softer":
+        assert "does not explain this gap" in text
+
+
+def test_a_physx_report_tells_the_physx_story():
+    text = report.explanations(_synthetic(1.3, solver="physx"))
+    assert "on physx" in text and "published values' engine" in text and "6/1 PGS" not in text
+
+
+def test_growth_findings_follow_the_numbers():
+    """The dead zone is named as the cause only when switching it off removes most of the growth."""
+    def series(variant, k_at_1, k_at_10, joint="SJ"):
+        return [{"status": "ok", "joint": joint, "variant": variant, "cells": 10, "cube_m": 1.0, "load_kg": kg,
+                 "d_mean_m": -kg * 9.81 / k, "k_eq_N_per_m": k, "k_eq_1mm_N_per_m": k, "load": "cube",
+                 "load_weight_N": kg * 9.81, "contact_force_N": kg * 9.81}
+                for kg, k in ((1.0, k_at_1), (10.0, k_at_10))]
+
+    most = report.growth_findings(series("original", 100.0, 150.0) + series("no-dead-zone", 100.0, 102.0))
+    assert "accounts for 96% of the growth" in most
+    little = report.growth_findings(series("original", 100.0, 150.0) + series("no-dead-zone", 100.0, 140.0))
+    assert "less than half" in little and "accounts for 9" not in little

@@ -8,10 +8,12 @@ import io
 import json
 import math
 import statistics
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from . import paper
+from .runner import VERSION_KEYS
 
 SCALAR = (int, float, bool, str, type(None))
 
@@ -26,10 +28,10 @@ def records(rows: list[dict]) -> list[dict[str, Any]]:
             rec[f"param:{k}"] = json.dumps(v) if isinstance(v, (list, dict)) else v
         rec.update({k: v for k, v in r["metrics"].items() if isinstance(v, SCALAR)})
         info = r["info"]
-        for k in ("solver", "dt_s", "springmesh", "numpy", "scipy", "python", "sapien", "mujoco", "machine", "git_commit"):
+        for k in ("solver", "dt_s", *VERSION_KEYS, "machine", "git_commit"):
             rec[k] = info.get(k)
         rec["scene_name"] = r["scene"].get("name")
-        rec["finished_at"] = r["finished_at"]
+        rec["finished_at"] = datetime.fromtimestamp(r["finished_at"], timezone.utc).isoformat(timespec="seconds")
         out.append(rec)
     return out
 
@@ -285,37 +287,66 @@ def _ratio_by_grid(recs, joint) -> dict[int, float]:
     return out
 
 
+AGREE = 0.03
+"""Published D_mean / ours within this of 1 reads as agreement (the PhysX backend's bound on the published rows)."""
+SMALL_GROWTH = 0.05
+"""K_eq growth over the load range below this reads as small."""
+
+
+def _compare(ratios: dict[int, float]) -> tuple[str, str]:
+    """(published / ours per grid) -> (verdict: "stiffer", "softer", "agrees" or "mixed", the numbers as text)."""
+    values = list(ratios.values())
+    text = ", ".join(f"{n}x{n} {v:.2f}" for n, v in ratios.items())
+    if all(abs(v - 1) <= AGREE for v in values):
+        return "agrees", text
+    if all(v > 1 for v in values):
+        return "stiffer", text
+    if all(v < 1 for v in values):
+        return "softer", text
+    return "mixed", text
+
+
 def explanations(recs: list[dict]) -> str:
-    """Which effect explains each difference from the published values (unity-original.md section 9)."""
-    lines = ["## Why ours differs from the published values", ""]
-    sj, cj = _ratio_by_grid(recs, "SJ"), _ratio_by_grid(recs, "CJ")
-    if sj:
-        lines.append(
-            "- **SJ: ours is stiffer** (published D_mean / ours, median over cubes: "
-            + ", ".join(f"{n}x{n} {v:.2f}" for n, v in sj.items()) + "). The native solver holds the frozen "
-            "perimeter exactly. PhysX keeps a locked 0.01 kg body's mass in its PGS solve and discards the locked "
-            "velocity afterwards, so the published perimeter gives way under every joint impulse; a faithful PhysX "
-            "rebuild was 1.1-2.2x softer than the same sheet with a truly fixed perimeter. The gap is largest on "
-            "coarse grids, where a larger share of the nodes sits on the perimeter. The perimeter's free rotation "
-            "(SpringJoint FreezePosition) is modelled here and is part of our numbers."
-        )
-    if cj:
-        lines.append(
-            "- **CJ: ours is stiffer too** ("
-            + ", ".join(f"{n}x{n} {v:.2f}" for n, v in cj.items()) + "). Besides the perimeter effect, the "
-            "published CJ rows carry unconverged-solver error: at 30/1 PGS iterations instead of 6/1, CJ D_mean drops "
-            "8-16%. The native solver solves each step to its Newton tolerance, so it gives the converged answer; "
-            "it is not tuned toward the published rows."
-        )
-    lines.append(
-        "- The published values are the target of the PhysX backend (the original's method, solver and "
-        "iteration counts); the native solver reports the physically converged response of the same model."
-    )
+    """How the run's D_mean compares with the published values, each sentence chosen by this run's numbers;
+    the causes named are unity-original.md section 9's, cited with the command that measures them."""
+    solver = _solver(recs)
+    lines = ["## How ours compares with the published values", ""]
+    for joint in paper.JOINTS:
+        ratios = _ratio_by_grid(recs, joint)
+        if not ratios:
+            continue
+        verdict, text = _compare(ratios)
+        low, high = min(ratios.values()), max(ratios.values())
+        widest = max(ratios, key=lambda n: abs(math.log(ratios[n])))
+        head = f"- **{joint} on {solver}: "
+        numbers = f"(published D_mean / ours, median over cubes: {text})"
+        if verdict == "agrees":
+            lines.append(head + f"ours agrees with the published values within {AGREE:.0%}** {numbers}.")
+            continue
+        if verdict == "mixed":
+            lines.append(head + f"ours is stiffer on some grids and softer on others** {numbers}.")
+        else:
+            size = f"{min(low, 1 / high):.2f}-{max(high, 1 / low):.2f}x" if verdict == "stiffer" else \
+                f"{1 / high:.2f}-{1 / low:.2f}x"
+            lines.append(head + f"ours is {verdict}** by {size} {numbers}; the gap is widest on the "
+                         f"{widest}x{widest} grid.")
+        if solver == "physx":
+            lines.append("  These rows ran on PhysX, the published values' engine, so the gap is one of set-up "
+                         "(scene values, solver settings, freeze semantics) rather than of a converged solve.")
+        elif verdict == "stiffer":
+            lines.append("  A converged solve holds the frozen perimeter fixed, while PhysX at the original's 6/1 PGS "
+                         "iterations lets a locked node's mass give way under every joint impulse, which makes the "
+                         "published sheet softer (unity-original.md section 9); `springmesh experiment paper --solver "
+                         "physx` into the same folder puts the PhysX rows beside these.")
+        else:
+            lines.append("  The perimeter effect of section 9 would make the published sheet the softer one, so it "
+                         "does not explain this gap.")
     lines += [f"- **Published typo:** {t}; Table 3's mean needs the corrected value." for t in paper.typos()]
     return "\n".join(lines)
 
 
 def growth_findings(recs: list[dict]) -> str:
+    """What the load-growth variants show, each conclusion chosen by the run's numbers."""
     s = load_growth(recs)
     out = []
 
@@ -325,21 +356,27 @@ def growth_findings(recs: list[dict]) -> str:
 
     g0, g1 = growth(("SJ", "original")), growth(("SJ", "no-dead-zone"))
     if g0 is not None and g1 is not None:
-        out.append(f"- SJ: K_eq grows {g0:+.0%} over the load range with the dead zone and {g1:+.0%} without it: "
-                   "the 0.025 m SpringJoint tolerance is where the growth comes from (the anchor law is a "
-                   "zero-length spring, linear in the displacement once past the dead zone; the affine fit's d0 "
-                   "is the dead zone seen through the lattice).")
+        if abs(g1) <= 0.5 * abs(g0):
+            cause = (f"so the 0.025 m SpringJoint tolerance accounts for {1 - abs(g1) / abs(g0):.0%} of the growth "
+                     "(past the dead zone the anchor law is a zero-length spring, linear in the displacement)")
+        else:
+            cause = "so the dead zone accounts for less than half of the growth"
+        out.append(f"- SJ: K_eq grows {g0:+.0%} over the load range with the dead zone and {g1:+.0%} without it, "
+                   f"{cause}.")
     gp = growth(("SJ", "point-load-no-dead-zone"))
     if gp is not None:
-        out.append(f"- SJ without the dead zone and with a point load: {gp:+.0%}; what is left is geometric "
-                   "nonlinearity of the lattice (turning perimeter attachment points), and it is small.")
+        size = "small" if abs(gp) < SMALL_GROWTH else "not small"
+        out.append(f"- SJ without the dead zone and with a point load: {gp:+.0%}, which is {size} (under "
+                   f"{SMALL_GROWTH:.0%} reads as small); what is left is the lattice's geometric nonlinearity.")
     for joint in paper.JOINTS:
         gm = growth((joint, "membrane"))
         if gm is not None:
             p = s[(joint, "membrane")]["fit"].get("exponent_p")
-            out.append(f"- {joint} membrane contrast (distance law, no pre-tension): F ~ d^{p:.2f} (theory 3) and "
-                       f"K_eq grows {gm:+.0%}; a textbook spring sheet stiffens with load for a geometric reason, "
-                       "the Unity links mostly do not.")
+            g_unity = growth((joint, "original"))
+            compare = "" if g_unity is None else (
+                f"; the Unity links grow {g_unity:+.0%}, " + ("less" if abs(g_unity) < abs(gm) else "as much or more"))
+            out.append(f"- {joint} membrane contrast (distance law, no pre-tension): F ~ d^{p:.2f} (a membrane's "
+                       f"theory: 3) and K_eq grows {gm:+.0%}{compare}.")
     gc, gl = growth(("CJ", "original")), None
     if ("CJ", "no-limit") in s and ("CJ", "original") in s:
         lim, orig = s[("CJ", "no-limit")], s[("CJ", "original")]
@@ -347,12 +384,11 @@ def growth_findings(recs: list[dict]) -> str:
         if len(common) >= 2:
             ko, kl = dict(zip(orig["loads"], orig["k"])), dict(zip(lim["loads"], lim["k"]))
             lo, hi = common[0], common[-1]
-            gl = f"; over {lo:g}->{hi:g} kg, {ko[hi] / ko[lo] - 1:+.0%} with the soft linear limit and " \
-                 f"{kl[hi] / kl[lo] - 1:+.0%} without it"
+            with_limit, without = ko[hi] / ko[lo] - 1, kl[hi] / kl[lo] - 1
+            role = "the soft limit adds to it" if with_limit > without + 0.01 else "the soft limit adds nothing to it"
+            gl = f"; over {lo:g}->{hi:g} kg, {with_limit:+.0%} with the soft linear limit and {without:+.0%} without: {role}"
     if gc is not None:
-        out.append(f"- CJ: K_eq grows {gc:+.0%}" + (gl or "")
-                   + ". The CJ drives have no dead zone; what growth there is comes from the turning nodes "
-                   "(angular drives) and, where the stretch reaches the spacing, the limit.")
+        out.append(f"- CJ: K_eq grows {gc:+.0%}" + (gl or "") + " (the CJ drives have no dead zone).")
     for (joint, name), v in s.items():
         if v["fell"]:
             out.append(f"- {joint} {name}: under {', '.join(f'{x:g}' for x in v['fell'])} kg the cube went through "
@@ -361,9 +397,9 @@ def growth_findings(recs: list[dict]) -> str:
     if s0 and all(k is not None for k in s0["k_1mm"]):
         g = _growth(s0["loads"], s0["k_1mm"])[0]
         g0 = _growth(s0["loads"], s0["k"])[0]
+        effect = "little difference here" if abs(g - g0) < 0.05 else f"a difference of {abs(g - g0) * 100:.0f} points"
         out.append(f"- The chart script's 1 mm threshold (nodes that moved less are left out of D_mean): SJ growth "
-                   f"{g:+.0%} with it, {g0:+.0%} with the paper's definition; it matters only where part of the "
-                   "sheet stays within 1 mm of flat.")
+                   f"{g:+.0%} with it, {g0:+.0%} with the paper's definition, {effect}.")
     return "\n".join(out)
 
 

@@ -36,6 +36,13 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+ENGINE_PACKAGES = {"physx": "sapien", "mujoco": "mujoco", "fast": "warp-lang", "fast-jacobi": "warp-lang",
+                   "newton-semi": "newton", "newton-vbd": "newton"}
+"""The package whose version stands behind each solver's results."""
+VERSION_KEYS = ("springmesh", "numpy", "scipy", "python", *dict.fromkeys(ENGINE_PACKAGES.values()))
+"""Every version a result row's info can carry, in the order results.csv lists them."""
+
+
 def versions(solver: str = "native") -> dict[str, str]:
     """Package versions behind a result: springmesh, NumPy, SciPy, Python, and the engine a solver uses."""
     import scipy
@@ -46,8 +53,7 @@ def versions(solver: str = "native") -> dict[str, str]:
         "springmesh": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
         "python": platform.python_version(),
     }
-    engine = {"physx": "sapien", "mujoco": "mujoco", "fast": "warp-lang", "fast-jacobi": "warp-lang", "newton-semi": "newton",
-              "newton-vbd": "newton"}.get(solver)
+    engine = ENGINE_PACKAGES.get(solver)
     if engine:
         from importlib.metadata import PackageNotFoundError, version
 

@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..model import Model, Motion
+from ..model import Model, Motion, check_memory
 from ..state import State
 
 MEASURED_FIELDS = (
@@ -36,6 +36,14 @@ class Solver(ABC):
     larger of this and the scene's threshold."""
     force_floor: float = 0.0
     """Likewise for the static residual [N]."""
+    bytes_per_node: ClassVar[float] = 0.0
+    """Peak memory per node [B], to refuse a mesh too large before allocating; 0 where not estimated."""
+
+    @classmethod
+    def check_memory(cls, model: Model) -> None:
+        """Refuse a model this solver would run out of memory on (SceneError naming mesh.cells)."""
+        if cls.bytes_per_node:
+            check_memory(model.node_count, cls.bytes_per_node, f"the {cls.name} solver")
 
     @abstractmethod
     def step(self, state: State) -> State:

@@ -169,8 +169,12 @@ class NativeSolver(Solver):
     """Reference solver: float64, implicit, every law and contact; see the module docstring."""
 
     name = "native"
+    bytes_per_node = 16384.0
+    """[B] peak at the first step, about 10 kB a node measured with tracemalloc on 100x100 and 200x200 paper
+    sheets and 15 kB on 50x50 (the sparse factorization's fill-in)."""
 
     def __init__(self, model: Model):
+        self.check_memory(model)
         self.model = m = model
         n, nb = m.node_count, m.body_count
         self.n = n
