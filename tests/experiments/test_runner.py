@@ -1,6 +1,8 @@
 """Running cases into the results database: physics of the results, resuming after an interrupt,
 failed cases, and the same rows from a Dask cluster as from a local run."""
 
+import os
+
 import pytest
 
 from springmesh.experiments import runner
@@ -78,7 +80,7 @@ def test_dask_local_cluster_gives_the_same_rows_as_a_local_run(sweep_file, tmp_p
         assert counts["ran"] == 4
         pids = {r["info"]["pid"] for r in b.rows()}
         local, remote = _metrics(a), _metrics(b)
-    assert len(pids) >= 1
+    assert pids and os.getpid() not in pids  # the cases ran in the cluster's worker processes, not here
     drop = {"wall_time_s"}
     assert {k: {n: v for n, v in m.items() if n not in drop} for k, m in local.items()} == \
            {k: {n: v for n, v in m.items() if n not in drop} for k, m in remote.items()}

@@ -100,11 +100,11 @@ def sliding_box(solver: str):
     return build(d)
 
 
-MOMENTUM_TOLERANCE = {"native": 0.02, "physx": 0.02, "fast": 0.06, "mujoco": 0.06}
-"""How closely the reported friction impulse matches m dv. native and PhysX: 2% (converged solve; PhysX's friction is
-derived from momentum). fast: 6%, it reports the force at each substep's linearisation point and the box still
-rocks from its landing. MuJoCo: 6%, its velocities are finite differences of positions, which shift the window's ends
-by half a step while the bouncing box's impulses come in bursts."""
+MOMENTUM_TOLERANCE = {"native": 0.02, "physx": 0.02, "fast": 0.06, "mujoco": 0.02}
+"""How closely the reported friction impulse matches m dv. native, PhysX and MuJoCo: 2% (each matches to 0.01%; PhysX's
+friction is derived from momentum, MuJoCo's forces are averaged over the substeps that applied them). fast: 6%, it
+reports the force at each substep's linearisation point, 3-6% over the impulse its implicit substeps applied while
+the box slides (4.4% over this window; docs/solvers.md)."""
 
 
 @pytest.mark.parametrize("solver", _solvers())

@@ -15,9 +15,11 @@ from ..conftest import build, sheet
 def test_presets_listed_and_valid():
     names = sm.list_presets()
     assert {"paper-cube-sj", "paper-cube-cj", "unity-scene1-sj", "unity-scene3-cj"} <= set(names)
-    for name in names:
+    for name, description in names.items():
         model = sm.build(sm.load_scene(name))
-        assert model.node_count > 0 and all(names[name])
+        assert isinstance(description, str) and len(description.split()) >= 3, f"{name}: no description"
+        assert model.node_count > 0 and model.link_count > 0, name
+        assert not model.node_lock.all(), f"{name}: nothing can move"
 
 
 def test_paper_preset_matches_the_protocol():

@@ -3,19 +3,38 @@
 The test starts the viewer on a free local port, opens it, waits for the scene, takes a screenshot
 and checks that the canvas shows the sheet (pixels in the height gradient's colours where the sheet
 is), that the control panel is there, and that one control works (Step advances the run).
-Skipped only where Chromium or Playwright is absent; .ci/run installs both.
+The browser is Debian's Chromium where installed, else Playwright's own (`playwright install chromium`). Without
+either it is skipped, except under CI (the CI variable set), where it fails: .ci/run installs Debian's.
 """
 
+import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 playwright_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 from ..conftest import free_port  # noqa: E402
 
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+
+def _browser() -> str | None:
+    found = shutil.which("chromium") or shutil.which("chromium-browser")
+    if found:
+        return found
+    try:
+        with playwright_api.sync_playwright() as p:
+            own = p.chromium.executable_path
+    except Exception:  # noqa: BLE001 - no Playwright driver: no browser
+        return None
+    return own if own and Path(own).exists() else None
+
+
+CHROMIUM = _browser()
+if CHROMIUM is None and os.environ.get("CI"):
+    raise RuntimeError("CI needs a Chromium for the viewer test: Debian's chromium package (.ci/run installs it)")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium: apt-get install chromium, or playwright "
+                                                          "install chromium")
 
 
 @pytest.fixture
