@@ -89,3 +89,20 @@ def test_grasp_cli_writes_the_force_log(tmp_path):
     header = (tmp_path / "grasp.csv").read_text().splitlines()[0]
     assert header.startswith("t_s,pinch_z_m,control,left_normal_N,left_friction_N")
     assert (tmp_path / "grasp.png").exists() and (tmp_path / "summary.json").exists()
+
+
+def test_the_model_files_are_checked_against_their_recorded_sha256(tmp_path, monkeypatch):
+    """A copy of the loaded files passes; one changed byte in a mesh is refused, naming the file."""
+    import shutil
+
+    folder = robotiq.robotiq_2f85_xml().parent
+    copy = tmp_path / "robotiq_2f85"
+    shutil.copytree(folder, copy)
+    monkeypatch.setenv("SPRINGMESH_ROBOTIQ_2F85", str(copy / "2f85.xml"))
+    assert robotiq.robotiq_2f85_xml() == copy / "2f85.xml"
+    pad = copy / "assets" / "pad.stl"
+    data = bytearray(pad.read_bytes())
+    data[100] ^= 0xFF
+    pad.write_bytes(bytes(data))
+    with pytest.raises(SceneError, match="pad.stl has SHA-256"):
+        robotiq.robotiq_2f85_xml()
