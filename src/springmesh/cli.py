@@ -503,9 +503,11 @@ def validate(
 @app.command()
 def agreement(
     out: Path = typer.Option(Path("results/agreement"), help="Output folder for agreement.md."),
-    physx_iterations: str = typer.Option("6,30", help="PGS position iterations to run PhysX at, comma-separated."),
+    physx_iterations: str = typer.Option("6,30,100", help="PGS position iterations to run PhysX at, comma-separated; "
+                                         "the largest is judged, the others shown for reference."),
 ) -> None:
-    """The same small scene per link law on native and every installed engine: static D_mean side by side."""
+    """Small scenes for every link law, turning nodes included, on native and every installed engine: static D_mean
+    side by side, a pass column, exit code 1 where an engine that models a case disagrees with native."""
     from .experiments.runner import cpu_model, git_commit
     from .validation import agreement as ag
 
@@ -517,11 +519,19 @@ def agreement(
     rows = ag.run(solvers, physx_iterations=its)
     table = ag.markdown(rows)
     out.mkdir(parents=True, exist_ok=True)
+    bad = ag.failures(rows)
+    judged = [r for r in rows if r.passed is not None]
+    verdict = (f"{len(judged) - len(bad)} of {len(judged)} judged rows agree within {ag.TOLERANCE:.0%} of native"
+               + (f"; disagreeing: {', '.join(f'{r.case} on {r.solver} ({r.setting})' for r in bad)}" if bad else ""))
     head = (f"`springmesh agreement` on {cpu_model()} (git {git_commit()}); engines installed: "
-            f"{', '.join(solvers) or 'none'}. Agreement means within {ag.TOLERANCE:.0%} of native.\n\n")
-    (out / "agreement.md").write_text(head + table)
+            f"{', '.join(solvers) or 'none'}. {verdict}.\n\n")
+    cases = "\n".join(f"- `{c.name}`: {c.meaning}." for c in ag.CASES)
+    (out / "agreement.md").write_text(head + table + "\nCases:\n\n" + cases + "\n")
     typer.echo(table, nl=False)
+    typer.echo(verdict)
     typer.echo(f"wrote {out / 'agreement.md'}")
+    if bad:
+        raise typer.Exit(1)
 
 
 def _recording(source: str, duration: Optional[float], every: int, solver: str = "native"):

@@ -20,11 +20,12 @@ from springmesh.validation import agreement  # noqa: E402
 from ..conftest import build, square_of_nodes  # noqa: E402
 
 
-@pytest.mark.parametrize("law", agreement.LAWS)
-def test_mujoco_agrees_with_native(law):
-    """Point loads, no contact, fixed perimeter: the tendons' rest state is native's (both converged)."""
-    ref, ok = agreement._d_mean(agreement.agreement_scene(law), "native")
-    d, ok_mj = agreement._d_mean(agreement.agreement_scene(law), "mujoco")
+@pytest.mark.parametrize("case", [c.name for c in agreement.CASES if c.name != "configurable-turning"])
+def test_mujoco_agrees_with_native(case):
+    """Point loads, no contact, fixed perimeter, anchors turning with their nodes in the turning case: the tendons'
+    rest state is native's (both converged). The turning CJ case is one MuJoCo cannot express (angular drives)."""
+    ref, ok = agreement._d_mean(agreement.agreement_scene(case), "native")
+    d, ok_mj = agreement._d_mean(agreement.agreement_scene(case), "mujoco")
     assert ok and ok_mj
     assert d == pytest.approx(ref, rel=agreement.TOLERANCE)
 
@@ -69,12 +70,18 @@ def test_export_mjcf_writes_a_model_mujoco_loads(tmp_path):
 
 
 def test_agreement_command_writes_the_table(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "springmesh", "agreement", "--physx-iterations", "30", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
+    """At its default settings (PhysX judged at CONVERGED_PGS) every engine agrees where it models the case; MuJoCo's
+    row for the turning CJ case says it cannot express it."""
+    p = subprocess.run([sys.executable, "-m", "springmesh", "agreement", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
     text = (tmp_path / "agreement.md").read_text()
-    for law in agreement.LAWS:
-        assert f"| {law} | mujoco |" in text and f"| {law} | physx | PGS 30/1 |" in text
+    for case in agreement.CASES:
+        assert f"| {case.name} | mujoco |" in text
+        assert f"| {case.name} | physx | PGS {agreement.CONVERGED_PGS}/1 |" in text
+    assert "| configurable-turning | mujoco |" in text and "cannot express" in text
+    judged = 2 * len(agreement.CASES) - 1  # every case on PhysX, all but the turning CJ on MuJoCo
+    assert f"{judged} of {judged} judged rows agree" in text
 
 
 @pytest.mark.parametrize("self_collision", [True, False])

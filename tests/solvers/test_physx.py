@@ -16,12 +16,13 @@ from springmesh.validation import agreement  # noqa: E402
 from ..conftest import build, square_of_nodes  # noqa: E402
 
 
-@pytest.mark.parametrize("law", agreement.LAWS)
-def test_physx_agrees_with_native_once_pgs_converges(law):
-    """Point loads, no contact, a fully fixed perimeter: at 30 PGS iterations PhysX's rest state is the
-    native one (both solve the same static equations; the rest is float32 round-off and the settle test)."""
-    ref, ok = agreement._d_mean(agreement.agreement_scene(law), "native")
-    d, ok_px = agreement._d_mean(agreement.agreement_scene(law, physx_iterations=30), "physx")
+@pytest.mark.parametrize("case", [c.name for c in agreement.CASES])
+def test_physx_agrees_with_native_once_pgs_converges(case):
+    """Point loads, no contact, a fixed perimeter, turning nodes with angular drives and the soft limit reached in
+    the turning cases: at CONVERGED_PGS iterations PhysX's rest state is the native one (both solve the same static
+    equations; the rest is float32 round-off and the settle test)."""
+    ref, ok = agreement._d_mean(agreement.agreement_scene(case), "native")
+    d, ok_px = agreement._d_mean(agreement.agreement_scene(case, physx_iterations=agreement.CONVERGED_PGS), "physx")
     assert ok and ok_px
     assert d == pytest.approx(ref, rel=agreement.TOLERANCE)
 
@@ -100,3 +101,18 @@ def test_set_state_moves_the_engine():
     end = sim.state()
     np.testing.assert_allclose(end.positions[3], start + [0.0, 0.5, 0.0], atol=1e-5)
     np.testing.assert_allclose(end.velocities[3], [0.0, 2.0, 0.0], atol=1e-5)
+
+
+def test_agreement_exits_1_where_a_judged_engine_disagrees(tmp_path):
+    """Judged at the original's 6/1 PGS iterations, PhysX is 14% off native on the turning anchor case: the table says
+    NO, the summary names the case, and the command exits 1."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "springmesh", "agreement", "--physx-iterations", "6", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "anchor-turning on physx (PGS 6/1)" in r.stdout
+    row = next(line for line in r.stdout.splitlines() if line.startswith("| anchor-turning | physx"))
+    assert row.endswith("| **NO** |")
+    assert "cannot express" in (tmp_path / "agreement.md").read_text()
