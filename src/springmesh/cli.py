@@ -603,12 +603,16 @@ def view(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name."),
     host: str = typer.Option("127.0.0.1", help="Address to listen on (127.0.0.1: this machine only)."),
     port: int = typer.Option(8080, help="Port of the web viewer."),
+    solver: str = typer.Option("native", help=f"Solver that runs the view: {SOLVERS_TEXT}."),
 ) -> None:
     """A live 3D view in the browser: play, pause, step, reset, the original's parameters, a D_mean chart."""
+    from .simulation import SOLVERS
     from .viewer.web import Viewer
 
+    if solver not in SOLVERS:
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
     try:
-        viewer = Viewer.for_scene(scene, host=host, port=port)
+        viewer = Viewer.for_scene(scene, host=host, port=port, solver=solver)
     except SpringmeshError as err:
         _fail(str(err))
     typer.echo(f"springmesh viewer on http://{host}:{viewer.port} (Ctrl-C to stop)")

@@ -44,20 +44,22 @@ def _shaded(polys, rgb=(0.55, 0.55, 0.6), alpha=0.9):
     return out
 
 
-def draw_frame(ax, triangles, pos, body_shapes, body_half, body_pos, body_quat, *, limits=None, heights=None):
-    """Draw one frame on a 3D axis: the triangles coloured by height, boxes and spheres in grey.
+def draw_frame(ax, triangles, pos, body_shapes, body_half, body_pos, body_quat, *, limits=None, heights=None,
+               values=None):
+    """Draw one frame on a 3D axis: the triangles coloured by height (or by `values` per node), bodies in grey.
 
     Mesh and bodies go into one polygon collection, so matplotlib sorts all their faces by depth together
     and a body is hidden where the cloth passes in front of it (drawn as separate collections, one of the
     two always lay on top). `limits` ((x, z, y) lows, highs) fixes the view for an animation; `heights`
-    (lo, hi) its colour scale.
+    (lo, hi) its colour scale. Returns the colour scale's (lo, hi).
     """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     cmap = height_cmap()
     verts = pos[:, [0, 2, 1]]  # world y is up; matplotlib's z is up
-    tri_h = pos[triangles, 1].mean(axis=1)
-    lo, hi = heights if heights is not None else (float(pos[:, 1].min()), float(pos[:, 1].max()))
+    colour = pos[:, 1] if values is None else np.asarray(values, dtype=float)
+    tri_h = colour[triangles].mean(axis=1)
+    lo, hi = heights if heights is not None else (float(colour.min()), float(colour.max()))
     norm = np.clip((tri_h - lo) / (hi - lo), 0, 1) if hi > lo else np.full(tri_h.shape, 0.5)
     polys = list(verts[triangles])
     faces_rgba = list(cmap(norm))
@@ -100,7 +102,8 @@ def draw_frame(ax, triangles, pos, body_shapes, body_half, body_pos, body_quat, 
 
 
 def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | None = None) -> Path:
-    """(model, state, PNG path) -> the path: the mesh's triangles coloured by height, loads in grey."""
+    """(model, state, PNG path) -> the path: the mesh's triangles coloured by height, loads in grey. A layered pad is
+    coloured by vertical displacement instead: by height, its lower layers' colours would hide the dent."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -108,10 +111,12 @@ def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | 
 
     fig = plt.figure(figsize=(7, 5.5), dpi=110)
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    layered = model.topology.layer_count > 1
+    values = state.positions[:, 1] - model.node_position[:, 1] if layered else None
     lo, hi = draw_frame(ax, model.topology.triangles, state.positions, model.body_shape, model.body_half_extents,
-                        state.body_positions, state.body_rotations)
+                        state.body_positions, state.body_rotations, values=values)
     sm = plt.cm.ScalarMappable(cmap=height_cmap(), norm=plt.Normalize(lo, hi))
-    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.14, label="height y [m]")
+    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.14, label="vertical displacement [m]" if layered else "height y [m]")
     ax.set_title(title or model.scene.name, fontsize=10)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -69,8 +69,9 @@ def _unit_sphere(level: int = 1):
 class Viewer:
     """One viser server showing one simulation (or one recording)."""
 
-    def __init__(self, *, host: str = "127.0.0.1", port: int = 8080):
+    def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, solver: str = "native"):
         viser = _import_viser()
+        self.solver = solver
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+y")
         self.lock = threading.RLock()
@@ -84,6 +85,7 @@ class Viewer:
         self._history = {"t": [], "d_mean": [], "force": []}
         self._colors = _band_colors()
         self._last_draw = 0.0
+        self._scale = 0.0  # the colour scale's largest |displacement| so far [m]: it grows, never flickers
 
     @property
     def port(self) -> int:
@@ -91,10 +93,10 @@ class Viewer:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def for_scene(cls, scene, *, host: str = "127.0.0.1", port: int = 8080) -> "Viewer":
+    def for_scene(cls, scene, *, host: str = "127.0.0.1", port: int = 8080, solver: str = "native") -> "Viewer":
         from .. import load_scene
 
-        v = cls(host=host, port=port)
+        v = cls(host=host, port=port, solver=solver)
         v.scene = load_scene(scene) if isinstance(scene, str) else scene
         v._build_gui_run()
         v._build_gui_material()
@@ -110,6 +112,7 @@ class Viewer:
         gui = v.server.gui
         with gui.add_folder("Replay"):
             v.status = gui.add_markdown(f"**{rec.name}**: {rec.frame_count} frames")
+            v.legend = gui.add_markdown("")
             v.play_box = gui.add_checkbox("Play", initial_value=False)
             v.frame_slider = gui.add_slider("Frame", min=0, max=max(rec.frame_count - 1, 1), step=1, initial_value=0)
         v.play_box.on_update(lambda _: setattr(v, "playing", v.play_box.value))
@@ -125,6 +128,7 @@ class Viewer:
         gui = self.server.gui
         with gui.add_folder("Run"):
             self.status = gui.add_markdown("starting")
+            self.legend = gui.add_markdown("")
             self.play_box = gui.add_checkbox("Play", initial_value=False)
             step = gui.add_button("Step")
             reset = gui.add_button("Reset")
@@ -142,12 +146,25 @@ class Viewer:
         gui = self.server.gui
         sc = self.scene
         ns, ls = sc.mesh.nodes, sc.links
+        calibrated = sc.material is not None
+        if calibrated:  # k and c come from E, nu, t: show what the model uses, not the unused defaults
+            from .. import build
+
+            m = build(sc)
+            k_shown, c_shown = float(np.mean(m.link_stiffness)), float(np.mean(m.link_damping))
+        else:
+            k_shown, c_shown = float(ls.stiffness), float(ls.damping)
         with gui.add_folder("Material"):
             cells = sc.mesh.cells or (10, 10)
             self.p_cells = gui.add_number("Cells", initial_value=int(cells[0]), min=1, max=200, step=1)
             self.p_spacing = gui.add_number("Spacing [m]", initial_value=float(sc.mesh.spacing), min=1e-4, step=0.01)
-            self.p_k = gui.add_number("k [N/m]", initial_value=float(ls.stiffness), min=1e-6)
-            self.p_c = gui.add_number("c [N s/m]", initial_value=float(ls.damping), min=0.0)
+            label = " (calibrated, mean)" if calibrated else ""
+            self.p_k = gui.add_number(f"k [N/m]{label}", initial_value=k_shown, min=0.0, disabled=calibrated)
+            self.p_c = gui.add_number(f"c [N s/m]{label}", initial_value=c_shown, min=0.0, disabled=calibrated)
+            if calibrated:
+                mat = sc.material
+                gui.add_markdown(f"From [material]: E = {mat.youngs_modulus:.3g} Pa, nu = {mat.poisson_ratio:g}"
+                                 + (f", t = {mat.thickness:g} m" if mat.thickness else ""))
             self.p_friction = gui.add_number("Friction", initial_value=float(ns.friction_static), min=0.0, step=0.05)
             self.p_bounce = gui.add_number("Bounciness", initial_value=float(ns.restitution), min=0.0, max=1.0, step=0.05)
             radius = ns.radius if ns.radius is not None else sc.mesh.spacing
@@ -185,11 +202,12 @@ class Viewer:
     def _regenerate_from_panel(self):
         updates = {
             "mesh.cells": [int(self.p_cells.value)] * 2, "mesh.size": None, "mesh.spacing": float(self.p_spacing.value),
-            "links.stiffness": float(self.p_k.value), "links.damping": float(self.p_c.value),
             "mesh.nodes.friction_static": float(self.p_friction.value),
             "mesh.nodes.restitution": float(self.p_bounce.value), "mesh.nodes.radius": float(self.p_radius.value),
             "mesh.layers": int(self.p_layers.value), "links.law": str(self.p_law.value),
         }
+        if self.scene.material is None:  # a calibrated scene's k and c follow from its material
+            updates.update({"links.stiffness": float(self.p_k.value), "links.damping": float(self.p_c.value)})
         if updates["links.law"] == "configurable":
             updates["mesh.nodes.kind"] = "rigid"
         if self.scene.bodies:
@@ -212,7 +230,8 @@ class Viewer:
         with self.lock:
             self.scene = scene
             self.model = build(scene)
-            self.sim = simulator(self.model)
+            self.sim = simulator(self.model, self.solver)
+            self._scale = 0.0
             self._triangles = self.model.topology.triangles
             self._history = {"t": [], "d_mean": [], "force": []}
             self.server.scene.reset()
@@ -296,11 +315,18 @@ class Viewer:
                 self.server.scene.add_grid(f"/bodies/{m.body_name[b]}", width=50, height=50,
                                            position=tuple(m.body_position[b]), plane="xz")
 
-    def _sheet(self, pos: np.ndarray):
+    def _sheet(self, pos: np.ndarray, rest: np.ndarray):
+        """The mesh in BANDS colours of vertical displacement from `rest`, on a scale that only grows (so a colour
+        keeps its meaning from frame to frame); the legend says what the colours span."""
         tris = self._triangles
-        h = pos[tris, 1].mean(axis=1)
-        lo, hi = float(pos[:, 1].min()), float(pos[:, 1].max())
-        band = np.zeros(len(tris), dtype=int) if hi <= lo else np.clip(((h - lo) / (hi - lo) * BANDS).astype(int), 0, BANDS - 1)
+        dy = pos[:, 1] - rest[:, 1]
+        self._scale = max(self._scale, float(np.abs(dy).max(initial=0.0)))
+        lo, hi = -self._scale, self._scale
+        h = dy[tris].mean(axis=1)
+        band = (np.full(len(tris), BANDS // 2) if hi <= lo
+                else np.clip(((h - lo) / (hi - lo) * BANDS).astype(int), 0, BANDS - 1))
+        self.legend.content = (f"Colour: vertical displacement, from {lo:+.3g} m (first colour) to {hi:+.3g} m (last); "
+                               "the scale only widens")
         for k in range(BANDS):
             faces = tris[band == k]
             if faces.size == 0:
@@ -324,7 +350,7 @@ class Viewer:
             m = self.model
             st = self.sim._state
             pos = st.positions.astype(np.float32)
-            self._sheet(pos)
+            self._sheet(pos, m.node_position)
             self._optional("nodes", self.show_nodes.value, lambda: self._node_spheres(pos))
             self._optional("links", self.show_links.value, lambda: self.server.scene.add_line_segments(
                 "/links", points=pos[m.link_ends], colors=(30, 30, 30), line_width=1.0))
@@ -373,7 +399,7 @@ class Viewer:
         k = int(np.clip(k, 0, rec.frame_count - 1))
         self.frame = k
         pos = np.asarray(rec.positions[k], dtype=np.float32)
-        self._sheet(pos)
+        self._sheet(pos, np.asarray(rec.positions[0], dtype=np.float32))
         for b, name in enumerate(rec.body_names):
             self._body(b, rec.body_shapes[b], rec.body_half_extents[b], rec.body_positions[k][b], rec.body_rotations[k][b], name)
         self.status.content = f"**{rec.name}**: frame {k} of {rec.frame_count - 1}, t = {rec.times[k]:.2f} s"
@@ -383,8 +409,9 @@ class Viewer:
 
     # ------------------------------------------------------------------ loop
     def _tick(self):
-        if not self.playing:
-            time.sleep(0.02)
+        # nobody watching: no stepping (a run left playing would keep a core busy after the browser closed)
+        if not self.playing or not self.server.get_clients():
+            time.sleep(0.05)
             return
         if self.recording is not None:
             nxt = self.frame + 1
