@@ -100,33 +100,39 @@ def sliding_box(solver: str):
     return build(d)
 
 
-MOMENTUM_TOLERANCE = {"native": 0.02, "physx": 0.02, "fast": 0.06, "mujoco": 0.02}
-"""How closely the reported friction impulse matches m dv. native, PhysX and MuJoCo: 2% (each matches to 0.01%; PhysX's
-friction is derived from momentum, MuJoCo's forces are averaged over the substeps that applied them). fast: 6%, it
-reports the force at each substep's linearisation point, 3-6% over the impulse its implicit substeps applied while
-the box slides (4.4% over this window; docs/solvers.md)."""
+MOMENTUM_TOLERANCE = 0.02
+"""How closely the reported friction impulse matches m dv: every solver matches to 0.01% here (PhysX's friction is
+derived from momentum; MuJoCo's and fast's forces are averaged over the substeps that applied them, fast's as its
+implicit solve applied them). 2% leaves room for float32 and the window's ends."""
+
+
+COULOMB_TOLERANCE = {"native": 0.01, "physx": 0.01, "mujoco": 0.01, "fast": 0.05}
+"""How closely sliding friction over normal force matches mu_d. fast: 5%, an open defect (docs/solvers.md): its implicit
+sliding drag mu fn / |v_t| acts along the slip too, and takes dv / |v| of the friction off each substep (4% here)."""
 
 
 @pytest.mark.parametrize("solver", _solvers())
 def test_friction_is_measured_where_the_scene_has_friction(solver):
-    """Once the box has landed (3 steps), the friction each solver reports is the box's momentum change: the sum of
-    friction x dt over 0.1 s of sliding equals m dv_x (only friction acts along x; MOMENTUM_TOLERANCE), and its ratio
-    to the normal force is the scene's combined mu_d, 0.45, within 1% (Coulomb's law while sliding; MuJoCo's soft
-    contact bounces the box, so its normal force comes and goes, but the ratio holds).
-    The landing steps are left out: there the fast solver reports the force at its linearisation point, not the
-    impulse its implicit step applied (docs/solvers.md)."""
+    """The friction each solver reports on the box is the box's momentum change: over its landing and 0.13 s of
+    sliding, the sum of friction x dt equals m dv_x (only friction acts along x; MOMENTUM_TOLERANCE), and its ratio to
+    the normal force once it slides (after 3 steps) is the scene's combined mu_d, 0.45 (COULOMB_TOLERANCE; Coulomb's law while
+    sliding; MuJoCo's soft contact bounces the box, so its normal force comes and goes, but the ratio holds). In the
+    landing steps fast's applied friction exceeds the cone: it caps the force at the substep's prediction
+    (docs/solvers.md)."""
     model = sliding_box(solver)
     sim = sm.simulator(model, solver)
-    v0 = sim.step(3).body_velocities[0, 0]
-    impulse = normal = 0.0
-    for _ in range(10):
+    v0 = sim.state().body_velocities[0, 0]
+    impulse = sliding = normal = 0.0
+    for k in range(13):
         st = sim.step()
         impulse += st.body_friction_force[0, 0] * model.dt
-        normal += metrics.normal_force(st, 0)[1] * model.dt
+        if k >= 3:
+            sliding += st.body_friction_force[0, 0] * model.dt
+            normal += metrics.normal_force(st, 0)[1] * model.dt
     dv = st.body_velocities[0, 0] - v0
     assert impulse < -0.1, f"{solver}: no friction on a sliding box"
-    assert impulse == pytest.approx(model.body_mass[0] * dv, rel=MOMENTUM_TOLERANCE[solver]), solver
-    assert -impulse / normal == pytest.approx(0.45, rel=0.01), solver
+    assert impulse == pytest.approx(model.body_mass[0] * dv, rel=MOMENTUM_TOLERANCE), solver
+    assert -sliding / normal == pytest.approx(0.45, rel=COULOMB_TOLERANCE[solver]), solver
 
 
 @pytest.mark.parametrize("solver", _solvers())

@@ -723,3 +723,77 @@ def test_self_collision_grid_follows_the_nodes_in_a_captured_step(scheme, monkey
     assert end.velocities[0, 0] < 0.0 < end.velocities[1, 0]  # moving away (the damped contact keeps little)
     assert abs(end.velocities[0, 0] + end.velocities[1, 0]) < 1e-5
     np.testing.assert_allclose(end.positions, direct.positions, atol=1e-6)
+
+
+def _ball_on_beehive(friction: float):
+    """The calibrated beehive sheet of issue 20 (10x10 cells of 1 cm, E 0.5 MPa, nu 0.45, t 3 mm, perimeter held)
+    under a 50 g sphere of radius 1.5 cm, which may only move vertically (the paper's cube convention): free, it rolls
+    around its dent like a marble on both solvers, and its rest place depends on that path."""
+    return sm.scene_from_dict({
+        "name": "beehive-sphere", "simulation": {"dt": 0.01, "duration": 5.0},
+        "mesh": {"topology": "beehive", "cells": [10, 10], "spacing": 0.01,
+                 "nodes": {"kind": "point", "radius": 0.005, "friction_static": friction,
+                           "friction_dynamic": friction}},
+        "links": {"law": "distance"},
+        "material": {"youngs_modulus": 0.5e6, "poisson_ratio": 0.45, "thickness": 0.003, "density": 1100.0},
+        "freeze": [{"select": "perimeter", "lock": "position"}],
+        "bodies": [{"name": "ball", "shape": "sphere", "radius": 0.015, "mass": 0.05, "position": [0.05, 0.0, 0.045],
+                    "place_on_mesh": True, "lock_position": [True, False, True], "lock_rotation": [True, True, True],
+                    "friction_static": friction, "friction_dynamic": friction}]})
+
+
+def _box_on_pad():
+    """A 3-layer pad of 6x6 cells of 1 cm (1 g point nodes, 5 mm colliders on every layer, zero-length anchors of
+    50 N/m), its bottom layer held, under a 0.1 kg box that may only move vertically."""
+    return sm.scene_from_dict({
+        "name": "pad-box", "simulation": {"dt": 0.01, "duration": 30.0},
+        "mesh": {"topology": "grid", "cells": [6, 6], "spacing": 0.01, "layers": 3,
+                 "nodes": {"kind": "point", "mass": 0.001, "radius": 0.005}},
+        "links": {"law": "anchor", "stiffness": 50.0, "damping": 0.5, "tolerance": 0.0},
+        "freeze": [{"select": "bottom-layer", "lock": "position"}],
+        "bodies": [{"name": "box", "shape": "box", "size": [0.03, 0.01, 0.03], "mass": 0.1,
+                    "position": [0.03, 0.0, 0.03], "place_on_mesh": True, "lock_position": [True, False, True],
+                    "lock_rotation": [True, True, True]}]})
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("case", ["beehive-sphere", "pad-box"])
+def test_loads_on_a_beehive_and_a_pad_rest_where_native_does(case, scheme):
+    """Issue 20's cases: fast carried 0.106 N of the sphere's 0.49 N and never settled; the pad never settled.
+
+    Causes: the CG scheme reported each contact's force at the substep's prediction, not the one it applied (off by
+    up to ten times the load with a 0.2 g node on a 1.2e5 N/m contact), and its iteration count ignored a heavy
+    body's block of many stiff contacts (the pad stayed unconverged at 10 iterations); the jacobi scheme's substeps
+    ignored that block too, and it moves a body explicitly against its contacts (h omega = 4 on the pad). The sphere
+    case is
+    frictionless: with friction the nodes under it stick where their different paths left them (25 um apart), and
+    the rest state is not unique. D_mean within 0.5% (the float32 rest-state tolerance of the other tests), the
+    load's weight carried within 0.2%."""
+    scene = _with_scheme(_ball_on_beehive(0.0) if case == "beehive-sphere" else _box_on_pad(), scheme)
+    model = sm.build(scene)
+    fast = sm.Simulator(model, "fast").run()
+    native = sm.Simulator(model, "native").run()
+    assert fast.settled and native.settled, (fast.error, native.error)
+    d_f, d_n = metrics.d_mean(model, fast.state), metrics.d_mean(model, native.state)
+    assert d_n < 0
+    assert abs(d_f - d_n) <= 0.005 * abs(d_n), (d_f, d_n)
+    weight = metrics.load_weight(model)
+    np.testing.assert_allclose(fast.state.body_contact_force[0, 1], weight, rtol=2e-3)
+    np.testing.assert_allclose(native.state.body_contact_force[0, 1], weight, rtol=2e-3)
+
+
+def test_the_reported_contact_force_is_the_applied_one_while_moving():
+    """The free sphere rolls around its dent on both solvers without settling in 2 s; over its last second the mean
+    contact force the fast solver reports is the sphere's weight (its momentum barely changes), within 2%. Before,
+    it reported the force at each substep's prediction: 5.3 N against 0.49 N."""
+    scene = _ball_on_beehive(0.4).with_updates({"bodies.ball.lock_position": [False, False, False],
+                                               "bodies.ball.lock_rotation": [False, False, False]})
+    model = sm.build(scene)
+    sim = sm.Simulator(model, "fast")
+    sim.step(100)
+    v0 = sim.state().body_velocities[0, 1]
+    forces = [sim.step().body_contact_force[0, 1] for _ in range(100)]
+    v1 = sim.state().body_velocities[0, 1]
+    weight = metrics.load_weight(model)
+    expected = weight + model.body_mass[0] * (v1 - v0) / 1.0  # the mean force over the second that moved it so
+    assert np.mean(forces) == pytest.approx(expected, rel=0.02)

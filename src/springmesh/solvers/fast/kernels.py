@@ -950,6 +950,31 @@ def cg_matvec_contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), 
 
 
 @wp.kernel
+def cg_contact_applied(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp.array(dtype=float),
+                       pair_normal: wp.array2d(dtype=wp.vec3), pair_force: wp.array2d(dtype=float),
+                       pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
+                       pair_S: wp.array2d(dtype=wp.mat33), h: float,
+                       xt: wp.array(dtype=wp.vec3), xr: wp.array(dtype=wp.vec3),
+                       contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3)):
+    """The contact forces the CG substep applied, not those at its prediction: the linear system is
+    (M + S) dv = h f(x_p) + ..., so a pair's impulse is h f(x_p) - S J dv. With a gram-scale node on a stiff
+    contact, f(x_p) alone was off by up to ten times the load (h omega of the node about 12)."""
+    i, jl = pair_index(wp.tid(), bodies_per)
+    if pair_force[i, jl] <= 0.0:
+        return
+    j = nodes + scene[i] * bodies_per + jl
+    n = pair_normal[i, jl]
+    arm_i = -(radius[i] - pair_depth[i, jl]) * n
+    arm_j = pair_point[i, jl]
+    rel = xt[i] + wp.cross(xr[i], arm_i) - xt[j] - wp.cross(xr[j], arm_j)
+    df = (pair_S[i, jl] * rel) / h  # S = a nn + b (I - nn): its tangential part is the friction's
+    dft = df - wp.dot(df, n) * n
+    wp.atomic_sub(contact, i, df)
+    wp.atomic_add(contact, j, df)
+    wp.atomic_add(friction, j, dft)
+
+
+@wp.kernel
 def cg_matvec_elements(kind: int, nodes: wp.array2d(dtype=int), st_g: wp.array2d(dtype=wp.vec3),
                        st_c: wp.array(dtype=float), pt: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3)):
     el = wp.tid()

@@ -31,7 +31,7 @@ import numpy as np
 
 from ...errors import SceneError, SimulationError
 from ...links import LinkLaw
-from ...model import Model, Motion, combine
+from ...model import Model, Motion, Shape, combine
 from ...state import State
 from ..base import Solver
 
@@ -101,22 +101,46 @@ def _diagonal_sums(m: Model):
     return kt, ct, kr, cr, free_t, free_r
 
 
+BODY_LIMIT = 4.0
+"""h^2 k n / M at which a body's explicit update against its contacts turns unstable (h omega = 2, symplectic
+Euler). It is used without SAFETY's margin: n counts every node under the body's footprint, more than touch it."""
+
+
 def auto_substeps(m: Model) -> int:
-    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block."""
+    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block, and on
+    every dynamic body's contacts (the jacobi scheme moves a body explicitly against the nodes it touches)."""
     kt, _, kr, _, free_t, free_r = _diagonal_sums(m)
-    ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r]])
+    ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r],
+                            _body_contact_ratios(m, 1.0) * SAFETY / BODY_LIMIT])
     worst = float(ratio.max()) if ratio.size else 0.0
     if worst <= 0:
         return 1
     return max(1, math.ceil(m.dt / math.sqrt(SAFETY / worst)))
 
 
+def _body_contact_ratios(m: Model, h: float) -> np.ndarray:
+    """Per dynamic body: h^2 k_c n / M, its block's contact stiffness over its mass, with n the nodes under its
+    footprint at the start (those that can carry it). A heavy body on many stiff contacts couples them all."""
+    out = []
+    r = m.node_radius
+    for b in np.flatnonzero(m.body_motion == Motion.DYNAMIC):
+        if m.body_shape[b] == Shape.PLANE or not np.any(r > 0):
+            continue
+        reach = m.body_half_extents[b, [0, 2]] if m.body_shape[b] == Shape.BOX else m.body_half_extents[b, [0, 0]]
+        lateral = np.abs(m.node_position[:, [0, 2]] - m.body_position[b, [0, 2]])
+        n = int(np.sum(np.all(lateral <= reach + r[:, None], axis=1) & (r > 0)))
+        out.append(h * h * m.contact_stiffness * n / m.body_mass[b])
+    return np.asarray(out)
+
+
 def auto_cg_iterations(m: Model, h: float) -> int:
     """CG iterations for substeps of h: 2 sqrt(kappa), kappa the largest (m + h c + h^2 k) / m over the nodes'
-    blocks (conjugate gradients need about sqrt(kappa) iterations per decade), between 10 and 100."""
+    and dynamic bodies' blocks (conjugate gradients need about sqrt(kappa) iterations per decade), between 10 and
+    100. A node's own contacts sit in its preconditioner block; a body's many contacts couple the nodes under it,
+    which is why the bodies count (a 0.1 kg box on nine 1 g nodes of a pad stayed unconverged at 10)."""
     kt, ct, kr, cr, free_t, free_r = _diagonal_sums(m)
     ratio = np.concatenate([(h * ct + h * h * kt)[free_t] / m.node_mass[free_t],
-                            (h * cr + h * h * kr)[free_r] / m.node_inertia[free_r]])
+                            (h * cr + h * h * kr)[free_r] / m.node_inertia[free_r], _body_contact_ratios(m, h)])
     kappa = 1.0 + (float(ratio.max()) if ratio.size else 0.0)
     return int(min(CG_MAX_ITERATIONS, max(CG_ITERATIONS, math.ceil(2.0 * math.sqrt(kappa)))))
 
@@ -695,6 +719,10 @@ class FastSolver(Solver):
             wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2], device=dev)
             wp.launch(K.cg_direction, tot, [self.a_scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
             wp.launch(K.cg_roll, self.batch, [c.s], device=dev)
+        if self.collide:
+            wp.launch(K.cg_contact_applied, self.N * self.nb,
+                      [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
+                       self.p_depth, self.p_S, self.h, c.xt, c.xr, self.contact, self.friction], device=dev)
         wp.launch(K.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
                   device=dev)
         self._friction_update()
