@@ -15,7 +15,9 @@ from . import __version__
 from .errors import SpringmeshError
 from .simulation import SOLVERS_TEXT
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None, help="Elastic sheets, cloth and pads as mass-spring-damper networks.")
+# no rich markup: it read the units in brackets ([s], [m]) as tags and dropped them
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  help="Elastic sheets, cloth and pads as mass-spring-damper networks.")
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -203,7 +205,8 @@ def run(
         raise typer.Exit(3)
 
 
-experiment_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help="The paper's experiments, reproduced and explained.")
+experiment_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                             help="The paper's experiments, reproduced and explained.")
 app.add_typer(experiment_app, name="experiment")
 
 
@@ -256,7 +259,8 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
 def experiment_paper(
     quick: bool = typer.Option(False, help="A representative subset (about a minute on 2 cores); CI runs it."),
     joint: str = typer.Option("both", help="SJ, CJ or both."),
-    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}. physx at its default settings is the published values' engine."),
+    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}. physx at its default settings is the "
+                               "published values' engine."),
     out: Path = typer.Option(Path("results/paper"), help="Output folder (the database in it makes reruns resume)."),
     executor: str = typer.Option("local", help="local (this machine) or dask (a dask.distributed cluster)."),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
@@ -293,7 +297,8 @@ def experiment_paper(
 
 @app.command()
 def sweep(
-    file: Path = typer.Argument(..., help="A sweep TOML file: base scene, overrides, axes (see docs/experiments.md, 'Sweep files')."),
+    file: Path = typer.Argument(..., help="A sweep TOML file: base scene, overrides, axes (see docs/experiments.md, "
+                                "'Sweep files')."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<sweep name>."),
     executor: str = typer.Option("local", help="local or dask."),
     scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),

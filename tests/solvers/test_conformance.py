@@ -115,9 +115,9 @@ sliding drag mu fn / |v_t| acts along the slip too, and takes dv / |v| of the fr
 def test_friction_is_measured_where_the_scene_has_friction(solver):
     """The friction each solver reports on the box is the box's momentum change: over its landing and 0.13 s of
     sliding, the sum of friction x dt equals m dv_x (only friction acts along x; MOMENTUM_TOLERANCE), and its ratio to
-    the normal force once it slides (after 3 steps) is the scene's combined mu_d, 0.45 (COULOMB_TOLERANCE; Coulomb's law while
-    sliding; MuJoCo's soft contact bounces the box, so its normal force comes and goes, but the ratio holds). In the
-    landing steps fast's applied friction exceeds the cone: it caps the force at the substep's prediction
+    the normal force once it slides (after 3 steps) is the scene's combined mu_d, 0.45 (COULOMB_TOLERANCE; Coulomb's
+    law while sliding; MuJoCo's soft contact bounces the box, so its normal force comes and goes, but the ratio holds).
+    In the landing steps fast's applied friction exceeds the cone: it caps the force at the substep's prediction
     (docs/solvers.md)."""
     model = sliding_box(solver)
     sim = sm.simulator(model, solver)

@@ -386,7 +386,8 @@ def growth_findings(recs: list[dict]) -> str:
             lo, hi = common[0], common[-1]
             with_limit, without = ko[hi] / ko[lo] - 1, kl[hi] / kl[lo] - 1
             role = "the soft limit adds to it" if with_limit > without + 0.01 else "the soft limit adds nothing to it"
-            gl = f"; over {lo:g}->{hi:g} kg, {with_limit:+.0%} with the soft linear limit and {without:+.0%} without: {role}"
+            gl = (f"; over {lo:g}->{hi:g} kg, {with_limit:+.0%} with the soft linear limit and {without:+.0%} "
+                  f"without: {role}")
     if gc is not None:
         out.append(f"- CJ: K_eq grows {gc:+.0%}" + (gl or "") + " (the CJ drives have no dead zone).")
     for (joint, name), v in s.items():

@@ -148,7 +148,8 @@ def markdown(rows: list[Row]) -> str:
         verdict = {True: "yes", False: "**NO**", None: r.note or "-"}[r.passed]
         d = "-" if r.d_mean != r.d_mean else f"{r.d_mean:.5f}"
         diff = "-" if r.d_mean != r.d_mean or r.solver == "native" else f"{r.difference:+.2%}"
-        lines.append(f"| {r.case} | {r.solver} | {r.setting} | {d} | {diff} | {'yes' if r.settled else 'no'} | {verdict} |")
+        settled = "yes" if r.settled else "no"
+        lines.append(f"| {r.case} | {r.solver} | {r.setting} | {d} | {diff} | {settled} | {verdict} |")
     return "\n".join(lines) + "\n"
 
 
