@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import SceneError, SimulationError
 from ..links import LinkLaw
-from ..model import Model, Motion, Shape
+from ..model import Model, Motion, Shape, combine
 from ..state import State
 from .engine import EngineSolver
 
@@ -90,10 +90,10 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
         "  <worldbody>",
     ]
     node_affinity = 2 if m.scene.contact.self_collision else 0
-    # MuJoCo takes the larger of two geoms' friction unless one has the higher priority: nodes carry the combined
-    # value and priority 1, so theirs is the pair's
-    mu_body = float(np.mean(m.body_friction_dynamic)) if m.body_count else 0.0
-    mu_node = 0.5 * (m.node_friction_dynamic + mu_body) if m.body_count else m.node_friction_dynamic
+    # MuJoCo takes the larger of two geoms' friction: nodes and bodies both carry the pair's combined value
+    # (contact.friction_combine), so the larger is that value (exactly so where the coefficients are uniform);
+    # a priority would also hand the node geoms' solver parameters to any other model's geoms, such as a gripper's
+    mu_node = _combined_friction(m)[0]
     for i in range(m.node_count):
         lock = m.node_lock[i]
         mass = float(m.node_mass[i])
@@ -110,7 +110,7 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
             # with self-collision the nodes' conaffinity 2 lets them touch each other too (linked pairs included,
             # as the original's enableCollision = true joints and the native solver have them)
             lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" conaffinity="{node_affinity}" '
-                         f'friction="{mu_node[i]:.10g} 0.005 0.0001" priority="1" mass="0"/>')
+                         f'friction="{mu_node[i]:.10g} 0.005 0.0001" mass="0"/>')
         lines.append(f'      <site name="s{i}" pos="0 0 0" size="{0.1 * m.topology.spacing:.6g}"/>')
         for k in np.flatnonzero((b_all == i) & (m.link_law != LinkLaw.DISTANCE)):
             lines.append(f'      <site name="a{k}" pos="{_v(m.link_rest_offset[k])}"/>')
@@ -142,11 +142,22 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
     return "\n".join(line for line in lines if line) + "\n"
 
 
+def _combined_friction(m: Model) -> tuple[np.ndarray, np.ndarray]:
+    """(per node, per body) the dynamic friction of a node-body pair by the scene's rule, each taken against the
+    other side's mean: what the node and body geoms carry so that MuJoCo's larger-of-two is the pair's value."""
+    rule = m.scene.contact.friction_combine
+    if not m.body_count:
+        return m.node_friction_dynamic.copy(), np.zeros(0)
+    nodes = combine(m.node_friction_dynamic, float(np.mean(m.body_friction_dynamic)), rule)
+    bodies = combine(float(np.mean(m.node_friction_dynamic)), m.body_friction_dynamic, rule)
+    return np.asarray(nodes, dtype=float), np.asarray(bodies, dtype=float)
+
+
 def _body(m: Model, i: int) -> list[str]:
     shape = Shape(m.body_shape[i])
     motion = Motion(m.body_motion[i])
     he = m.body_half_extents[i]
-    fr = f'friction="{m.body_friction_dynamic[i]:.10g} 0.005 0.0001"'
+    fr = f'friction="{_combined_friction(m)[1][i]:.10g} 0.005 0.0001"'
     if shape == Shape.PLANE:
         return [f'    <geom name="{m.body_name[i]}" type="plane" size="0 0 1" pos="{_v(m.body_position[i])}" '
                 f'zaxis="{_v(m.body_normal[i])}" contype="1" conaffinity="2" {fr}/>']

@@ -409,8 +409,9 @@ class Viewer:
 
     # ------------------------------------------------------------------ loop
     def _tick(self):
-        # nobody watching: no stepping (a run left playing would keep a core busy after the browser closed)
-        if not self.playing or not self.server.get_clients():
+        # nobody watching: no simulation steps (a run left playing kept a core busy after the browser closed)
+        watched = self.recording is not None or bool(self.server.get_clients())
+        if not self.playing or not watched:
             time.sleep(0.05)
             return
         if self.recording is not None:
