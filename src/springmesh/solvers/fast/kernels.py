@@ -188,13 +188,6 @@ def predict(x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(
 
 
 @wp.kernel
-def add_scaled(src: wp.array(dtype=wp.vec3), scale: float, dst: wp.array(dtype=wp.vec3)):
-    """dst += scale src: a step's contact forces as the mean over its substeps."""
-    i = wp.tid()
-    dst[i] = dst[i] + scale * src[i]
-
-
-@wp.kernel
 def set_poses(index: wp.array(dtype=int), x_new: wp.array(dtype=wp.vec3), q_new: wp.array(dtype=wp.quat),
               v_new: wp.array(dtype=wp.vec3), w_new: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
               q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3)):
@@ -435,7 +428,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
              pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
              F: VS, T: VS,
              Dt: SS, Dr: SS,
-             contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3),
+             contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3), report: float,
              near: wp.array2d(dtype=float), use_near: int):
     """Node sphere i against body j of its own scene: the native solver's C1 penalty and a friction spring.
 
@@ -445,6 +438,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     mu_hold fn and sliding at mu_slide fn beyond, with the sliding drag in the diagonal block.
 
     use_near = 1: pairs near[jl, i] = 0 are out of reach (flat.near_body, with a margin) and skipped.
+    `contact` and `friction` are the step's reported forces: each substep adds `report` (1 / substeps) of its own;
+    the static residual's pass adds nothing (report 0).
 
     side 0: the force on the node, with the contact's stiffness in the node's diagonal block
     (the body counts as moving at its current velocity); side 1: the force on the body, taken
@@ -504,7 +499,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
         add_sym(Dt, i, groups * S)
         Ai = wp.skew(arm_i)
         add_sym(Dr, i, groups * wp.transpose(Ai) * S * Ai)
-        wp.atomic_add(contact, i, f_node)
+        wp.atomic_add(contact, i, report * f_node)
         pair_normal[i, jl] = n
         pair_force[i, jl] = fn
         pair_point[i, jl] = arm_j
@@ -512,8 +507,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     if side != 0:
         sub_vec(F, j, f_node)
         sub_vec(T, j, wp.cross(arm_j, f_node))
-        wp.atomic_sub(contact, j, f_node)
-        wp.atomic_sub(friction, j, ft)
+        wp.atomic_sub(contact, j, report * f_node)
+        wp.atomic_sub(friction, j, report * ft)
     if store != 0:  # the CG scheme: the body's diagonal blocks too, and the pair's block for A p
         Aj = wp.skew(arm_j)
         add_sym(Dt, j, S)
@@ -587,7 +582,7 @@ def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.a
                   pair_arm_i: wp.array2d(dtype=wp.vec3), pair_arm_j: wp.array2d(dtype=wp.vec3),
                   pair_count: wp.array(dtype=int), overflow: wp.array(dtype=int),
                   F: VS, T: VS,
-                  Dt: SS, Dr: SS, contact: wp.array(dtype=wp.vec3)):
+                  Dt: SS, Dr: SS, contact: wp.array(dtype=wp.vec3), report: float):
     """Node sphere i against every overlapping node sphere j of its scene (the native solver's node-node law).
 
     The same C1 penalty normal force and depth-faded normal damper as against bodies, with the skin and
@@ -635,7 +630,7 @@ def self_contacts(grid: wp.uint64, points: wp.array(dtype=wp.vec3), groups: wp.a
                     f = (fn - cn * vn) * n - ct * vt
                     add_vec(F, i, f)
                     add_vec(T, i, wp.cross(arm_i, f))
-                    wp.atomic_add(contact, i, f)
+                    wp.atomic_add(contact, i, report * f)
                     nn = wp.outer(n, n)
                     S = (h * cn + h * h * kn) * nn + (h * ct) * (eye - nn)
                     # counted once per free group the pair couples (the Jacobi majorant, as for links)
@@ -955,7 +950,7 @@ def cg_contact_applied(nodes: int, bodies_per: int, scene: wp.array(dtype=int), 
                        pair_point: wp.array2d(dtype=wp.vec3), pair_depth: wp.array2d(dtype=float),
                        pair_S: wp.array2d(dtype=wp.mat33), h: float,
                        xt: wp.array(dtype=wp.vec3), xr: wp.array(dtype=wp.vec3),
-                       contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3)):
+                       contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3), report: float):
     """The contact forces the CG substep applied, not those at its prediction: the linear system is
     (M + S) dv = h f(x_p) + ..., so a pair's impulse is h f(x_p) - S J dv. With a gram-scale node on a stiff
     contact, f(x_p) alone was off by up to ten times the load (h omega of the node about 12)."""
@@ -967,7 +962,7 @@ def cg_contact_applied(nodes: int, bodies_per: int, scene: wp.array(dtype=int), 
     arm_i = -(radius[i] - pair_depth[i, jl]) * n
     arm_j = pair_point[i, jl]
     rel = xt[i] + wp.cross(xr[i], arm_i) - xt[j] - wp.cross(xr[j], arm_j)
-    df = (pair_S[i, jl] * rel) / h  # S = a nn + b (I - nn): its tangential part is the friction's
+    df = report * (pair_S[i, jl] * rel) / h  # S = a nn + b (I - nn): its tangential part is the friction's
     dft = df - wp.dot(df, n) * n
     wp.atomic_sub(contact, i, df)
     wp.atomic_add(contact, j, df)

@@ -101,17 +101,15 @@ def _diagonal_sums(m: Model):
     return kt, ct, kr, cr, free_t, free_r
 
 
-BODY_LIMIT = 4.0
-"""h^2 k n / M at which a body's explicit update against its contacts turns unstable (h omega = 2, symplectic
-Euler). It is used without SAFETY's margin: n counts every node under the body's footprint, more than touch it."""
-
-
 def auto_substeps(m: Model) -> int:
-    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block, and on
-    every dynamic body's contacts (the jacobi scheme moves a body explicitly against the nodes it touches)."""
+    """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block.
+
+    A dynamic body's contacts are not counted, though the jacobi scheme moves a body explicitly against them:
+    counted by the nodes under its footprint, they doubled the substeps of the paper's 50x50 sheets, which run
+    stably without them (the count overestimates the contacts), and a heavy body on stiff contacts of light
+    nodes (a 0.1 kg box on a pad of 1 g nodes, h omega about 4) can jitter on jacobi instead of settling."""
     kt, _, kr, _, free_t, free_r = _diagonal_sums(m)
-    ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r],
-                            _body_contact_ratios(m, 1.0) * SAFETY / BODY_LIMIT])
+    ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r]])
     worst = float(ratio.max()) if ratio.size else 0.0
     if worst <= 0:
         return 1
@@ -444,8 +442,7 @@ class FastSolver(Solver):
         # state and scratch
         tot = self.total
         for name, dtype in (("x", wp.vec3), ("q", wp.quat), ("v", wp.vec3), ("w", wp.vec3), ("xp", wp.vec3),
-                            ("qp", wp.quat), ("contact", wp.vec3), ("friction", wp.vec3),
-                            ("step_contact", wp.vec3), ("step_friction", wp.vec3)):
+                            ("qp", wp.quat), ("contact", wp.vec3), ("friction", wp.vec3)):
             setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
         # the accumulators, component by component (kernels.VS, kernels.SS): forces and torques, and the
         # diagonal blocks' six upper entries
@@ -569,7 +566,7 @@ class FastSolver(Solver):
         n, nb, B = self.n, self.nb, self.batch
         X, Q = self._X0 + self.x.numpy().astype(float), self.q.numpy().astype(float)[:, [3, 0, 1, 2]]
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
-        C, Fr = self.step_contact.numpy().astype(float), self.step_friction.numpy().astype(float)
+        C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
         reach = float(np.abs(X - self._X0).max(initial=0.0))
         if self.self_collide and not self.self_overflow_warned and int(self.s_overflow.numpy()[0]) > 0:
             self.self_overflow_warned = True
@@ -596,7 +593,7 @@ class FastSolver(Solver):
         from . import kernels as K
 
         majorant = 0.0 if store else 1.0
-        for acc in (self.F, self.T, self.Dt, self.Dr, self.contact, self.friction):
+        for acc in (self.F, self.T, self.Dt, self.Dr):
             acc.zero_()  # a memset, in the captured graph as well
         parts = None if store else self.parts
         if parts is not None and not rows_made:
@@ -629,12 +626,14 @@ class FastSolver(Solver):
                                                    self.h, moving, majorant, self.F, self.Dt, int(store), st_g, st_c],
                       device=self.device)
 
-    def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False):
-        """Node-body contacts (side: see kernels.contacts), and node-node ones where side is not 1."""
+    def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False, report: float | None = None):
+        """Node-body contacts (side: see kernels.contacts), and node-node ones where side is not 1; `report` of their
+        forces goes into the step's reported contact forces (default: 1 / substeps)."""
         from . import kernels as K
 
+        report = 1.0 / self.substeps if report is None else report
         if self.self_collide and side != 1:
-            self._self_contacts(xn, moving, store)
+            self._self_contacts(xn, moving, store, report)
         if not self.collide:
             return
         use_near = int(FLAT_KERNELS and self.wp.get_device(self.device).is_cpu)
@@ -646,7 +645,7 @@ class FastSolver(Solver):
                         self.slip_speed, self.x0, xn, xb, qb, self.v, self.w, self.h, moving, side,
                         0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
                         self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T, self.Dt, self.Dr,
-                        self.contact, self.friction, self.c_near, use_near], device=self.device)
+                        self.contact, self.friction, report, self.c_near, use_near], device=self.device)
 
     def _mark_near(self, xn, xb):
         """flat.near_body for every body of every scene: which nodes kernels.contacts needs to look at."""
@@ -666,7 +665,7 @@ class FastSolver(Solver):
         for args in self._near_views[key][3]:
             self.wp.launch(near_body, self.n, args, device=self.device)
 
-    def _self_contacts(self, xn, moving: float, store: bool):
+    def _self_contacts(self, xn, moving: float, store: bool, report: float):
         from . import kernels as K
 
         wp, dev, N = self.wp, self.device, self.N
@@ -677,7 +676,8 @@ class FastSolver(Solver):
                    self.c_node_mass, self.a_spin, self.a_tfree, self.s_mu_static, self.s_mu_dynamic, self.s_rule,
                    self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, self.v, self.w,
                    self.h, moving, 0.0 if store else 1.0, int(store), self.s_pair_j, self.s_pair_S, self.s_arm_i,
-                   self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T, self.Dt, self.Dr, self.contact],
+                   self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T, self.Dt, self.Dr, self.contact,
+                   report],
                   device=dev)
 
     def _cg_substep(self):
@@ -722,7 +722,8 @@ class FastSolver(Solver):
         if self.collide:
             wp.launch(K.cg_contact_applied, self.N * self.nb,
                       [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
-                       self.p_depth, self.p_S, self.h, c.xt, c.xr, self.contact, self.friction], device=dev)
+                       self.p_depth, self.p_S, self.h, c.xt, c.xr, self.contact, self.friction,
+                       1.0 / self.substeps], device=dev)
         wp.launch(K.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
                   device=dev)
         self._friction_update()
@@ -783,16 +784,13 @@ class FastSolver(Solver):
         self._friction_update()
 
     def _one_step(self):
-        """The step's substeps; its contact forces are their mean (a step's impulse over dt, as the other solvers)."""
-        from . import kernels as K
-
+        """The step's substeps; its contact forces are their mean (a step's impulse over dt, as the other solvers):
+        each substep's contact pass adds 1 / substeps of its forces."""
         sub = self._cg_substep if self.scheme == "cg" else self._substep
-        self.step_contact.zero_()
-        self.step_friction.zero_()
+        self.contact.zero_()
+        self.friction.zero_()
         for _ in range(self.substeps):
             sub()
-            for part, total in ((self.contact, self.step_contact), (self.friction, self.step_friction)):
-                self.wp.launch(K.add_scaled, self.total, [part, 1.0 / self.substeps, total], device=self.device)
 
     def _set_kinematic(self):
         """Kinematic bodies: pose at the step's start and the velocities that reach the next pose."""
@@ -905,12 +903,11 @@ class FastSolver(Solver):
 
     def scene_residuals(self) -> np.ndarray:
         """Per scene of the batch, at the state on the device: the static residual force and torque / lever [N],
-        (batch, 2). The last step's contact forces are kept (states() reads them from step_contact and
-        step_friction, which this pass does not touch)."""
+        (batch, 2). The last step's reported contact forces are kept (this pass adds nothing to them)."""
         from . import kernels as K
 
         self._links(self.x, self.q, 0.0)
-        self._contacts(self.x, self.x, self.q, 0.0, 2)
+        self._contacts(self.x, self.x, self.q, 0.0, 2, report=0.0)
         self.norms.zero_()
         self.wp.launch(K.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
                                                     self.a_lever, self.F, self.T, self.a_scene, self.norms],
