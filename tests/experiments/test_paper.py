@@ -143,3 +143,15 @@ def test_growth_findings_follow_the_numbers():
     assert "accounts for 96% of the growth" in most
     little = report.growth_findings(series("original", 100.0, 150.0) + series("no-dead-zone", 100.0, 140.0))
     assert "less than half" in little and "accounts for 9" not in little
+
+
+def test_results_csv_has_iso_times_and_the_engines_version():
+    """finished_at was Unix seconds, and the fast solver's Warp version was left out of results.csv."""
+    from datetime import datetime
+
+    row = {"key": "k", "status": "ok", "error": None, "tags": {}, "params": {}, "metrics": {"d_mean_m": -0.1},
+           "info": {"solver": "fast", "warp-lang": "1.20.1", "springmesh": "0.1.0"}, "scene": {"name": "s"},
+           "finished_at": 1_800_000_000.0}
+    rec = report.records([row])[0]
+    assert datetime.fromisoformat(rec["finished_at"]).timestamp() == 1_800_000_000.0
+    assert rec["warp-lang"] == "1.20.1" and "newton" in rec
