@@ -71,12 +71,4 @@ class Solver(ABC):
         return float(np.concatenate([v, bv]).max(initial=0.0))
 
 
-def unmeasured(state: State, measures: frozenset[str]) -> State:
-    """Set every State field outside `measures` to NaN, in place; returns the state."""
-    for name in MEASURED_FIELDS:
-        if name not in measures:
-            getattr(state, name)[...] = np.nan
-    return state
-
-
-__all__ = ["MEASURED_FIELDS", "Solver", "unmeasured"]
+__all__ = ["MEASURED_FIELDS", "Solver"]
