@@ -185,17 +185,15 @@ def test_json_contact_log_and_recording_are_well_formed(solver, tmp_path):
     assert len(rec.times) >= 2
 
 
-@pytest.mark.parametrize("solver", [s for s in SOLVERS if s != "native"])
-def test_cli_refuses_what_a_solver_cannot_express(solver, tmp_path):
+@pytest.mark.parametrize("solver,law", sorted(CANNOT))
+def test_cli_refuses_what_a_solver_cannot_express(solver, law, tmp_path):
     """A case in CANNOT is refused by `run` with exit 2 and the reason, not a traceback."""
-    cases = [law for (s, law) in CANNOT if s == solver]
-    if not cases:
-        return
     if solver not in installed_solvers():
+        if os.environ.get("CI"):
+            raise RuntimeError(f"CI must install every solver; missing: {solver}")
         pytest.skip(f"{solver} not installed")
-    scene = loaded_sheet(cases[0])
     path = tmp_path / "scene.toml"
-    path.write_bytes(tomli_w.dumps(scene.model_dump(mode="json", exclude_none=True)).encode())
+    path.write_bytes(tomli_w.dumps(loaded_sheet(law).model_dump(mode="json", exclude_none=True)).encode())
     r = _cli("run", str(path), "--solver", solver, "--duration", "0.01", cwd=tmp_path)
     assert r.returncode == 2, r.stderr
-    assert CANNOT[solver, cases[0]] in r.stderr and "Traceback" not in r.stderr
+    assert CANNOT[solver, law] in r.stderr and "Traceback" not in r.stderr
