@@ -1,13 +1,16 @@
 """The fast solver's targets, measured: speed beside PhysX and the peers, accuracy at rest, scaling, GPU.
 
     python benchmarks/bench_fast.py speed    [--sizes 50] [--laws SJ,CJ]      # fast vs native, PhysX, MuJoCo, Newton
-    python benchmarks/bench_fast.py accuracy [--size 20] [--laws SJ,CJ]       # D_mean at rest vs the converged native solve
+    python benchmarks/bench_fast.py accuracy [--size 20] [--laws SJ,CJ]       # D_mean at rest vs the converged native
+    solve
     python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
-    python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on CUDA
+    python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on
+    CUDA
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
     python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]
                                              [--links-in-one-kernel]      # kernel by kernel
-    python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on and off
+    python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on
+    and off
     python benchmarks/bench_fast.py split    [--sizes 20,50,100,316] [--laws SJ,CJ]  # split passes against one kernel
     python benchmarks/bench_fast.py fused    [--sizes 32,50,70,100,140,316] [--laws SJ,CJ]  # a run in one launch or two
 
@@ -24,13 +27,14 @@ import argparse
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 import springmesh as sm
 from springmesh import metrics
-from springmesh.experiments import bench
+from springmesh.benchmarks import bench
 from springmesh.experiments.report import write_csv
 from springmesh.validation.agreement import installed_solvers
 
@@ -60,7 +64,8 @@ def accuracy(size: int, laws: list[str], out: Path) -> None:
             d = metrics.d_mean(model, res.state)
             if solver == "native":
                 ref = d if res.settled else None
-            rows.append({"scene": scene.name, "solver": solver, "settled": res.settled, "settle_time_s": res.settle_time,
+            rows.append({"scene": scene.name, "solver": solver, "settled": res.settled,
+                         "settle_time_s": res.settle_time,
                          "d_mean_m": d, "d_mean_vs_native": (d - ref) / abs(ref) if ref else float("nan"),
                          "wall_s": time.perf_counter() - t0, "error": res.error or ""})
             r = rows[-1]
@@ -74,21 +79,21 @@ def accuracy(size: int, laws: list[str], out: Path) -> None:
 def subnormals(size: int, laws: list[str], steps: int = 300, rounds: int = 3) -> None:
     """The first `steps` steps from rest on the jacobi scheme, with subnormal floats flushed to zero and kept,
     alternating: wall time per step (the mean, since subnormals come and go as the first wave crosses the sheet)."""
-    from springmesh.solvers.fast import FastSolver, solver as fast_solver
+    from springmesh.solvers.fast import FastSolver
 
     for law in laws:
         model = sm.build(bench.sheet(law, size))
         for _ in range(rounds):
             for flush in (True, False):
-                fast_solver.FLUSH_SUBNORMALS = flush
-                fs = FastSolver(model, device="cpu", scheme="jacobi")
+                options = replace(model.options.fast, flush_subnormals=flush)
+                fs = FastSolver(model, options=options, device="cpu", scheme="jacobi")
                 fs.advance(1)  # compile and capture
                 t0 = time.perf_counter()
                 fs.advance(steps)
                 ms = (time.perf_counter() - t0) / steps * 1e3
-                print(f"{law} {size}x{size} jacobi, subnormals {'flushed' if flush else 'kept   '}: {ms:.3f} ms per step "
+                print(f"{law} {size}x{size} jacobi, subnormals {'flushed' if flush else 'kept   '}: {ms:.3f} ms per "
+                      f"step "
                       f"over the first {steps} steps, D_mean {fs.metrics()[0][0]:+.6f} m")
-    fast_solver.FLUSH_SUBNORMALS = True
 
 
 def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 50, rounds: int = 6, *,
@@ -97,21 +102,18 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
     captured graph of `repeats` launches: the best of `rounds` replays, per launch, summed per kernel. A
     kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
     kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x).
-    keep_subnormals: the run and the replays keep IEEE subnormals (FLUSH_SUBNORMALS off), to see what they cost.
-    one_kernel: every link goes through kernels.links (SPLIT_PASSES off), to compare with split.py's passes."""
+    keep_subnormals: the run and the replays keep IEEE subnormals (flush_subnormals off), to see what they cost.
+    one_kernel: every link goes through kernels.links (split_passes off), to compare with the split passes."""
     import warp as wp
 
     from springmesh.solvers.fast import FastSolver
     from springmesh.solvers.fast import kernels as K
-    from springmesh.solvers.fast import solver as fast_solver
 
     for law in laws:
-        fast_solver.FLUSH_SUBNORMALS = not keep_subnormals
-        fast_solver.SPLIT_PASSES = not one_kernel
-        fs = FastSolver(sm.build(bench.sheet(law, size)), device="cpu", scheme=scheme)
-        fast_solver.SPLIT_PASSES = True
+        model = sm.build(bench.sheet(law, size))
+        options = replace(model.options.fast, flush_subnormals=not keep_subnormals, split_passes=not one_kernel)
+        fs = FastSolver(model, options=options, device="cpu", scheme=scheme)
         fs.advance(after)
-        fast_solver.FLUSH_SUBNORMALS = True
         launches = []
         real = wp.launch
 
@@ -141,8 +143,10 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
         if not keep_subnormals:
             wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
         total = sum(cost.values())
-        kept = (", subnormals kept" if keep_subnormals else "") + (", every link in kernels.links" if one_kernel else "")
-        print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} nodes, "
+        kept = ((", subnormals kept" if keep_subnormals else "")
+                + (", every link in kernels.links" if one_kernel else ""))
+        print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} "
+              f"nodes, "
               f"after {after} steps{kept}:")
         for name, t in sorted(cost.items(), key=lambda kv: -kv[1]):
             print(f"  {name:20s} {t * 1e6:8.1f} us  {100 * t / total:4.0f}%")
@@ -150,28 +154,21 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
 
 
 def _alternate(sizes: list[int], laws: list[str], settings: dict[str, dict], rounds: int = 8) -> None:
-    """A jacobi step of the paper's sheets with the solver module's switches set two ways (settings: label ->
-    {name: value}), both solvers built in one process and timed in alternating chunks of about 0.03 s each, so
+    """A jacobi step of the paper's sheets with the fast solver's options set two ways (settings: label ->
+    {option: value}), both solvers built in one process and timed in alternating chunks of about 0.03 s each, so
     that the machine's drift falls on both alike. Prints each way's median step and the ratio of the second to
     the first."""
     from springmesh.solvers.fast import FastSolver
-    from springmesh.solvers.fast import solver as fast_solver
 
-    saved = {name: getattr(fast_solver, name) for way in settings.values() for name in way}
     (first, _), (second, _) = settings.items()
     for law in laws:
         for size in sizes:
             model = sm.build(bench.sheet(law, size))
             solvers = {}
-            try:
-                for label, way in settings.items():
-                    for name, value in way.items():
-                        setattr(fast_solver, name, value)
-                    solvers[label] = FastSolver(model, device="cpu", scheme="jacobi")
-                    solvers[label].advance(20)
-            finally:
-                for name, value in saved.items():
-                    setattr(fast_solver, name, value)
+            for label, way in settings.items():
+                options = replace(model.options.fast, **way)
+                solvers[label] = FastSolver(model, options=options, device="cpu", scheme="jacobi")
+                solvers[label].advance(20)
             t0 = time.perf_counter()
             solvers[first].advance(5)
             chunk = max(1, int(0.03 / ((time.perf_counter() - t0) / 5)))
@@ -183,22 +180,23 @@ def _alternate(sizes: list[int], laws: list[str], settings: dict[str, dict], rou
                     solvers[label].metrics()
                     cost[label].append((time.perf_counter() - t0) / chunk)
             one, two = (float(np.median(cost[label])) for label in (first, second))
-            print(f"{law} {size}x{size} ({model.node_count} nodes, {model.link_count} links): a step {one * 1e6:.0f} us "
+            print(f"{law} {size}x{size} ({model.node_count} nodes, {model.link_count} links): a step {one * 1e6:.0f} "
+                  f"us "
                   f"{first}, {two * 1e6:.0f} us {second}: {two / one:.2f}x")
 
 
 def split_passes(sizes: list[int], laws: list[str]) -> None:
     """A jacobi step with split.py's vectorized passes (radial.py for distance and anchor links, configurable.py
-    for ConfigurableJoints) and with every link in kernels.links (SPLIT_PASSES off)."""
-    _alternate(sizes, laws, {"with the split passes": {"SPLIT_PASSES": True},
-                             "with every link in kernels.links": {"SPLIT_PASSES": False}})
+    for ConfigurableJoints) and with every link in kernels.links (split_passes off)."""
+    _alternate(sizes, laws, {"with the split passes": {"split_passes": True},
+                             "with every link in kernels.links": {"split_passes": False}})
 
 
 def fused_runs(sizes: list[int], laws: list[str]) -> None:
-    """A jacobi step with a run of links in one launch on the state's rows (FUSED_RUNS, at any size: the solver
-    uses it up to FUSED_MAX_NODES) and in two launches (law_run, scatter_run_b): where the limit comes from."""
-    _alternate(sizes, laws, {"in one launch a run": {"FUSED_RUNS": True, "FUSED_MAX_NODES": 1 << 62},
-                             "in two launches a run": {"FUSED_RUNS": False}})
+    """A jacobi step with a run of links in one launch on the state's rows (fused_runs, at any size: the solver
+    uses it up to fused_max_nodes) and in two launches (law_run, scatter_run_b): where the limit comes from."""
+    _alternate(sizes, laws, {"in one launch a run": {"fused_runs": True, "fused_max_nodes": 1 << 62},
+                             "in two launches a run": {"fused_runs": False}})
 
 
 def friction(size: int, laws: list[str]) -> None:
@@ -219,7 +217,8 @@ def friction(size: int, laws: list[str]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction", "split",
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction",
+                                     "split",
                                      "fused"])
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--size", type=int, default=None,

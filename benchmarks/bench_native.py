@@ -23,7 +23,7 @@ import numpy as np
 import scipy
 
 import springmesh as sm
-from springmesh.experiments.bench import sj_sheet
+from springmesh.benchmarks.bench import sj_sheet
 from springmesh.experiments.runner import cpu_model, git_commit
 
 
@@ -82,7 +82,8 @@ def main() -> None:
                 writer.writeheader()
             writer.writerow(row)
             f.flush()
-            print(f"{row['scene']:24s} {row['nodes']:6d} nodes  build {row['build_s']:.3f} s  first step {row['first_step_s']:.3f} s  "
+            print(f"{row['scene']:24s} {row['nodes']:6d} nodes  build {row['build_s']:.3f} s  first step "
+                  f"{row['first_step_s']:.3f} s  "
                   f"step {row['step_s'] * 1e3:8.1f} ms  {row['wall_s_per_sim_s']:7.2f} wall s/sim s  "
                   f"{row['node_steps_per_s']:9d} node-steps/s  Newton {row['newton_iterations_mean']}", flush=True)
     print(json.dumps(meta))

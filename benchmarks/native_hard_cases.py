@@ -11,7 +11,7 @@ last substep), its substeps beyond one and its failed Newton solves, and the tot
 the native solver").
 factor: every matrix those steps factor, factored by springmesh.solvers.native._factor (diagonal pivots
 first) and by SuperLU's default threshold pivoting: time and fill of each (the reason _factor exists).
-cj50: springmesh.experiments.bench.sheet("CJ", 50) stepped until --until [s] or a failure: the time
+cj50: springmesh.benchmarks.bench.sheet("CJ", 50) stepped until --until [s] or a failure: the time
 reached and the wall seconds per simulated second (the native solver used to fail here at t = 1.33 s,
 before links.LIMIT_DAMPER_RAMP).
 protocol: the paper protocol's CJ case at --cells (10 kg, 1 m cube, dt 0.05 s as `springmesh experiment
@@ -48,7 +48,8 @@ def impact(steps: int) -> None:
         sim.step()
         fails = getattr(native, "failures", None)  # counted since the split memory (CALM_STEPS)
         failed += fails or 0
-        print(f"{sim.state().time:5.2f}  {time.perf_counter() - t0:8.2f}  {native.newton_iterations:17d}  {native.substeps:8d}"
+        print(f"{sim.state().time:5.2f}  {time.perf_counter() - t0:8.2f}  {native.newton_iterations:17d}  "
+              f"{native.substeps:8d}"
               f"  {fails if fails is not None else '-':>13}", flush=True)
     print(f"{steps} steps in {time.perf_counter() - total:.1f} s of wall time, {failed} failed Newton solves")
 
@@ -88,7 +89,7 @@ def factor(steps: int) -> None:
 
 
 def cj50(until: float) -> None:
-    from springmesh.experiments.bench import sheet
+    from springmesh.benchmarks.bench import sheet
 
     sim = sm.simulator(sm.build(sheet("CJ", 50)))
     t0 = time.perf_counter()
@@ -122,7 +123,8 @@ def protocol(cells: int, until: float) -> None:
         halved += native.failures > 0
         if k % every == 0:
             s = sim.state()
-            print(f"{s.time:5.2f}  {time.perf_counter() - t0:8.1f}  {iterations:17d}  {halved:12d}  {s.body_positions[0, 1]:15.3f}",
+            print(f"{s.time:5.2f}  {time.perf_counter() - t0:8.1f}  {iterations:17d}  {halved:12d}  "
+                  f"{s.body_positions[0, 1]:15.3f}",
                   flush=True)
 
 

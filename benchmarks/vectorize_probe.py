@@ -26,7 +26,7 @@ import numpy as np
 import warp as wp
 
 import springmesh as sm
-from springmesh.experiments import bench
+from springmesh.benchmarks import bench
 from springmesh.solvers.fast import FastSolver
 from springmesh.solvers.fast import kernels as K
 
@@ -65,7 +65,8 @@ def main() -> None:
     warp_flags = wp.config.cpu_compiler_flags or "-march=native"
     laws = {"as built (alias checks raised)": mod.law,
             "Warp's flags alone": _rebuilt(mod.law, f"warp_{a.law}", warp_flags),
-            "vectorization off": _rebuilt(mod.law, f"scalar_{a.law}", "-march=native -fno-vectorize -fno-slp-vectorize")}
+            "vectorization off": _rebuilt(mod.law, f"scalar_{a.law}",
+                                          "-march=native -fno-vectorize -fno-slp-vectorize")}
 
     def gather_block(k):  # through the links' ends (a run's block is gathered inside law_run)
         first, n, _params, _flags, _run = ra.blocks[k]

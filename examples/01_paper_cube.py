@@ -39,7 +39,8 @@ def main() -> None:
     d_paper = sm.metrics.d_mean(model, state)  # all non-frozen nodes (the paper's definition)
     d_chart = sm.metrics.d_mean(model, state, threshold=0.001)  # the chart script's 1 mm cut
     print(f"D_mean = {d_paper:.4f} m  (1 mm cut: {d_chart:.4f} m)")
-    print(f"K_eq   = {sm.metrics.k_eq(model, state):.2f} N/m  (1 mm cut: {sm.metrics.k_eq(model, state, threshold=0.001):.2f} N/m)")
+    print(f"K_eq   = {sm.metrics.k_eq(model, state):.2f} N/m  (1 mm cut: "
+          f"{sm.metrics.k_eq(model, state, threshold=0.001):.2f} N/m)")
     print(f"D_max  = {sm.metrics.d_max(model, state):.4f} m")
     print(f"contact force on the cube = {sm.metrics.contact_force(model, state)[1]:.3f} N "
           f"(its weight: {sm.metrics.load_weight(model):.3f} N)")

@@ -27,5 +27,6 @@ for variant in ("original", "no-dead-zone"):
     d = [abs(r["metrics"]["d_mean_m"]) for r in sel]
     fit = paper.power_fit(force, d)
     ks = ", ".join(f"{r['tags']['load_kg']:g} kg: {r['metrics']['k_eq_N_per_m']:.1f}" for r in sel)
-    print(f"{variant:13s} K_eq [N/m] {ks};  F ~ d^{fit['exponent_p']:.2f}, F = K (d - d0) with K = {fit['affine_K_N_per_m']:.0f} N/m, d0 = {fit['affine_d0_m']:+.3f} m")
+    print(f"{variant:13s} K_eq [N/m] {ks};  F ~ d^{fit['exponent_p']:.2f}, F = K (d - d0) with K = "
+          f"{fit['affine_K_N_per_m']:.0f} N/m, d0 = {fit['affine_d0_m']:+.3f} m")
 print(f"results in {args.out}/results.sqlite")

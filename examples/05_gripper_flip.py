@@ -44,7 +44,7 @@ def main() -> None:
         scene = scene.with_updates({"contact.self_collision": True})
     model = sm.build(scene)
     jaws = [i for i, name in enumerate(model.body_name) if "-jaw" in name]
-    gripper = model.scene.grippers[0]
+    gripper = scene.grippers[0]
     ends = gripper.start + np.cumsum([step.duration for step in gripper.sequence])
     k = [step.action for step in gripper.sequence].index("turn")
     turn = (ends[k - 1], ends[k])  # the flip: both jaws must touch the cloth all through it
@@ -86,7 +86,8 @@ def main() -> None:
     during = [max(r[1], r[2]) for r in rows if turn[0] <= r[0] <= turn[1]]
     if during:
         print(f"the jaws' largest normal force during the flip: {max(during):.0f} N")
-    print(f"{args.solver} solver, wall time {result.wall_time:.1f} s; wrote {args.out / 'contacts.csv'} and {args.out / 'gripper.png'}")
+    print(f"{args.solver} solver, wall time {result.wall_time:.1f} s; wrote {args.out / 'contacts.csv'} and "
+          f"{args.out / 'gripper.png'}")
 
 
 if __name__ == "__main__":

@@ -98,7 +98,8 @@ def small_paper_toml(cells: int = 6, duration: float | None = None) -> str:
 
     s = 20.0 / cells
     text = (preset_text("paper-cube-sj").replace("cells = [20, 20]", f"cells = [{cells}, {cells}]")
-            .replace("spacing = 1.0            # 20 m / 20 cells", f"spacing = {s}").replace("radius = 1.0", f"radius = {s}"))
+            .replace("spacing = 1.0            # 20 m / 20 cells", f"spacing = {s}").replace("radius = 1.0",
+                f"radius = {s}"))
     return text.replace("duration = 60.0", f"duration = {duration}") if duration is not None else text
 
 

@@ -7,9 +7,10 @@
 """
 
 from . import metrics, topology
+from .build import build
 from .errors import SceneError, SimulationError, SpringmeshError
 from .links import LinkLaw
-from .model import Model, build
+from .model import Model
 from .scene import Scene, list_presets, load_scene, scene_from_dict
 from .simulation import RunResult, Simulator, simulator
 from .state import State

@@ -63,7 +63,8 @@ class _LazyProgress:
             from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
             self.progress = Progress(
-                TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.1f}/{task.total:.1f} s simulated"),
+                TextColumn("{task.description}"), BarColumn(),
+                TextColumn("{task.completed:.1f}/{task.total:.1f} s simulated"),
                 TimeElapsedColumn(), console=Console(stderr=True), transient=True,
             )
             self.progress.start()
@@ -79,14 +80,20 @@ class _LazyProgress:
 def run(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
     solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}."),
-    device: Optional[str] = typer.Option(None, help="fast solver only: cpu, cuda or auto (default: the scene's [fast] device, cpu)."),
+    device: Optional[str] = typer.Option(None,
+                                         help="fast solver only: cpu, cuda or auto (default: the scene's [fast] "
+                                              "device, cpu)."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="Longest simulated time [s]; default: the scene's."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<scene name>."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout, no progress bar."),
     picture: bool = typer.Option(True, help="Write a height-coloured picture of the final state (sheet.png)."),
-    record: bool = typer.Option(False, help="Also write recording.npz: the topology once, positions every --record-every steps."),
+    record: bool = typer.Option(False,
+                                help="Also write recording.npz: the topology once, positions every --record-every "
+                                     "steps."),
     record_every: int = typer.Option(5, min=1, help="Steps between recorded frames."),
-    contact_log: bool = typer.Option(False, help="Write contacts.csv: every step, each body's normal and friction force from the mesh [N]."),
+    contact_log: bool = typer.Option(False,
+                                     help="Write contacts.csv: every step, each body's normal and friction force from "
+                                          "the mesh [N]."),
 ) -> None:
     """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
     import numpy as np
@@ -122,7 +129,8 @@ def run(
         fr = st.body_friction_force
         for b, name in enumerate(model.body_name):
             normal = metrics.normal_force(st, b)
-            log_rows.append([st.time, name, *normal, *fr[b], float(np.linalg.norm(normal)), float(np.linalg.norm(fr[b]))])
+            log_rows.append([st.time, name, *normal, *fr[b], float(np.linalg.norm(normal)),
+                             float(np.linalg.norm(fr[b]))])
 
     try:
         result = sim.run(duration, progress=bar, record_every=record_every,
@@ -263,10 +271,15 @@ def experiment_paper(
                                "published values' engine."),
     out: Path = typer.Option(Path("results/paper"), help="Output folder (the database in it makes reruns resume)."),
     executor: str = typer.Option("local", help="local (this machine) or dask (a dask.distributed cluster)."),
-    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
+    scheduler: Optional[str] = typer.Option(None,
+                                            help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
     workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
-    dt: Optional[float] = typer.Option(None, help="Time step [s]; default 0.05 on native (its rest state does not depend on it), the original's 0.01 on physx."),
-    load_growth: bool = typer.Option(True, help="Also rerun one grid with each effect switched off (why K_eq grows with load)."),
+    dt: Optional[float] = typer.Option(None,
+                                       help="Time step [s]; default 0.05 on native (its rest state does not depend on "
+                                            "it), the original's 0.01 on physx."),
+    load_growth: bool = typer.Option(True,
+                                     help="Also rerun one grid with each effect switched off (why K_eq grows with "
+                                          "load)."),
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
     report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV, tables and plots from the database."),
 ) -> None:
@@ -288,7 +301,8 @@ def experiment_paper(
     except SpringmeshError as err:
         _fail(str(err))
     cases = [c.with_solver(solver) for c in cases]
-    command = ("springmesh experiment paper" + (" --quick" if quick else "") + (f" --joint {joint}" if joint != "both" else "")
+    command = ("springmesh experiment paper" + (" --quick" if quick else "")
+               + (f" --joint {joint}" if joint != "both" else "")
                + (f" --solver {solver}" if solver != "native" else ""))
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,
@@ -301,12 +315,15 @@ def sweep(
                                 "'Sweep files')."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/<sweep name>."),
     executor: str = typer.Option("local", help="local or dask."),
-    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
+    scheduler: Optional[str] = typer.Option(None,
+                                            help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
     workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
     dry_run: bool = typer.Option(False, help="List the cases and exit."),
     report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV and table from the database."),
-    batch: Optional[int] = typer.Option(None, min=0, help="fast solver: cases of one mesh shape per launch; default: the sweep file's batch."),
+    batch: Optional[int] = typer.Option(None, min=0,
+                                        help="fast solver: cases of one mesh shape per launch; default: the sweep "
+                                             "file's batch."),
 ) -> None:
     """Run every case of a parameter sweep; finished cases are kept and skipped on a rerun."""
     from .experiments.sweep import load_sweep
@@ -366,7 +383,8 @@ def topology(
     if json_out:
         typer.echo(json.dumps(counts))
     else:
-        typer.echo(f"{kind} {x}x{z} cells, {counts['layers']} layer(s): {counts['nodes']} nodes, {counts['links']} links "
+        typer.echo(f"{kind} {x}x{z} cells, {counts['layers']} layer(s): {counts['nodes']} nodes, {counts['links']} "
+                   f"links "
                    f"({', '.join(f'{k} {v}' for k, v in counts['links_by_kind'].items())}), "
                    f"at most {counts['max_links_per_node']} links per node")
 
@@ -404,7 +422,8 @@ def calibrate(
     """Link constants, node masses and effective moduli of a lattice made of a material."""
     import numpy as np
 
-    from .materials import Material, calibrate as calibrate_material
+    from .materials import Material
+    from .materials import calibrate as calibrate_material
     from .topology import LinkKind, beehive, grid, stack
 
     if lattice not in ("grid", "beehive", "layers"):
@@ -433,7 +452,8 @@ def calibrate(
         if np.any(sel):
             per_kind[k.name.lower()] = {"stiffness_N_per_m": float(np.median(cal.link_stiffness[sel])),
                                         "damping_N_s_per_m": float(np.median(cal.link_damping[sel]))}
-    inner_nodes = ~topo.perimeter & ((topo.layer > 0) & (topo.layer < topo.layer_count - 1) if topo.layer_count > 1 else True)
+    inner_layer = (topo.layer > 0) & (topo.layer < topo.layer_count - 1) if topo.layer_count > 1 else True
+    inner_nodes = ~topo.perimeter & inner_layer
     out = {
         "lattice": lattice, "law": law, "spacing_m": spacing,
         "material": {"E_Pa": youngs_modulus, "nu": nu, "thickness_m": thickness, "density_kg_per_m3": density,
@@ -454,9 +474,11 @@ def calibrate(
     typer.echo(f"{lattice} lattice, {law} links, spacing {spacing:g} m, from E = {youngs_modulus:g} Pa, nu = {nu:g}"
                + (f", t = {thickness:g} m" if thickness else "") + f", rho = {density:g} kg/m^3")
     for kind, vals in per_kind.items():
-        typer.echo(f"  {kind:9s} links: k = {vals['stiffness_N_per_m']:.6g} N/m, c = {vals['damping_N_s_per_m']:.4g} N s/m (interior; "
+        typer.echo(f"  {kind:9s} links: k = {vals['stiffness_N_per_m']:.6g} N/m, c = {vals['damping_N_s_per_m']:.4g} N "
+                   f"s/m (interior; "
                    "boundary links get their cells' share)")
-    typer.echo(f"  node mass {out['interior_node_mass_kg']:.6g} kg (interior), Rayleigh beta = {cal.rayleigh_beta:.4g} s")
+    typer.echo(f"  node mass {out['interior_node_mass_kg']:.6g} kg (interior), Rayleigh beta = {cal.rayleigh_beta:.4g} "
+               f"s")
     if cal.area_nodes.size or cal.volume_nodes.size:
         typer.echo("  area/volume term: yes (sets the Poisson ratio)")
     unit = "N/m" if topo.layer_count == 1 else "Pa"
@@ -467,8 +489,10 @@ def calibrate(
     if "bending" in p:
         b = p["bending"]
         typer.echo(f"  bending: D = {b['D']:.6g} N m target, D_x = {b['D_x']:.6g}, D_z = {b['D_z']:.6g}, "
-                   f"anisotropy {b['bending_anisotropy']:+.1e}, hinge k_theta up to {out['hinge_stiffness_N_m_per_rad2']:.4g} N m/rad^2")
-    typer.echo(f"  explicit integration would need dt < {p['critical_dt_explicit_s']:.3g} s (the native solver is implicit)")
+                   f"anisotropy {b['bending_anisotropy']:+.1e}, hinge k_theta up to "
+                   f"{out['hinge_stiffness_N_m_per_rad2']:.4g} N m/rad^2")
+    typer.echo(f"  explicit integration would need dt < {p['critical_dt_explicit_s']:.3g} s (the native solver is "
+               f"implicit)")
     for note in cal.notes:
         typer.echo(f"  note: {note}")
 
@@ -479,12 +503,12 @@ def validate(
     out: Path = typer.Option(Path("results/validation"), help="Output folder."),
 ) -> None:
     """Check calibrated materials against closed-form mechanics; write validation.md, CSV, JSON and figures."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     from .experiments.runner import cpu_model, git_commit
     from .validation import run_all
     from .validation.report import write_report
-
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("{task.description:40s}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=Console(stderr=True), transient=True) as bar:
@@ -499,8 +523,10 @@ def validate(
     files = write_report(v, out, command=command, machine=machine)
     for c in v.checks:
         mark = "ok  " if c.passed else "FAIL"
-        typer.echo(f"{mark} {c.case:24s} {c.quantity:44s} {c.measured:12.6g} vs {c.reference:12.6g} ({c.error:+.2%}, tol {c.tolerance:.2g})")
-    typer.echo(f"{sum(c.passed for c in v.checks)} of {len(v.checks)} checks pass; wrote {', '.join(str(f) for f in files[:1])} and {len(files) - 1} more in {out}/")
+        typer.echo(f"{mark} {c.case:24s} {c.quantity:44s} {c.measured:12.6g} vs {c.reference:12.6g} ({c.error:+.2%}, "
+                   f"tol {c.tolerance:.2g})")
+    typer.echo(f"{sum(c.passed for c in v.checks)} of {len(v.checks)} checks pass; wrote "
+               f"{', '.join(str(f) for f in files[:1])} and {len(files) - 1} more in {out}/")
     if not v.passed:
         raise typer.Exit(1)
 
@@ -551,7 +577,7 @@ def _recording(source: str, duration: Optional[float], every: int, solver: str =
     rec = Recording.for_model(model)
     sim = simulator(model, solver=solver)
     rec.add(model, sim.state())
-    bar = _LazyProgress(f"{model.scene.name} (recording, {solver})", enabled=True)
+    bar = _LazyProgress(f"{model.provenance.name} (recording, {solver})", enabled=True)
     try:
         result = sim.run(duration, progress=bar, record_every=every, on_record=lambda st: rec.add(model, st))
     finally:
@@ -563,7 +589,8 @@ def _recording(source: str, duration: Optional[float], every: int, solver: str =
 
 @app.command()
 def render(
-    source: str = typer.Argument(..., help="A recording (.npz from `run --record`), or a scene/preset to run and record."),
+    source: str = typer.Argument(...,
+                                 help="A recording (.npz from `run --record`), or a scene/preset to run and record."),
     out: Path = typer.Option(..., help="FILE.png (last frame), FILE.gif or FILE.mp4 (animation)."),
     fps: int = typer.Option(20, min=1, help="Animation frames per second."),
     duration: Optional[float] = typer.Option(None, min=0.0, help="For a scene: the longest simulated time [s]."),
@@ -644,18 +671,29 @@ def replay(
 
 @app.command()
 def bench(
-    peers: bool = typer.Option(False, "--peers", help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) and Newton (particles + springs: semi-implicit and VBD), where installed, timed chunk by chunk in turn with the others."),
+    peers: bool = typer.Option(False, "--peers",
+                               help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) "
+                                    "and Newton (particles + springs: semi-implicit and VBD), where installed, timed "
+                                    "chunk by chunk in turn with the others."),
     sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
-    device: str = typer.Option("cpu", help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a warning)."),
-    laws: str = typer.Option("SJ", help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ (configurable, Table 4)."),
-    solvers: str = typer.Option("native,fast,fast-jacobi", help="Solvers, comma-separated: native, fast (its cg scheme), fast-jacobi, physx, mujoco (--peers adds the installed engines and Newton)."),
-    batch: int = typer.Option(0, min=0, help="Also run this many copies of each scene in one fast-solver launch (--device)."),
+    device: str = typer.Option("cpu",
+                               help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a "
+                                    "warning)."),
+    laws: str = typer.Option("SJ",
+                             help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ "
+                                  "(configurable, Table 4)."),
+    solvers: str = typer.Option("native,fast,fast-jacobi",
+                                help="Solvers, comma-separated: native, fast (its cg scheme), fast-jacobi, physx, "
+                                     "mujoco (--peers adds the installed engines and Newton)."),
+    batch: int = typer.Option(0, min=0,
+                              help="Also run this many copies of each scene in one fast-solver launch (--device)."),
     steps: int = typer.Option(50, min=1, help="Timed steps per run."),
     warmup: int = typer.Option(100, min=0, help="Steps before timing (the cube lands)."),
     out: Path = typer.Option(Path("results/bench"), help="Output folder: bench.csv, bench.png, bench.md."),
 ) -> None:
-    """Wall time per simulated second and node-steps per second of the paper's sheets: native, fast and (--peers) the engines."""
-    from .experiments import bench as b
+    """Wall time per simulated second and node-steps per second of the paper's sheets: native, fast and (--peers) the
+    engines."""
+    from .benchmarks import bench as b
 
     try:
         n = [int(v) for v in sizes.split(",")]
@@ -680,7 +718,8 @@ def bench(
         _fail(str(err))
     b.plot(rows, out / "bench.png")
     table = b.markdown(rows)
-    (out / "bench.md").write_text(f"`springmesh bench` on {rows[0]['machine']} (git {rows[0]['git_commit']})\n\n" + table)
+    head = f"`springmesh bench` on {rows[0]['machine']} (git {rows[0]['git_commit']})"
+    (out / "bench.md").write_text(head + "\n\n" + table)
     typer.echo(table, nl=False)
     typer.echo(f"wrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.md'}")
 
@@ -707,9 +746,13 @@ def export_mjcf(
 
 @app.command()
 def grasp(
-    scene: str = typer.Argument("robotiq-cloth", help="A cloth scene (TOML file or preset) the MuJoCo backend compiles, gravity along -z."),
+    scene: str = typer.Argument("robotiq-cloth",
+                                help="A cloth scene (TOML file or preset) the MuJoCo backend compiles, gravity along "
+                                     "-z."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/grasp-<scene name>."),
-    target: Optional[str] = typer.Option(None, help="Grasp point x,y,z [m]; default 15 mm above the middle of the lowest row."),
+    target: Optional[str] = typer.Option(None,
+                                         help="Grasp point x,y,z [m]; default 15 mm above the middle of the "
+                                              "lowest row."),
     lift: float = typer.Option(0.1, min=0.0, help="How far the gripper lifts [m]."),
     hold: float = typer.Option(5.5, min=0.0, help="How long it holds at the top [s]."),
 ) -> None:
@@ -728,38 +771,42 @@ def grasp(
         if len(tgt) != 3:
             _fail(f"--target {target!r}: give three numbers x,y,z [m], such as --target 0,0,0.115")
         plan = robotiq.GraspPlan(target=tgt, lift=lift, hold=hold)
-        bar = _LazyProgress(f"{model.scene.name} [mujoco + Robotiq 2F-85]", enabled=True)
+        bar = _LazyProgress(f"{model.provenance.name} [mujoco + Robotiq 2F-85]", enabled=True)
         try:
             res = robotiq.run(model, plan, progress=bar)
         finally:
             bar.close()
     except SpringmeshError as err:
         _fail(str(err))
-    out = out or Path("results") / f"grasp-{model.scene.name}"
+    out = out or Path("results") / f"grasp-{model.provenance.name}"
     out.mkdir(parents=True, exist_ok=True)
     csv_path = res.write_csv(out / "grasp.csv")
     held = res.held_for >= hold - 1e-6
     rows = np.asarray(res.rows)
     top = rows[rows[:, 0] >= plan.lift_start + plan.lift_time]
     summary = {
-        "scene": model.scene.name, "scene_hash": model.scene.hash(), "gripper": "Robotiq 2F-85 (MuJoCo Menagerie)",
+        "scene": model.provenance.name, "scene_hash": model.provenance.scene_hash,
+        "gripper": "Robotiq 2F-85 (MuJoCo Menagerie)",
         "model_file": str(robotiq.robotiq_2f85_xml()), "target_m": list(tgt), "lift_m": lift, "hold_s": hold,
         "held": held, "held_after_lift_start_s": res.held_for, "lift_reached_m": res.lift_reached,
-        "mean_normal_N_at_top": {"left": float(top[:, 3].mean()), "right": float(top[:, 5].mean())} if len(top) else None,
-        "mean_friction_N_at_top": {"left": float(top[:, 4].mean()), "right": float(top[:, 6].mean())} if len(top) else None,
+        "mean_normal_N_at_top": {"left": float(top[:, 3].mean()), "right": float(top[:,
+            5].mean())} if len(top) else None,
+        "mean_friction_N_at_top": {"left": float(top[:, 4].mean()), "right": float(top[:,
+            6].mean())} if len(top) else None,
         "wall_time_s": res.wall_time, "csv": str(csv_path), "springmesh": __version__,
     }
     robotiq.picture(model, res, out / "grasp.png",
-                    title=f"{model.scene.name}: Robotiq 2F-85 on MuJoCo, t = {plan.duration:.1f} s")
+                    title=f"{model.provenance.name}: Robotiq 2F-85 on MuJoCo, t = {plan.duration:.1f} s")
     (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
-    typer.echo(f"{model.scene.name}: {model.node_count} nodes on MuJoCo with a Robotiq 2F-85")
+    typer.echo(f"{model.provenance.name}: {model.node_count} nodes on MuJoCo with a Robotiq 2F-85")
     typer.echo(("held" if held else "NOT held") + f" for {res.held_for:.2f} s after the lift started "
                f"(lift {lift:g} m in {plan.lift_time:g} s, then {hold:g} s at the top); the grasped nodes rose "
                f"{res.lift_reached:.3f} m")
     if len(top):
         typer.echo(f"at the top, mean normal / friction force: left {top[:, 3].mean():.2f} / {top[:, 4].mean():.2f} N, "
                    f"right {top[:, 5].mean():.2f} / {top[:, 6].mean():.2f} N")
-    typer.echo(f"wall time {res.wall_time:.1f} s for {plan.duration:.1f} s simulated; wrote {out}/ (grasp.csv, summary.json, grasp.png)")
+    typer.echo(f"wall time {res.wall_time:.1f} s for {plan.duration:.1f} s simulated; wrote {out}/ (grasp.csv, "
+               f"summary.json, grasp.png)")
     if not held:
         raise typer.Exit(1)
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import rotations as rot
-from .scene import BodySpec, GripperSpec, Waypoint
+from .scene import BodySpec, GripperSpec, Scene, Waypoint, jaw_names
 
 TURN_STEP_DEG = 5.0
 """Largest rotation between two waypoints of a turn [deg]: a chord of 5 deg is 0.1% shorter than its arc."""
@@ -77,18 +77,23 @@ def jaw_bodies(g: GripperSpec) -> list[BodySpec]:
     euler = np.degrees(euler)
     thickness = g.jaw_size[1]
     out = []
-    for k, side in ((1, 1.0), (2, -1.0)):
+    for name, side in zip(jaw_names(g.name), (1.0, -1.0)):
         path = []
         for f, e in zip(frames, euler):
             y_axis = rot.rotate(f.rotation[None], np.array([[0.0, 1.0, 0.0]]))[0]
             centre = f.pinch + side * (0.5 * f.width + 0.5 * thickness) * y_axis
             path.append(Waypoint(t=f.t, position=tuple(centre), rotation=tuple(e)))
         out.append(BodySpec(
-            name=f"{g.name}-jaw{k}", shape="box", motion="kinematic", size=g.jaw_size,
+            name=name, shape="box", motion="kinematic", size=g.jaw_size,
             position=path[0].position, rotation=path[0].rotation, path=path,
             friction_static=g.friction_static, friction_dynamic=g.friction_dynamic, restitution=0.0,
         ))
     return out
 
 
-__all__ = ["Keyframe", "TURN_STEP_DEG", "jaw_bodies", "keyframes"]
+def all_bodies(scene: Scene) -> list[BodySpec]:
+    """A scene's bodies, then each gripper's two jaws, in that order (the order of Scene.body_names)."""
+    return [*scene.bodies, *(jaw for g in scene.grippers for jaw in jaw_bodies(g))]
+
+
+__all__ = ["Keyframe", "TURN_STEP_DEG", "all_bodies", "jaw_bodies", "keyframes"]

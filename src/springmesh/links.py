@@ -111,7 +111,8 @@ LIMIT_DAMPER_RAMP = 0.01
 """The soft limit's damper grows from 0 to c_lim over this fraction of the limit beyond it. Switched on
 at once, its force jumps by c_lim |v| as a link crosses the limit, and a Newton iteration whose solution
 sits on the limit cannot converge at any step size (the native solver failed the 50x50 CJ sheet at
-t = 1.33 s that way; benchmarks/native_hard_cases.py cj50 runs it). Rest states are unchanged: at rest no damper acts."""
+t = 1.33 s that way; benchmarks/native_hard_cases.py cj50 runs it). Rest states are unchanged: at rest no damper
+acts."""
 
 
 def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None, ramp_length=None):

@@ -181,7 +181,8 @@ _CELL_SHARES = {
 
 
 def link_shares(topo: Topology, cs: Cells) -> np.ndarray:
-    """(topology, its cells) -> the unit link constant each link collects from the cells containing it, (link_count,)."""
+    """(topology, its cells) -> the unit link constant each link collects from the cells containing it,
+    (link_count,)."""
     if cs.shape not in _CELL_SHARES:
         raise SceneError(
             f"[material] cannot calibrate a {topo.kind} stack (triangular prisms with braces are not an "
@@ -229,7 +230,8 @@ _KUHN = None
 
 
 def _hex_tets(hexes: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(hexahedra (C, 8), positions) -> six tetrahedra per cube along its main diagonal (Kuhn), (6C, 4), and their signed volumes."""
+    """(hexahedra (C, 8), positions) -> six tetrahedra per cube along its main diagonal (Kuhn), (6C, 4), and their
+    signed volumes."""
     global _KUHN
     if _KUHN is None:
         # local corner ids: quad order (x,z): 0 (0,0), 1 (1,0), 2 (1,1), 3 (0,1); +4 for the layer below
@@ -474,7 +476,8 @@ def _hinge_factors(patch: Topology, h: np.ndarray, w: np.ndarray, kind: np.ndarr
     sol = np.linalg.lstsq(A, np.array([D, 0.0]), rcond=None)[0]
     sol = np.where(np.abs(sol) < 1e-9 * np.abs(sol).max(), 0.0, sol)
     if np.any(sol < 0):
-        raise SceneError("[material]: this lattice's hinges cannot give isotropic bending; set material.bending = false")
+        raise SceneError("[material]: this lattice's hinges cannot give isotropic bending; "
+                         "set material.bending = false")
     factors[kinds] = sol
     return factors
 
@@ -533,7 +536,8 @@ def calibrate(topo: Topology, material: Material, *, law: str = "distance") -> C
                 f"material poisson_ratio = {nu} needs a negative area term (kappa = {kappa:.4g} N/m) that makes a "
                 f"free {topo.kind} patch unstable (lowest deformation mode {low:.3g}); raise poisson_ratio towards 1/3"
             )
-        notes.append(f"poisson_ratio {nu} < 1/3: negative area term kappa = {kappa:.4g} N/m, checked stable on a free patch")
+        notes.append(f"poisson_ratio {nu} < 1/3: negative area term kappa = {kappa:.4g} N/m, checked stable on a free "
+                     f"patch")
     if law in ZERO_LENGTH:
         notes.append(
             f"{law} links are zero-length springs on the whole offset, and the area term gives all of the "

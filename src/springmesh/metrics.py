@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from . import collision
 from .model import Model
 from .state import State
 
@@ -32,7 +33,7 @@ def _measured(model: Model, select: np.ndarray | None) -> np.ndarray:
 
 def d_mean(model: Model, state: State, *, threshold: float | None = None, select: np.ndarray | None = None) -> float:
     """(model, state) -> D_mean [m]; `threshold` [m] drops nodes that moved less (default: the scene's)."""
-    thr = model.scene.metrics.d_mean_threshold if threshold is None else threshold
+    thr = model.d_mean_threshold if threshold is None else threshold
     dy = displacement(model, state)[_measured(model, select)]
     if thr > 0:
         dy = dy[np.abs(dy) >= thr]
@@ -78,9 +79,7 @@ def normal_force(state: State, body: int) -> np.ndarray:
 
 def penetration(model: Model, state: State) -> float:
     """Deepest overlap of a node sphere into any body [m] (0 when none)."""
-    from .solvers import contacts
-
-    _, _, _, depth, _ = contacts.node_body(
+    _, _, _, depth, _ = collision.node_body(
         state.positions, model.node_radius, state.body_positions, state.body_rotations,
         model.body_half_extents, model.body_normal, model.body_shape,
     )
@@ -98,7 +97,7 @@ def summary(model: Model, state: State) -> dict:
     out = {
         "time_s": state.time,
         "d_mean_m": d_mean(model, state),
-        "d_mean_threshold_m": model.scene.metrics.d_mean_threshold,
+        "d_mean_threshold_m": model.d_mean_threshold,
         "d_mean_1mm_m": d_mean(model, state, threshold=0.001),
         "d_max_m": d_max(model, state),
         "k_eq_N_per_m": k_eq(model, state),

@@ -24,7 +24,8 @@ Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 Vec3 = tuple[float, float, float]
 Bool3 = tuple[bool, bool, bool]
 Combine = Literal["average", "minimum", "multiply", "maximum"]
-Selector = Literal["perimeter", "interior", "top-layer", "bottom-layer", "all", "indices", "x-min", "x-max", "z-min", "z-max"]
+Selector = Literal["perimeter", "interior", "top-layer", "bottom-layer", "all", "indices", "x-min", "x-max", "z-min",
+                   "z-max"]
 
 
 class _Spec(BaseModel):
@@ -282,7 +283,8 @@ class GripperStep(_Spec):
     """One step of a gripper's sequence; steps run one after another, each for `duration` seconds."""
 
     action: Literal["wait", "open", "close", "move", "turn"]
-    """wait: hold still; open / close: move the jaws apart or together to `width`; move: carry the pinch point to `to` in a straight line; turn: rotate the whole gripper by `angle` about `axis` through `pivot`."""
+    """wait: hold still; open / close: move the jaws apart or together to `width`; move: carry the pinch point to `to`
+    in a straight line; turn: rotate the whole gripper by `angle` about `axis` through `pivot`."""
     duration: PositiveFloat
     """How long the step takes [s]."""
     width: NonNegFloat | None = None
@@ -294,7 +296,8 @@ class GripperStep(_Spec):
     axis: Vec3 = (1.0, 0.0, 0.0)
     """turn: world axis of the rotation."""
     pivot: Vec3 | None = None
-    """turn: a point on the axis [m]; default the pinch point (turn in place). A pivot off the pinch point carries it along an arc."""
+    """turn: a point on the axis [m]; default the pinch point (turn in place). A pivot off the pinch point carries it
+    along an arc."""
 
     @model_validator(mode="after")
     def _fields(self):
@@ -305,6 +308,11 @@ class GripperStep(_Spec):
         if self.width is not None and self.action not in ("open", "close"):
             raise ValueError(f"`width` belongs to open and close steps, not `{self.action}`")
         return self
+
+
+def jaw_names(gripper: str) -> tuple[str, str]:
+    """A gripper's two jaw bodies: (`<name>-jaw1` on its +y side, `<name>-jaw2` on -y)."""
+    return f"{gripper}-jaw1", f"{gripper}-jaw2"
 
 
 class GripperSpec(_Spec):
@@ -319,13 +327,15 @@ class GripperSpec(_Spec):
     position: Vec3
     """Pinch point at the start [m]: midway between the jaw faces, at the jaws' centre."""
     rotation: Vec3 = (0.0, 0.0, 0.0)
-    """Euler angles about x, y, z [deg] of the gripper frame: local x is the approach (jaw length), local y the pinch axis, local z across the jaws."""
+    """Euler angles about x, y, z [deg] of the gripper frame: local x is the approach (jaw length), local y the pinch
+    axis, local z across the jaws."""
     jaw_size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (4.36, 0.69, 1.46)
     """Each jaw box's edges along local x, y (its thickness), z [m]; the original's ABB jaw colliders."""
     open_width: NonNegFloat = 1.31
     """Gap between the jaw faces when open [m]; the original's stroke 20 (jaw centres 1 m either side)."""
     closed_width: NonNegFloat = 0.3
-    """Gap when closed [m]; less than the node diameter, so that the jaws squeeze the nodes between them (the grasp is penetration and friction, as in the original)."""
+    """Gap when closed [m]; less than the node diameter, so that the jaws squeeze the nodes between them (the grasp is
+    penetration and friction, as in the original)."""
     width: NonNegFloat | None = None
     """Gap at the start [m]; default `open_width`."""
     start: NonNegFloat = 0.0
@@ -351,7 +361,9 @@ class ForceSpec(_Spec):
 
 class ContactSpec(_Spec):
     stiffness: PositiveFloat | None = None
-    """Penalty stiffness [N/m]; default: the heaviest load's weight over 0.1% of the node radius (at least 100 x the stiffest link). Set it for kinematic bodies that push the mesh: about (largest push force) / (allowed penetration)."""
+    """Penalty stiffness [N/m]; default: the heaviest load's weight over 0.1% of the node radius (at least 100 x the
+    stiffest link). Set it for kinematic bodies that push the mesh: about (largest push force) / (allowed
+    penetration)."""
     damping_ratio: NonNegFloat = 0.5
     """Normal damping as a fraction of critical for a node against a fixed surface."""
     friction_combine: Combine = "average"
@@ -363,7 +375,8 @@ class ContactSpec(_Spec):
     slip_speed: PositiveFloat = 1e-3
     """Sliding speed at which friction reaches its dynamic value [m/s] (smooth Coulomb law)."""
     self_collision: bool = False
-    """Node-node contact between node spheres, linked neighbours included (on PhysX, linked pairs excepted: docs/engines.md)."""
+    """Node-node contact between node spheres, linked neighbours included (on PhysX, linked pairs excepted:
+    docs/engines.md)."""
 
 
 class MetricsSpec(_Spec):
@@ -480,7 +493,7 @@ class Scene(_Spec):
 
     @model_validator(mode="after")
     def _cross(self):
-        names = [b.name for b in self.all_bodies()]
+        names = self.body_names()
         if len(set(names)) != len(names):
             raise ValueError(f"body names must be unique, got {names}")
         if self.metrics.load is not None and self.metrics.load not in names:
@@ -512,13 +525,9 @@ class Scene(_Spec):
                 "calibrate; set links.tolerance = 0 with [material], or use links.law = \"distance\""
             )
 
-    def all_bodies(self) -> list[BodySpec]:
-        """`bodies`, then each gripper's two jaws (springmesh.grippers.jaw_bodies), in that order."""
-        if not self.grippers:
-            return list(self.bodies)
-        from .grippers import jaw_bodies
-
-        return [*self.bodies, *(jaw for g in self.grippers for jaw in jaw_bodies(g))]
+    def body_names(self) -> list[str]:
+        """The model's bodies by name: `bodies`, then each gripper's two jaws (springmesh.grippers.all_bodies)."""
+        return [*(b.name for b in self.bodies), *(jaw for g in self.grippers for jaw in jaw_names(g.name))]
 
     def hash(self) -> str:
         """Content hash of the fully resolved scene (every default filled in).
@@ -607,7 +616,8 @@ def _type_name(ann) -> str:
     if origin is Annotated:
         return _type_name(args[0])
     if origin in (typing.Union, types.UnionType):
-        return " or ".join(_type_name(a) for a in args if a is not type(None)) + (" or none" if type(None) in args else "")
+        names = " or ".join(_type_name(a) for a in args if a is not type(None))
+        return names + (" or none" if type(None) in args else "")
     if origin is Literal:
         return " / ".join(f'"{a}"' if isinstance(a, str) else str(a) for a in args)
     if origin is tuple:

@@ -41,7 +41,7 @@ class SettleClock:
     """Counts how long a run has been quiet; settled once `hold` seconds have passed after the last event."""
 
     def __init__(self, model: Model):
-        self.hold = model.scene.simulation.settle.hold
+        self.hold = model.settle.hold
         self.after = last_scripted_event(model)
         self.quiet_since: float | None = None
 

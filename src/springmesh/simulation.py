@@ -36,23 +36,24 @@ def installed_solvers() -> list[str]:
     return [s for s in SOLVERS if s not in SOLVER_MODULES or importlib.util.find_spec(SOLVER_MODULES[s]) is not None]
 
 
-def _make_solver(model: Model, name: str) -> Solver:
+def _make_solver(model: Model, name: str, options=None) -> Solver:
+    """The solver `name` on `model`, with `options` (that solver's options object) in place of the model's."""
     if name == "native":
         from .solvers.native import NativeSolver
 
-        return NativeSolver(model)
+        return NativeSolver(model, options)
     if name == "fast":
         from .solvers.fast import FastSolver
 
-        return FastSolver(model)
+        return FastSolver(model, options=options)
     if name == "physx":
         from .solvers.physx import PhysxSolver
 
-        return PhysxSolver(model)
+        return PhysxSolver(model, options)
     if name == "mujoco":
         from .solvers.mujoco import MujocoSolver
 
-        return MujocoSolver(model)
+        return MujocoSolver(model, options)
     raise ValueError(f"unknown solver '{name}'; available: {', '.join(SOLVERS)}")
 
 
@@ -85,9 +86,10 @@ class RunResult:
 class Simulator:
     """sim = Simulator(model); sim.run() -> RunResult; or sim.step() and sim.state() by hand."""
 
-    def __init__(self, model: Model, solver: str = "native"):
+    def __init__(self, model: Model, solver: str = "native", options=None):
+        """`options`: the solver's options object (springmesh.options), replacing `model.options.<solver>`."""
         self.model = model
-        self.solver = _make_solver(model, solver)
+        self.solver = _make_solver(model, solver, options)
         self.solver_name = solver
         self._state = State.initial(model)
         self._clock = SettleClock(model)
@@ -143,8 +145,8 @@ class Simulator:
 
         m = self.model
         duration = m.duration if duration is None else duration
-        stop = m.scene.simulation.stop_when_settled if until_settled is None else until_settled
-        hold = m.scene.simulation.settle.hold
+        stop = m.settle.stop_when_settled if until_settled is None else until_settled
+        hold = m.settle.hold
         clock = self._clock
         t_end = self._state.time + duration
         t0 = _time.perf_counter()
@@ -202,6 +204,9 @@ class Simulator:
         )
 
 
-def simulator(model: Model, solver: str = "native") -> Simulator:
-    """(model, solver name) -> Simulator."""
-    return Simulator(model, solver=solver)
+def simulator(model: Model, solver: str = "native", options=None) -> Simulator:
+    """(model, solver name, that solver's options or None for the model's) -> Simulator.
+
+        sim = simulator(model, "fast", options=dataclasses.replace(model.options.fast, scheme="jacobi"))
+    """
+    return Simulator(model, solver=solver, options=options)

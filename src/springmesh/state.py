@@ -76,7 +76,8 @@ class State:
             return cls(time=float(data["time"]), step=int(data["step"]), **arrays)
 
     def copy(self) -> "State":
-        return replace(self, **{k: np.array(v, copy=True) for k, v in self.__dict__.items() if isinstance(v, np.ndarray)})
+        return replace(self, **{k: np.array(v, copy=True) for k, v in self.__dict__.items() if isinstance(v,
+            np.ndarray)})
 
     def is_finite(self) -> bool:
         return all(np.all(np.isfinite(v)) for v in self.__dict__.values() if isinstance(v, np.ndarray))

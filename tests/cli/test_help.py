@@ -40,7 +40,7 @@ def test_units_in_brackets_survive_in_every_help_text():
 
 
 def test_docs_named_in_help_exist():
-    for path, cmd in _commands(typer.main.get_command(app)):
+    for path, _cmd in _commands(typer.main.get_command(app)):
         for doc in re.findall(r"docs/[\w./-]+\.md", _help(path)):
             assert (ROOT / doc).is_file(), f"springmesh {' '.join(path)} --help names {doc}, which does not exist"
 

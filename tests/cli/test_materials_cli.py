@@ -56,7 +56,8 @@ def _small_plan(quick):
 
     return [
         ("uniaxial stretch, grid", lambda v: v.checks.extend(cases.uniaxial("grid", 8))),
-        ("clamped plate", lambda v: (lambda r: (v.checks.extend(r[0]), v.series.append(r[1])))(cases.plate("clamped", (8, 16)))),
+        ("clamped plate", lambda v: (lambda r: (v.checks.extend(r[0]), v.series.append(r[1])))(cases.plate("clamped",
+            (8, 16)))),
     ]
 
 

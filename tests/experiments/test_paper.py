@@ -12,7 +12,8 @@ def test_full_protocol_has_every_grid_load_cube_and_joint():
     assert len(cases) == len(paper.GRIDS) * len(paper.LOADS_KG) * len(paper.CUBES_M) * 2 == 120
     c = next(c for c in cases if c.tags["grid"] == "40x40" and c.tags["cube_m"] == 4.0 and c.tags["joint"] == "CJ")
     s = c.scene
-    assert s.mesh.cells == (40, 40) and s.mesh.spacing == pytest.approx(0.5) and s.mesh.nodes.radius == pytest.approx(0.5)
+    assert s.mesh.cells == (40,
+                            40) and s.mesh.spacing == pytest.approx(0.5) and s.mesh.nodes.radius == pytest.approx(0.5)
     assert s.links.law == "configurable" and s.bodies[0].size == (4.0, 4.0, 4.0)
     assert c.tags["grid_meaning"] == "cells"
     assert len({c.key for c in cases}) == 120

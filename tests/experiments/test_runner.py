@@ -21,7 +21,8 @@ def test_sweep_results_follow_the_linear_law(sweep_file, tmp_path):
     with ResultStore(tmp_path / "r.sqlite") as store:
         counts = runner.execute(cases, store, progress=False)
         assert counts == {"ran": 6, "skipped": 0, "failed": 0}
-        by = {(r["scene"]["links"]["stiffness"], r["scene"]["forces"][0]["force"][1]): r["metrics"] for r in store.rows()}
+        by = {(r["scene"]["links"]["stiffness"],
+               r["scene"]["forces"][0]["force"][1]): r["metrics"] for r in store.rows()}
     assert all(m["settled"] for m in by.values())
     unit = by[(10.0, -1.0)]["d_mean_m"] * 10.0  # D_mean * k / F
     assert unit < 0

@@ -106,7 +106,8 @@ def test_static_point_loads_on_an_anchor_sheet_match_a_sparse_solve():
     data = sheet(
         simulation={"dt": 0.01, "duration": 60.0, "gravity": [0.0, 0.0, 0.0],
                     "settle": {"speed": 1e-7, "force": 1e-8, "hold": 0.1}},
-        mesh={"topology": "grid", "cells": [8, 8], "spacing": 1.0, "nodes": {"kind": "point", "mass": 0.01, "radius": 0.0}},
+        mesh={"topology": "grid", "cells": [8, 8], "spacing": 1.0, "nodes": {"kind": "point", "mass": 0.01,
+                                                                             "radius": 0.0}},
         forces=[{"select": "indices", "indices": [40], "force": [0.3, -1.0, 0.2]},
                 {"select": "indices", "indices": [20, 57], "force": [0.0, -0.5, 0.0]}],
     )
@@ -117,7 +118,8 @@ def test_static_point_loads_on_an_anchor_sheet_match_a_sparse_solve():
     n = model.node_count
     a, b = model.link_ends.T
     k = model.link_stiffness
-    L = sp.coo_matrix((np.concatenate([k, k, -k, -k]), (np.concatenate([a, b, a, b]), np.concatenate([a, b, b, a]))), shape=(n, n)).tocsr()
+    L = sp.coo_matrix((np.concatenate([k, k, -k, -k]), (np.concatenate([a, b, a, b]), np.concatenate([a, b, b, a]))),
+                      shape=(n, n)).tocsr()
     free = ~model.node_frozen
     u = np.zeros((n, 3))
     u[free] = spla.spsolve(L[free][:, free].tocsc(), model.node_force[free])
@@ -137,7 +139,8 @@ def test_energy_stays_bounded_without_damping():
 
     def energy(st):
         d = st.positions[a] - st.positions[b] - model.link_rest_offset
-        return 0.5 * np.sum(model.node_mass[:, None] * st.velocities**2) + 0.5 * np.sum(model.link_stiffness * np.sum(d * d, axis=1))
+        kinetic = 0.5 * np.sum(model.node_mass[:, None] * st.velocities**2)
+        return kinetic + 0.5 * np.sum(model.link_stiffness * np.sum(d * d, axis=1))
 
     e = [energy(sim.state())]
     for _ in range(300):

@@ -87,7 +87,8 @@ def test_restitution_above_the_bounce_threshold(height, bounces):
     """A sphere with restitution 0.5 (combine: maximum with the nodes' 0) leaves at 0.5 x its impact
     speed when that exceeds the 2 m/s bounce threshold, and does not bounce below it."""
     data = _bed(bodies=[{"name": "ball", "shape": "sphere", "radius": 0.6, "mass": 1.0, "position": [3.0, 0.0, 3.0],
-                         "place_on_mesh": True, "gap": height, "restitution": 0.5, "lock_position": [True, False, True]}])
+                         "place_on_mesh": True, "gap": height, "restitution": 0.5, "lock_position": [True, False,
+                             True]}])
     data["simulation"] = {"dt": 0.01, "duration": 3.0, "stop_when_settled": False}
     model = build(data)
     sim = sm.simulator(model)
@@ -107,7 +108,8 @@ def test_restitution_above_the_bounce_threshold(height, bounces):
 
 def _incline(angle_deg):
     t = np.radians(angle_deg)
-    data = _bed(bodies=[{"name": "box", "shape": "box", "size": [1.5, 0.5, 1.5], "mass": 2.0, "position": [3.0, 0.0, 3.0],
+    data = _bed(bodies=[{"name": "box", "shape": "box", "size": [1.5, 0.5, 1.5], "mass": 2.0, "position": [3.0, 0.0,
+        3.0],
                          "place_on_mesh": True, "gap": 0.0, "lock_rotation": [True, True, True],
                          "lock_position": [False, False, True], "friction_static": 0.5, "friction_dynamic": 0.5}])
     data["simulation"] = {"dt": 0.01, "duration": 2.0, "stop_when_settled": False,

@@ -10,6 +10,7 @@ the settle tolerance (a residual of 1e-3 of the load, about 0.1% of D_mean).
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import warnings
 
@@ -19,9 +20,9 @@ import pytest
 import springmesh as sm
 from springmesh import metrics
 from springmesh import rotations as rot
+from springmesh.benchmarks.bench import sheet as sheet_scene
+from springmesh.benchmarks.bench import sj_sheet
 from springmesh.errors import SceneError, SimulationError
-from springmesh.experiments.bench import sj_sheet
-from springmesh.experiments.bench import sheet as sheet_scene
 
 from ..conftest import build, sheet, square_of_nodes
 
@@ -29,7 +30,6 @@ pytest.importorskip("warp")
 
 from springmesh.solvers.fast import FastSolver, auto_substeps, pick_device  # noqa: E402
 from springmesh.solvers.native import NativeSolver  # noqa: E402
-
 
 SCHEMES = ["jacobi", "cg"]
 
@@ -70,7 +70,8 @@ def _fast_forces(model, s, moving):
     return np.where(~np.concatenate([model.node_lock, model.body_lock]), out, 0.0)
 
 
-@pytest.mark.parametrize("law,kind", [("anchor", "rigid"), ("configurable", "rigid"), ("distance", "point"), ("anchor", "point")])
+@pytest.mark.parametrize("law,kind", [("anchor", "rigid"), ("configurable", "rigid"), ("distance", "point"), ("anchor",
+    "point")])
 @pytest.mark.parametrize("moving", [False, True])
 def test_link_forces_match_native(law, kind, moving):
     """Every link law's generalized forces and torques, with turning attachment points and CJ drives."""
@@ -91,7 +92,6 @@ def test_link_forces_match_native(law, kind, moving):
 
 def _mixed_laws(moving_nodes=True):
     """A sheet of turning rigid nodes whose links take the three laws in turn: configurable, anchor, distance."""
-    import dataclasses
 
     data = sheet(mesh__nodes__kind="rigid", links__law="configurable", mesh__nodes__radius=0.0,
                  mesh__nodes__angular_drag=0.0)
@@ -119,7 +119,7 @@ def test_mixed_link_laws_match_native(moving):
 @pytest.mark.parametrize("fused", [True, False])
 @pytest.mark.parametrize("block,min_run", [(None, None), (7, None), (None, 4), (7, 4)])
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_run, fused, monkeypatch):
+def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_run, fused):
     """split.py's passes (radial.py for distance and anchor links, configurable.py for ConfigurableJoints)
     against kernels.links, on the same links: forces, torques, the diagonal blocks (Jacobi's majorant with
     it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The native comparison above
@@ -128,27 +128,21 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
     and more are gathered as runs (split.layout; on this small sheet none reaches the default), with dummy
     links across the gaps. The random state turns nodes up to 180 degrees against their neighbours, so both
     ranges of configurable.py's arctangent, and links beyond and inside the soft limit, are met. fused =
-    False: above solver.FUSED_MAX_NODES, where the jacobi scheme's runs take two launches too (law_run,
+    False: above FastOptions.fused_max_nodes, where the jacobi scheme's runs take two launches too (law_run,
     scatter_run_b), as the CG scheme's do."""
-    from springmesh.solvers.fast import configurable, radial, split
-    from springmesh.solvers.fast import solver as fast_solver
-
-    if block is not None:
-        monkeypatch.setattr(split, "CPU_BLOCK", block)
-    if min_run is not None:
-        monkeypatch.setattr(split, "MIN_RUN", min_run)
-    if not fused:
-        monkeypatch.setattr(fast_solver, "FUSED_MAX_NODES", 0)
+    from springmesh.solvers.fast import configurable, radial
 
     model = _mixed_laws()
+    layout = {"cpu_block": block, "min_run": min_run, "fused_max_nodes": None if fused else 0}
+    options = dataclasses.replace(model.options.fast, **{k: v for k, v in layout.items() if v is not None})
     s = _random_state(model, np.random.default_rng(6), turn=1.5)
-    rv = rot.to_rotation_vector(rot.multiply(s.rotations[model.link_ends[:, 0]], rot.conjugate(s.rotations[model.link_ends[:, 1]])))
+    rv = rot.to_rotation_vector(rot.multiply(s.rotations[model.link_ends[:, 0]],
+                                             rot.conjugate(s.rotations[model.link_ends[:, 1]])))
     angle = np.linalg.norm(rv, axis=1)[model.link_law == sm.LinkLaw.CONFIGURABLE]
     assert np.any(angle > np.pi / 2) and np.any(angle < np.pi / 2)  # both ranges of the arctangent
     out = {}
     for split_on in (True, False):
-        monkeypatch.setattr(fast_solver, "SPLIT_PASSES", split_on)
-        fs = FastSolver(_mixed_laws(), scheme=scheme)
+        fs = FastSolver(model, options=dataclasses.replace(options, split_passes=split_on), scheme=scheme)
         assert [p.module for p in fs.passes] == ([radial, configurable] if split_on else [])
         assert fs.L_split == (fs.L if split_on else 0)
         if split_on and block is not None:
@@ -186,10 +180,11 @@ def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
     holds: each real link once, dummies only inside runs, and every run affine (slot k joins a0 + k, b0 + k)."""
     from springmesh.solvers.fast import split
 
-    ends = sm.build(sheet_scene("SJ", 50)).link_ends
+    model = sm.build(sheet_scene("SJ", 50))
+    ends, min_run = model.link_ends, model.options.fast.min_run
     rng = np.random.default_rng(11)
     for case, (a, b) in {"grid": ends.T, "thinned": ends[rng.random(len(ends)) < 0.55].T}.items():
-        link, sa, sb, segments = split.layout(a, b)
+        link, sa, sb, segments = split.layout(a, b, min_run)
         real = link >= 0
         assert np.array_equal(np.sort(link[real]), np.arange(a.size)), case
         assert np.array_equal(sa[real], a[link[real]]) and np.array_equal(sb[real], b[link[real]]), case
@@ -199,7 +194,7 @@ def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
             covered += count
             k = np.arange(count)
             if affine:
-                assert count >= split.MIN_RUN
+                assert count >= min_run
                 assert np.array_equal(sa[first:first + count], sa[first] + k)
                 assert np.array_equal(sb[first:first + count], sb[first] + k)
             else:
@@ -212,17 +207,15 @@ def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
             assert {affine for *_, affine in segments} == {True, False}
 
 
-def test_flat_kernels_do_what_the_general_ones_do(monkeypatch):
+def test_flat_kernels_do_what_the_general_ones_do():
     """flat.py's update_nodes and predict (flat float views, selects, the turn's sine and cosine by doubling)
     against kernels.update and kernels.predict on the same state, forces and blocks: the predicted positions and
-    rotations (predict_rows' too, and its rows: exact copies of the predicted state), then velocities, positions, spins and rotations after one jacobi update of the nodes. The sheet has nodes locked in position (the perimeter), in rotation (three nodes), in
+    rotations (predict_rows' too, and its rows: exact copies of the predicted state), then velocities, positions, spins
+    and rotations after one jacobi update of the nodes. The sheet has nodes locked in position (the perimeter), in
+    rotation (three nodes), in
     one translation or rotation axis (six nodes, one for each axis), and spins from 1e-3 to 4 rad of half-angle
     a substep, so the series and the doubled series are both met. float32 round-off: 1e-5 of each quantity's
     largest value (the rotations: of 1)."""
-    from springmesh.solvers.fast import solver as fast_solver
-    from springmesh.solvers.fast import split
-
-    monkeypatch.setattr(split, "MIN_RUN", 4)  # runs on this small sheet, and so link_run's rows
     data = sheet(mesh__nodes__kind="rigid", links__law="configurable", mesh__nodes__radius=0.0,
                  mesh__nodes__angular_drag=0.05, mesh__nodes__drag=0.1, mesh__nodes__gravity=True)
     data["freeze"] = [{"select": "perimeter", "lock": "position"},
@@ -231,16 +224,15 @@ def test_flat_kernels_do_what_the_general_ones_do(monkeypatch):
     lock = model.node_lock.copy()
     for axis, node in enumerate((15, 16, 17, 22, 23, 24)):
         lock[node, axis] = True  # one translation or rotation axis locked on each of six interior nodes
-    import dataclasses
-
     model = dataclasses.replace(model, node_lock=lock)
     s = _random_state(model, np.random.default_rng(8), turn=1.0)
     rng = np.random.default_rng(9)
     half = np.exp(rng.uniform(np.log(1e-3), np.log(4.0), model.node_count))  # the turn's half-angle a substep
     out = {}
     for vectorized in (True, False):
-        monkeypatch.setattr(fast_solver, "FLAT_KERNELS", vectorized)
-        fs = FastSolver(model, scheme="jacobi")
+        # min_run = 4: runs on this small sheet, and so link_run's rows
+        options = dataclasses.replace(model.options.fast, min_run=4, flat_kernels=vectorized)
+        fs = FastSolver(model, options=options, scheme="jacobi")
         assert (fs._node_update is not None) == (fs._predict is not None) == vectorized
         w = np.random.default_rng(10).standard_normal((model.node_count, 3))
         w *= (2.0 * half / fs.h / np.linalg.norm(w, axis=1))[:, None]
@@ -297,7 +289,8 @@ def test_contact_forces_match_native():
 
 
 def test_free_fall_is_the_semi_implicit_sequence():
-    """A free sheet under gravity (its links stay at rest): v_k = k h g, x_k = x_0 + h^2 g k (k + 1) / 2 after k substeps."""
+    """A free sheet under gravity (its links stay at rest): v_k = k h g, x_k = x_0 + h^2 g k (k + 1) / 2 after k
+    substeps."""
     data = sheet(mesh__nodes__gravity=True, mesh__nodes__radius=0.0, freeze=[])
     model = build(data)
     fs = FastSolver(model, substeps=3)
@@ -391,8 +384,10 @@ def test_turning_a_quaternion_is_exact_to_float32():
 
 
 def test_hanging_spring_rest_length_is_exact():
-    """A node hanging from two distance springs (drag damps its swing): the fast and the native solver's rest positions agree."""
-    data = sheet(mesh__cells=[1, 1], mesh__nodes__gravity=True, mesh__nodes__radius=0.0, mesh__nodes__mass=0.5, mesh__nodes__drag=2.0,
+    """A node hanging from two distance springs (drag damps its swing): the fast and the native solver's rest positions
+    agree."""
+    data = sheet(mesh__cells=[1, 1], mesh__nodes__gravity=True, mesh__nodes__radius=0.0, mesh__nodes__mass=0.5,
+                 mesh__nodes__drag=2.0,
                  links__law="distance", links__stiffness=50.0, links__damping=20.0, mesh__connectivity=4,
                  freeze=[{"select": "indices", "indices": [0, 1, 2], "lock": "all"}])
     model = build(data)
@@ -466,7 +461,8 @@ def test_every_kernel_compiles_for_an_h100(tmp_path):
                    if line.startswith(".visible .entry")}
         keys = {k.key for k in vars(module).values() if isinstance(k, wp.Kernel)}
         assert len(keys) >= least
-        built = {key for key in keys if any(e.startswith(key + "_") and e.endswith("_cuda_kernel_forward") for e in entries)}
+        built = {key for key in keys
+                 if any(e.startswith(key + "_") and e.endswith("_cuda_kernel_forward") for e in entries)}
         assert built == keys, module.__name__
 
 
@@ -598,7 +594,8 @@ def test_sheet_pressed_by_its_own_spheres_rests_where_native_does(scheme):
 def test_batched_self_collision_keeps_scenes_apart():
     """Two copies of one sheet at the same coordinates in one batch: their spheres overlap in space but
     belong to different scenes, so each rests as it does alone (the grid's groups)."""
-    data = sheet(mesh__nodes__radius=0.55, mesh__nodes__gravity=True, contact={"self_collision": True, "stiffness": 80.0})
+    data = sheet(mesh__nodes__radius=0.55, mesh__nodes__gravity=True, contact={"self_collision": True,
+                                                                               "stiffness": 80.0})
     model = build(data)
     alone = FastSolver(model)
     alone.advance(200)

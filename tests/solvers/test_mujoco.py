@@ -49,7 +49,8 @@ def test_instability_is_reported_with_the_fix():
 
     k = 1000 N/m on 0.01 kg nodes (the original's stiffest setting) at one MuJoCo step of 0.01 s: omega dt = 3.2,
     beyond what its explicit springs survive (MuJoCo 4.0 already diverged at k = 10; 4.1 no longer does)."""
-    scene = paper.paper_scene("SJ", 5, 10.0, 1.0, dt=None).with_updates({"mujoco": {"substeps": 1}, "links.stiffness": 1000.0})
+    scene = paper.paper_scene("SJ", 5, 10.0, 1.0, dt=None).with_updates({"mujoco": {"substeps": 1},
+                                                                         "links.stiffness": 1000.0})
     result = sm.simulator(sm.build(scene), "mujoco").run()
     assert not result.ok and "substeps" in result.error and "step" in result.error
 

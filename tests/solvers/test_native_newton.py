@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import springmesh as sm
+from springmesh import collision
 from springmesh.experiments.paper import paper_scene
-from springmesh.solvers import contacts
 
 
 def _landed_cube_sheet(cells: int, steps: int):
@@ -34,7 +34,8 @@ def test_matrix_matches_the_residual_where_nodes_touch_the_cube():
     A = system.matrix(asm).tocsc()
     X, Q = out[0], out[1]
     n = sol.n
-    i, _, _, depth, _ = contacts.node_body(X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape)
+    i, _, _, depth, _ = collision.node_body(X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal,
+                                           m.body_shape)
     touching = np.unique(i[depth > 0])
     assert touching.size >= 4
     worst = 0.0

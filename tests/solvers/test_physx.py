@@ -51,7 +51,8 @@ def test_physx_refuses_what_it_cannot_model():
 def _two_node_drop(self_collision: bool, gravity, frozen):
     """A 1x1 square of 1.5 m cells, node spheres of radius 0.5, negligible springs: one free node falls 0.5 m
     onto a frozen one along `gravity`."""
-    return build(square_of_nodes(spacing=1.5, frozen=frozen, gravity=gravity, contact={"self_collision": self_collision}))
+    return build(square_of_nodes(spacing=1.5, frozen=frozen, gravity=gravity,
+                                 contact={"self_collision": self_collision}))
 
 
 @pytest.mark.parametrize("self_collision", [True, False])

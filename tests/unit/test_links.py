@@ -47,9 +47,11 @@ def test_soft_limit_damper_ramps_in_continuously():
 
     limit = 0.4
     ramp = LIMIT_DAMPER_RAMP * limit
-    cases = [(limit - 1e-9, 0.0), (limit + 1e-9, 0.0), (limit + 0.25 * ramp, 2.5), (limit + ramp, 10.0), (limit + 5 * ramp, 10.0)]
+    cases = [(limit - 1e-9, 0.0), (limit + 1e-9, 0.0), (limit + 0.25 * ramp, 2.5), (limit + ramp, 10.0),
+             (limit + 5 * ramp, 10.0)]
     for length, c_extra in cases:
-        g, H, D = configurable_law(np.array([[0.0, -length, 0.0]]), one(10.0), one(1.0), one(limit), one(100.0), one(10.0))
+        g, H, D = configurable_law(np.array([[0.0, -length, 0.0]]), one(10.0), one(1.0), one(limit), one(100.0),
+                                   one(10.0))
         assert D[0, 1, 1] == pytest.approx(1.0 + c_extra, abs=1e-5), length
         assert g[0, 1] == pytest.approx(-(10 * length + 100 * max(length - limit, 0.0)))
 
@@ -63,7 +65,8 @@ def test_soft_limit_damper_ramp_is_read_at_ramp_length():
     limit = 0.4
     ramp = LIMIT_DAMPER_RAMP * limit
     for length in (limit - 0.1, limit + 0.5 * ramp, limit + 3 * ramp):
-        g, _, D = configurable_law(np.array([[0.0, -length, 0.0]]), one(10.0), one(1.0), one(limit), one(100.0), one(10.0),
+        g, _, D = configurable_law(np.array([[0.0, -length, 0.0]]), one(10.0), one(1.0), one(limit), one(100.0),
+                                   one(10.0),
                                    ramp_length=np.array([limit + 0.25 * ramp]))
         assert D[0, 1, 1] == pytest.approx(1.0 + 2.5, abs=1e-5), length
         assert g[0, 1] == pytest.approx(-(10 * length + 100 * max(length - limit, 0.0)))
@@ -124,7 +127,8 @@ def _square(law="anchor", kind="rigid", **links):
     data = sheet(mesh={"topology": "grid", "cells": [1, 1], "spacing": 1.0, "connectivity": 4,
                        "nodes": {"kind": kind, "mass": 0.01, "radius": 0.5}},
                  links={"law": law, "stiffness": 10.0, "damping": 0.0, "tolerance": 0.025, **links},
-                 freeze=[{"select": "all", "lock": "position"}, {"select": "indices", "indices": [0, 2, 3], "lock": "rotation"}])
+                 freeze=[{"select": "all", "lock": "position"}, {"select": "indices", "indices": [0, 2, 3],
+                                                                 "lock": "rotation"}])
     return build(data)
 
 

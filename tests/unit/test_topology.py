@@ -98,7 +98,8 @@ def test_beehive_sized_by_extent_covers_it():
     assert 0.40 < area(b) / area(g) < 0.46
 
 
-@pytest.mark.parametrize("bad", [lambda: grid(0, 3, 1.0), lambda: grid(3, 3, -1.0), lambda: grid(3, 3, 1.0, connectivity=6),
+@pytest.mark.parametrize("bad", [lambda: grid(0, 3, 1.0), lambda: grid(3, 3, -1.0), lambda: grid(3, 3, 1.0,
+    connectivity=6),
                                  lambda: beehive(3, 1, 1.0), lambda: stack(grid(2, 2, 1.0), 2, 0.0)])
 def test_bad_topology_arguments(bad):
     with pytest.raises(ValueError):

@@ -38,7 +38,7 @@ class BatchRun:
     def __init__(self, solver):
         self.solver = solver
         m = solver.model
-        self.hold = m.scene.simulation.settle.hold
+        self.hold = m.settle.hold
         self.every = max(1, int(round(self.hold / m.dt / CHECKS_PER_HOLD)))
 
     def run(self) -> list[SceneResult]:
@@ -47,7 +47,7 @@ class BatchRun:
         B = fs.batch
         start = fs.time
         ends = np.array([start + mm.duration for mm in models])
-        stop_when_settled = [mm.scene.simulation.stop_when_settled for mm in models]
+        stop_when_settled = [mm.settle.stop_when_settled for mm in models]
         clocks = [SettleClock(mm) for mm in models]
         results: list[SceneResult | None] = [None] * B
         last_good = fs.states()
@@ -64,7 +64,8 @@ class BatchRun:
                     results[r] = SceneResult(
                         last_good[r], False, None, last_good[r].step - steps0, float("nan"), float("nan"),
                         error=f"the fast solver's state became non-finite between t = {last_good[r].time:.4g} s and "
-                              f"{t:.4g} s with {fs.substeps} substeps; set fast.substeps higher (try {2 * fs.substeps})")
+                              f"{t:.4g} s with {fs.substeps} substeps; set fast.substeps higher "
+                              f"(try {2 * fs.substeps})")
                     continue
                 last_good[r] = st
                 free = ~mm.node_lock[:, :3].all(axis=1)

@@ -94,18 +94,21 @@ def paper_scene(joint: str, cells: int, load_kg: float, cube_m: float, *, dt: fl
 def _tags(joint, cells, load_kg, cube_m, role, variant="original") -> dict:
     title = f"{joint} {cells}x{cells} {load_kg:g} kg {cube_m:g} m" + ("" if variant == "original" else f" {variant}")
     return {
-        "title": title, "role": role, "variant": variant, "joint": joint, "grid": f"{cells}x{cells}", "grid_meaning": GRID_MEANING,
+        "title": title, "role": role, "variant": variant, "joint": joint, "grid": f"{cells}x{cells}",
+        "grid_meaning": GRID_MEANING,
         "cells": cells, "load_kg": load_kg, "cube_m": cube_m, "spacing_m": SHEET_M / cells,
     }
 
 
-def protocol_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False, dt: float | None = DEFAULT_DT_S) -> list[Case]:
+def protocol_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False,
+                   dt: float | None = DEFAULT_DT_S) -> list[Case]:
     """The Tables 2-5 cases: every grid x load x cube (or the quick subset)."""
     out = []
     for joint in joints:
         combos = QUICK_PROTOCOL[joint] if quick else [(n, m, e) for n in GRIDS for m in LOADS_KG for e in CUBES_M]
         for n, load, edge in combos:
-            out.append(Case(scene=paper_scene(joint, n, load, edge, dt=dt), tags=_tags(joint, n, load, edge, "protocol")))
+            out.append(Case(scene=paper_scene(joint, n, load, edge, dt=dt), tags=_tags(joint, n, load, edge,
+                "protocol")))
     return out
 
 
@@ -153,7 +156,8 @@ def _point_load(scene: Scene, load_kg: float, cube_m: float) -> Scene:
     return scene_from_dict(data, source=scene.name)
 
 
-def load_growth_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False, dt: float | None = DEFAULT_DT_S) -> list[Case]:
+def load_growth_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False,
+                      dt: float | None = DEFAULT_DT_S) -> list[Case]:
     """Reruns of one grid with the 1 m cube over a range of loads, one effect switched off per variant."""
     size = "quick" if quick else "full"
     cells = LOAD_GROWTH_GRID[size]

@@ -169,9 +169,11 @@ def load_table(recs: list[dict], joint: str) -> str:
                          f"— / {p['delta_percent']:.0f}% | 0 |")
             continue
         lines.append(
-            f"| {s['load_kg']:g} | {fc:.2f} | {s['d_mean_m']:.3f} / {p['d_mean_m']:.3f} ({_rel(s['d_mean_m'], p['d_mean_m']):+.0%}) "
+            f"| {s['load_kg']:g} | {fc:.2f} | {s['d_mean_m']:.3f} / {p['d_mean_m']:.3f} "
+            f"({_rel(s['d_mean_m'], p['d_mean_m']):+.0%}) "
             f"| {s['k_mean']:.1f} / {p['k_mean']:.1f} ({_rel(s['k_mean'], p['k_mean']):+.0%}) "
-            f"| {'—' if s['delta_percent'] is None else format(s['delta_percent'], '+.0f') + '%'} / {p['delta_percent']:+.0f}% "
+            f"| {'—' if s['delta_percent'] is None else format(s['delta_percent'], '+.0f') + '%'} / "
+            f"{p['delta_percent']:+.0f}% "
             f"| {s['cases']}/{s['of']} "
             f"(grids {', '.join(str(g) for g in s['grids'])}) |"
         )
@@ -236,7 +238,8 @@ def load_growth_table(recs: list[dict]) -> str:
     loads = sorted({x for s in series.values() for x in s["loads"] + s["fell"]})
     lines = [
         "**Why K_eq grows with load.** K_eq = F / |D_mean| for the 1 m cube (or its weight as a point load) on one "
-        "grid, one effect switched off per row. Growth: K_eq at 10 kg over K_eq at 1 kg (else largest over smallest load). "
+        "grid, one effect switched off per row. Growth: K_eq at 10 kg over K_eq at 1 kg (else largest over smallest "
+        "load). "
         "Fits to F(d): exponent p of F = a d^p (1: linear spring, 3: membrane), and K, d0 of F = K (d - d0) "
         "(a linear spring behind a dead zone d0).",
         "",
@@ -246,7 +249,8 @@ def load_growth_table(recs: list[dict]) -> str:
     for (joint, name), s in series.items():
         ks = dict(zip(s["loads"], s["k"]))
         flags = dict(zip(s["loads"], s["settled"]))
-        cells = [("fell through" if x in s["fell"] else "—" if x not in ks else f"{ks[x]:.1f}" + ("" if flags[x] else "†"))
+        cells = [("fell through" if x in s["fell"]
+                  else "—" if x not in ks else f"{ks[x]:.1f}" + ("" if flags[x] else "†"))
                  for x in loads]
         growth, span = _growth(s["loads"], s["k"])
         f = s["fit"]
@@ -475,7 +479,8 @@ def plot_load(recs, path: Path) -> Path:
     ax.legend(fontsize=8)
     series = load_growth(recs)
     for i, ((joint, name), s) in enumerate(series.items()):
-        bx.loglog(s["d"], s["force"], "o-", color=f"C{i}", label=f"{joint} {name} (p = {s['fit'].get('exponent_p', float('nan')):.2f})")
+        bx.loglog(s["d"], s["force"], "o-", color=f"C{i}",
+                  label=f"{joint} {name} (p = {s['fit'].get('exponent_p', float('nan')):.2f})")
     if series:
         d = np.array([min(min(s["d"]) for s in series.values()), max(max(s["d"]) for s in series.values())])
         f0 = min(min(s["force"]) for s in series.values())
@@ -521,7 +526,7 @@ def plot_profiles(recs, path: Path) -> Path:
 
 def picture(rows: list[dict], state_dir: Path, path: Path) -> Path | None:
     """Height-coloured picture of the finest SJ (else CJ) 10 kg, 1 m protocol case with a saved state."""
-    from ..model import build
+    from ..build import build
     from ..scene import scene_from_dict
     from ..state import State
     from ..viewer.picture import sheet_picture

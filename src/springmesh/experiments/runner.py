@@ -20,6 +20,7 @@ from typing import Any, Callable, Iterable, Literal
 
 import numpy as np
 
+from ..grippers import all_bodies
 from .store import ResultStore
 from .sweep import Case
 
@@ -139,7 +140,7 @@ def run_case(p: dict[str, Any]) -> dict[str, Any]:
 
     KeyboardInterrupt is re-raised so that an interrupted case is not recorded (it reruns next time).
     """
-    from ..model import build
+    from ..build import build
     from ..scene import scene_from_dict
     from ..simulation import Simulator
 
@@ -172,7 +173,7 @@ def run_batch(payloads: list[dict[str, Any]]) -> list[dict[str, Any]]:
     unsupported feature) falls back to running its cases one by one, so every case still gets a row; the
     reason is warned about and recorded in each row's info["batch_error"].
     """
-    from ..model import build
+    from ..build import build
     from ..scene import scene_from_dict
     from ..solvers.fast import FastSolver
     from .batch import BatchRun
@@ -297,7 +298,7 @@ def batches(cases: list[Case], size: int) -> list[list[Case]]:
             continue
         sc = c.scene
         mesh = {k: v for k, v in sc.mesh.model_dump(mode="json").items() if k not in ("spacing", "size", "nodes")}
-        shape = json.dumps([mesh, [b.shape for b in sc.all_bodies()], sc.simulation.dt], sort_keys=True)
+        shape = json.dumps([mesh, [b.shape for b in all_bodies(sc)], sc.simulation.dt], sort_keys=True)
         groups.setdefault(shape, []).append(c)
     for g in groups.values():
         out += [g[i:i + size] for i in range(0, len(g), size)]
@@ -336,7 +337,14 @@ class _Bar:
         if not enabled:
             return
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self.progress = Progress(
             TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("cases"),

@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import SceneError, SimulationError
 from ..links import LinkLaw
 from ..model import Model, Motion, Shape, combine
+from ..options import MujocoOptions
 from ..state import State
 from .engine import EngineSolver
 
@@ -36,7 +37,8 @@ def _import():
     try:
         import mujoco
     except ImportError as err:  # pragma: no cover - exercised where the extra is absent
-        raise SceneError("the mujoco solver needs MuJoCo: pip install 'springmesh[mujoco]' (or pip install mujoco)") from err
+        raise SceneError("the mujoco solver needs MuJoCo: pip install 'springmesh[mujoco]' "
+                         "(or pip install mujoco)") from err
     return mujoco
 
 
@@ -48,7 +50,8 @@ def _quat(q) -> str:
     return _v(q)  # both use (w, x, y, z)
 
 
-def _joints(prefix: str, lock: np.ndarray, *, mass: float, inertia: float, drag: float, angular_drag: float) -> list[str]:
+def _joints(prefix: str, lock: np.ndarray, *, mass: float, inertia: float, drag: float,
+            angular_drag: float) -> list[str]:
     out = []
     for k, axis in enumerate(("1 0 0", "0 1 0", "0 0 1")):
         if not lock[k]:
@@ -56,11 +59,12 @@ def _joints(prefix: str, lock: np.ndarray, *, mass: float, inertia: float, drag:
     if not lock[3:].any():
         out.append(f'<joint name="{prefix}r" type="ball" damping="{inertia * angular_drag:.10g}"/>')
     elif not lock[3:].all():
-        raise SceneError(f"{prefix}: MuJoCo export needs a body's rotations all free or all locked, got {lock[3:].tolist()}")
+        raise SceneError(f"{prefix}: MuJoCo export needs a body's rotations all free or all locked, got "
+                         f"{lock[3:].tolist()}")
     return out
 
 
-def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None = None) -> str:
+def to_mjcf(model: Model, *, options: MujocoOptions | None = None) -> str:
     """(Model) -> MJCF text: a complete model a MuJoCo user can load or include."""
     m = model
     if m.hinge_nodes.shape[0] or m.area_nodes.shape[0] or m.volume_nodes.shape[0]:
@@ -77,19 +81,18 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
             "orientation of two bodies; set links.angular_stiffness = 0, freeze the nodes' rotation, or use solver "
             "native or physx"
         )
-    cfg = m.scene.mujoco
-    substeps = substeps or (cfg.substeps if cfg else 4)
-    integrator = integrator or (cfg.integrator if cfg else "implicitfast")
+    cfg = options or m.options.mujoco
+    substeps, integrator = cfg.substeps, cfg.integrator
     dt = m.dt / substeps
     lines = [
-        f'<mujoco model="{m.scene.name}">',
-        f"  <!-- springmesh {m.scene.name}: {m.node_count} nodes, {m.link_count} links; one simulation step of "
+        f'<mujoco model="{m.provenance.name}">',
+        f"  <!-- springmesh {m.provenance.name}: {m.node_count} nodes, {m.link_count} links; one simulation step of "
         f"{m.dt:g} s is {substeps} MuJoCo steps -->",
         f'  <option timestep="{dt:.10g}" gravity="{_v(m.gravity)}" integrator="{integrator}"/>',
         '  <size memory="2000M"/>' if m.node_count > 5000 else "",
         "  <worldbody>",
     ]
-    node_affinity = 2 if m.scene.contact.self_collision else 0
+    node_affinity = 2 if m.contact.self_collision else 0
     # MuJoCo takes the larger of two geoms' friction: nodes and bodies both carry the pair's combined value
     # (contact.friction_combine), so the larger is that value (exactly so where the coefficients are uniform);
     # a priority would also hand the node geoms' solver parameters to any other model's geoms, such as a gripper's
@@ -101,7 +104,8 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
         attrs = f'name="n{i}" pos="{_v(m.node_position[i])}"' + ("" if m.node_gravity[i] else ' gravcomp="1"')
         lines.append(f"    <body {attrs}>")
         if not lock.all():
-            lines.append(f'      <inertial pos="0 0 0" mass="{mass:.10g}" diaginertia="{_v([max(inertia, 1e-12)] * 3)}"/>')
+            lines.append(f'      <inertial pos="0 0 0" mass="{mass:.10g}" '
+                         f'diaginertia="{_v([max(inertia, 1e-12)] * 3)}"/>')
             for j in _joints(f"n{i}", lock, mass=mass, inertia=inertia, drag=float(m.node_drag[i]),
                              angular_drag=float(m.node_angular_drag[i])):
                 lines.append("      " + j)
@@ -109,7 +113,8 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
             # collision bits: bodies are contype 1 / conaffinity 2, nodes contype 2, so nodes touch bodies;
             # with self-collision the nodes' conaffinity 2 lets them touch each other too (linked pairs included,
             # as the original's enableCollision = true joints and the native solver have them)
-            lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" conaffinity="{node_affinity}" '
+            lines.append(f'      <geom type="sphere" size="{m.node_radius[i]:.10g}" contype="2" '
+                         f'conaffinity="{node_affinity}" '
                          f'friction="{mu_node[i]:.10g} 0.005 0.0001" mass="0"/>')
         lines.append(f'      <site name="s{i}" pos="0 0 0" size="{0.1 * m.topology.spacing:.6g}"/>')
         for k in np.flatnonzero((b_all == i) & (m.link_law != LinkLaw.DISTANCE)):
@@ -131,7 +136,8 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
             pair, length = f'<site site="s{a}"/><site site="a{k}"/>', f"{lo:.10g} {hi:.10g}"
         else:
             pair, length = f'<site site="s{a}"/><site site="a{k}"/>', "0"
-        lines.append(f'    <spatial name="l{k}" stiffness="{stiff:.10g}" damping="{damp:.10g}" springlength="{length}">{pair}</spatial>')
+        lines.append(f'    <spatial name="l{k}" stiffness="{stiff:.10g}" damping="{damp:.10g}" '
+                     f'springlength="{length}">{pair}</spatial>')
         if law == LinkLaw.CONFIGURABLE and m.link_limit_stiffness[k] > 0:
             lines.append(
                 f'    <spatial name="limit{k}" stiffness="{m.link_limit_stiffness[k]:.10g}" '
@@ -145,7 +151,7 @@ def to_mjcf(model: Model, *, substeps: int | None = None, integrator: str | None
 def _combined_friction(m: Model) -> tuple[np.ndarray, np.ndarray]:
     """(per node, per body) the dynamic friction of a node-body pair by the scene's rule, each taken against the
     other side's mean: what the node and body geoms carry so that MuJoCo's larger-of-two is the pair's value."""
-    rule = m.scene.contact.friction_combine
+    rule = m.contact.friction_combine
     if not m.body_count:
         return m.node_friction_dynamic.copy(), np.zeros(0)
     nodes = combine(m.node_friction_dynamic, float(np.mean(m.body_friction_dynamic)), rule)
@@ -165,10 +171,12 @@ def _body(m: Model, i: int) -> list[str]:
             else f'<geom name="{m.body_name[i]}" type="sphere" size="{he[0]:.10g}"')
     geom += f' contype="1" conaffinity="2" {fr}/>'
     if motion == Motion.STATIC:
-        return [f'    <body name="b_{m.body_name[i]}" pos="{_v(m.body_position[i])}" quat="{_quat(m.body_rotation[i])}">',
+        return [f'    <body name="b_{m.body_name[i]}" pos="{_v(m.body_position[i])}" '
+                f'quat="{_quat(m.body_rotation[i])}">',
                 "      " + geom, "    </body>"]
     if motion == Motion.KINEMATIC:
-        return [f'    <body name="b_{m.body_name[i]}" mocap="true" pos="{_v(m.body_position[i])}" quat="{_quat(m.body_rotation[i])}">',
+        return [f'    <body name="b_{m.body_name[i]}" mocap="true" pos="{_v(m.body_position[i])}" '
+                f'quat="{_quat(m.body_rotation[i])}">',
                 "      " + geom, "    </body>"]
     mass = float(m.body_mass[i])
     out = [f'    <body name="b_{m.body_name[i]}" pos="{_v(m.body_position[i])}" quat="{_quat(m.body_rotation[i])}"'
@@ -185,13 +193,13 @@ class MujocoSolver(EngineSolver):
 
     name = "mujoco"
 
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, options: MujocoOptions | None = None):
         mujoco = _import()
         self._mj = mujoco
         self.model = m = model
-        cfg = m.scene.mujoco
-        self.substeps = cfg.substeps if cfg else 4
-        self.xml = to_mjcf(m, substeps=self.substeps)
+        self.options = options or m.options.mujoco
+        self.substeps = self.options.substeps
+        self.xml = to_mjcf(m, options=self.options)
         try:
             self.mjm = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as err:

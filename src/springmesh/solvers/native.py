@@ -8,7 +8,8 @@ velocities of every unlocked DOF),
 by Newton's method with the matrix  A = M + dt C + dt^2 K  (C damping, K stiffness; the link laws
 keep their parts symmetric positive semi-definite; friction's dependence on the normal force adds
 a small unsymmetric coupling, so A is factored by sparse LU). Each Newton direction is searched
-along the step's incremental potential, whose slope is r . du (see NativeSolver._line_search). Backward Euler is stable for any stiffness at any dt, which is what the original's
+along the step's incremental potential, whose slope is r . du (see NativeSolver._line_search). Backward Euler is stable
+for any stiffness at any dt, which is what the original's
 stiffest settings need (k = 1000 N/m on 0.01 kg nodes at dt = 0.01: omega*dt = 3.2, where
 explicit integration diverges); its numerical damping only affects the path, never the rest
 state, because at rest F(x) = 0 is solved exactly.
@@ -28,14 +29,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .. import collision
 from .. import rotations as rot
 from ..elements import measure
 from ..errors import SimulationError
 from ..links import LinkLaw, anchor_law, angular_drive_law, configurable_law, distance_law
 from ..model import Model, Motion, combine
+from ..options import NativeOptions
 from ..state import State
 from .base import Solver
-from . import contacts
 
 # Chord iterations reuse the factorization while each cuts the residual at least this much.
 REFACTOR_RATIO = 0.5
@@ -51,7 +53,8 @@ CALM_STEPS = 8
 """A step that had to be split starts the next ones split as finely (a failed Newton solve costs up to
 newton_iterations residuals and factorizations before it is given up); after this many steps in a row
 without a failure the split is halved again, so the full step is retried. On Scene 2's cloth meeting the
-sphere, 20 steps failed 14 solves without this and 3 with it (docs/grippers.md, benchmarks/native_hard_cases.py impact)."""
+sphere, 20 steps failed 14 solves without this and 3 with it (docs/grippers.md, benchmarks/native_hard_cases.py
+impact)."""
 
 
 def _apply(J, v):
@@ -85,7 +88,8 @@ class _Assembly:
         self.rows, self.cols, self.vals = [], [], []
 
     def element(self, groups, g, H, D, vel):
-        """groups: [(body (E,), 0 translation | 3 rotation, J scalar or (E,3,3))] -> adds forces and matrix; returns g + D dDelta/dt."""
+        """groups: [(body (E,), 0 translation | 3 rotation, J scalar or (E,3,3))] -> adds forces and matrix; returns g
+        + D dDelta/dt."""
         ddot = sum(_apply(J, vel[body, c : c + 3]) for body, c, J in groups)
         f = g + np.einsum("eij,ej->ei", D, ddot)
         for body, c, J in groups:
@@ -137,7 +141,8 @@ def _factor(A, r):
     The matrix (M + h C + h^2 K) has a symmetric pattern and a strong diagonal, so the diagonal is
     tried as the pivot first (SuperLU's symmetric mode): with SuperLU's default threshold pivoting,
     off-diagonal pivots on a 961-node rigid cloth hitting a sphere made 15x the fill and took up to
-    1.9 s instead of 0.03 s per factorization (benchmarks/native_hard_cases.py factor). Where the diagonal pivots lose accuracy (the solve
+    1.9 s instead of 0.03 s per factorization (benchmarks/native_hard_cases.py factor). Where the diagonal pivots lose
+    accuracy (the solve
     misses its own right-hand side by more than 1e-8), the factorization is redone with pivoting.
     """
     try:
@@ -173,9 +178,10 @@ class NativeSolver(Solver):
     """[B] peak at the first step, about 10 kB a node measured with tracemalloc on 100x100 and 200x200 paper
     sheets and 15 kB on 50x50 (the sparse factorization's fill-in)."""
 
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, options: NativeOptions | None = None):
         self.check_memory(model)
         self.model = m = model
+        self.options = options or m.options.native
         n, nb = m.node_count, m.body_count
         self.n = n
         dynamic = m.body_motion == Motion.DYNAMIC
@@ -186,7 +192,8 @@ class NativeSolver(Solver):
         self.dof_count = int((~lock).sum())
         self.free = ~lock
         self.mass = np.concatenate([m.node_mass, np.where(dynamic, m.body_mass, 0.0)])
-        self.inertia = np.concatenate([np.repeat(m.node_inertia[:, None], 3, 1), np.where(dynamic[:, None], m.body_inertia, 0.0)])
+        self.inertia = np.concatenate([np.repeat(m.node_inertia[:, None], 3, 1), np.where(dynamic[:, None],
+            m.body_inertia, 0.0)])
         grav = np.concatenate([m.node_gravity, m.body_gravity & dynamic])
         self.weight = np.where(grav[:, None], self.mass[:, None] * m.gravity, 0.0)
         self.weight[:n] += m.node_force
@@ -204,7 +211,7 @@ class NativeSolver(Solver):
             self._links[law] = (sel[~turning], sel[turning])
         ang = np.flatnonzero((m.link_law == LinkLaw.CONFIGURABLE) & (self.spin[a] | self.spin[b]))
         self._angular = ang[(m.link_angular_stiffness[ang] > 0) | (m.link_angular_damping[ang] > 0)]
-        sc = m.scene.contact
+        sc = m.contact
         self._contact = sc
         self._bodies_collide = nb > 0 and np.any(m.node_radius > 0)
         self._stick = np.zeros((n, nb), dtype=bool)  # node-body pairs holding a friction anchor
@@ -358,7 +365,8 @@ class NativeSolver(Solver):
         asm, _, _ = self.forces(X, Q, V, W, matrix=True, static=True, stiffness_only=True)
         self._dt = self.model.dt
         N = self.dof_count
-        K = sp.coo_matrix((np.concatenate(asm.vals), (np.concatenate(asm.rows), np.concatenate(asm.cols))), shape=(N, N)).tocsr()
+        K = sp.coo_matrix((np.concatenate(asm.vals), (np.concatenate(asm.rows), np.concatenate(asm.cols))), shape=(N,
+            N)).tocsr()
         mass = np.concatenate([np.repeat(self.mass[:, None], 3, 1), self.inertia], axis=1)[self.free]
         return K, sp.diags(mass).tocsr()
 
@@ -369,14 +377,14 @@ class NativeSolver(Solver):
         node_f = np.zeros((n, 3))
         asm.body_friction = np.zeros((m.body_count, 3))
         if self._bodies_collide:
-            i, j, normal, depth, point = contacts.node_body(
+            i, j, normal, depth, point = collision.node_body(
                 X[:n], m.node_radius, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape
             )
             if i.size:
                 fn, kn, normal_groups = self._normal(asm, i, j + n, normal, depth, point, X, vel, body_f, node_f)
                 self._stick_friction(asm, i, j, normal, depth, fn, kn, normal_groups, X, Q, vel, body_f, node_f)
         if self._contact.self_collision:
-            i, j, normal, depth, point = contacts.node_node(X[:n], m.node_radius)
+            i, j, normal, depth, point = collision.node_node(X[:n], m.node_radius)
             if i.size:
                 fn, _, groups = self._normal(asm, i, j, normal, depth, point, X, vel, None, node_f)
                 mu_s = combine(m.node_friction_static[i], m.node_friction_static[j], self._contact.friction_combine)
@@ -396,7 +404,8 @@ class NativeSolver(Solver):
         return body_f, node_f
 
     def _normal(self, asm, i, j, normal, depth, point, X, vel, body_f, node_f):
-        """Normal contact element between node i and body-or-node j -> (elastic normal force [N], its stiffness [N/m], element groups).
+        """Normal contact element between node i and body-or-node j -> (elastic normal force [N], its stiffness [N/m],
+        element groups).
 
         The element's Delta is the node's contact point less the body's; depth = -n . Delta + const.
         """
@@ -555,7 +564,8 @@ class NativeSolver(Solver):
             return
         speed = np.linalg.norm(V[:n], axis=1) + np.linalg.norm(V[n:], axis=1).max()
         reach = m.node_radius + dt * speed * (m.node_radius > 0)
-        i, j, normal, depth, _ = contacts.node_body(X[:n], reach, X[n:], Q[n:], m.body_half_extents, m.body_normal, m.body_shape)
+        i, j, normal, depth, _ = collision.node_body(X[:n], reach, X[n:], Q[n:], m.body_half_extents, m.body_normal,
+                                                    m.body_shape)
         if i.size == 0:
             return
         approach = -np.sum((V[i] - V[n + j]) * normal, axis=1)
@@ -635,7 +645,8 @@ class NativeSolver(Solver):
             Xk1, Qk1 = self._kinematic_poses(t1)
             kin = n + self._kinematic
             V[kin] = (Xk1[self._kinematic] - Xk0[self._kinematic]) / dt
-            W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic], rot.conjugate(Qk0[self._kinematic]))) / dt
+            W[kin] = rot.to_rotation_vector(rot.multiply(Qk1[self._kinematic],
+                                                         rot.conjugate(Qk0[self._kinematic]))) / dt
         self._bounce(X, Q, V, W, dt)
         self._axis, self._length0 = self._link_geometry(X, Q)
         self._start = (X.copy(), Q.copy(), np.concatenate([V, W], axis=1))
@@ -684,7 +695,8 @@ class NativeSolver(Solver):
                 shape=(self.dof_count, self.dof_count),
             ).tocsc()
 
-        return _System(u0=u0, residual=residual, matrix=matrix, translation_mass=m_t, translation_dof=tdof[tfree], time=t1)
+        return _System(u0=u0, residual=residual, matrix=matrix, translation_mass=m_t, translation_dof=tdof[tfree],
+                       time=t1)
 
     def _advance(self, s: State, dt: float) -> State | None:
         """(state at t, dt) -> state at t + dt, or None when Newton did not converge (nothing is changed then)."""
@@ -694,7 +706,7 @@ class NativeSolver(Solver):
         u0, residual, t1 = sys_.u0, sys_.residual, sys_.time
         u = u0.copy()
         m_t = sys_.translation_mass
-        tol = m.scene.solver.newton_tolerance or 0.1 * m.settle_force
+        tol = self.options.newton_tolerance or 0.1 * m.settle_force
         # A residual r leaves a velocity error of about r / m on a DOF of mass m. The settle test asks
         # for speeds under settle_speed, so a light node's residual is held to 0.1 settle_speed m / dt
         # where that is stricter than the force tolerance: otherwise a step "converged" in force could
@@ -710,7 +722,7 @@ class NativeSolver(Solver):
         def size(r_):
             return float(np.max(np.abs(r_) * weight)) / dt if r_.size else 0.0
 
-        max_it = m.scene.solver.newton_iterations
+        max_it = self.options.newton_iterations
         r, asm, out = residual(u, True)
         err = size(r)  # unbalanced force [N] (torque for rotations), weighted as above
         err0 = err
@@ -757,7 +769,8 @@ class NativeSolver(Solver):
         Xn, Qn, Vn, Wn, body_f, node_f = out
         # a step that meets the force tolerance is accepted even where the velocity weighting asked for more
         unweighted = float(np.max(np.abs(r))) / dt if r.size else 0.0
-        if not (min(err, unweighted) <= ACCEPT_FACTOR * tol) or not np.all(np.isfinite(Xn)) or not np.all(np.isfinite(Vn)):
+        if not (min(err,
+                    unweighted) <= ACCEPT_FACTOR * tol) or not np.all(np.isfinite(Xn)) or not np.all(np.isfinite(Vn)):
             self._lu = None
             return None
         self._lu = lu if self.newton_iterations <= 2 else None
@@ -841,7 +854,8 @@ class NativeSolver(Solver):
         X, Q, V, W = self._unpack(s)
         asm, _, _ = self.forces(X, Q, V, W, matrix=False, static=True)
         F = np.where(self.free, asm.force, 0.0)
-        lever = np.concatenate([np.where(self.model.node_radius > 0, self.model.node_radius, self.model.topology.spacing),
+        lever = np.concatenate([np.where(self.model.node_radius > 0, self.model.node_radius,
+                                         self.model.topology.spacing),
                                 np.max(self.model.body_half_extents, axis=1)])
         f_lin = float(np.max(np.linalg.norm(F[:, :3], axis=1))) if F.size else 0.0
         f_rot = float(np.max(np.linalg.norm(F[:, 3:], axis=1) / np.maximum(lever, 1e-12))) if F.size else 0.0

@@ -29,6 +29,7 @@ import numpy as np
 from ..errors import SceneError
 from ..links import LinkLaw
 from ..model import Model, Motion, Shape
+from ..options import PhysxOptions
 from ..state import State
 from .engine import EngineSolver
 
@@ -69,18 +70,18 @@ class PhysxSolver(EngineSolver):
 
     name = "physx"
 
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, options: PhysxOptions | None = None):
         sapien, physx = _import()
         self._sapien = sapien
         self.model = m = model
-        cfg = m.scene.physx
-        self.position_iterations = cfg.position_iterations if cfg else 6
-        self.velocity_iterations = cfg.velocity_iterations if cfg else 1
-        sleep = cfg.sleep_threshold if cfg else 1e-6
-        self.frozen_kinematic = bool(cfg and cfg.frozen_nodes == "kinematic")
+        cfg = self.options = options or m.options.physx
+        self.position_iterations = cfg.position_iterations
+        self.velocity_iterations = cfg.velocity_iterations
+        sleep = cfg.sleep_threshold
+        self.frozen_kinematic = cfg.frozen_nodes == "kinematic"
         self._check(m)
         physx.set_scene_config(gravity=_f32(m.gravity), enable_tgs=False,
-                               bounce_threshold=float(m.scene.contact.bounce_threshold))
+                               bounce_threshold=float(m.contact.bounce_threshold))
         physx.set_body_config(solver_position_iterations=self.position_iterations,
                               solver_velocity_iterations=self.velocity_iterations, sleep_threshold=sleep)
         self.scene = sapien.Scene([physx.PhysxCpuSystem()])
@@ -114,7 +115,7 @@ class PhysxSolver(EngineSolver):
             shape = physx.PhysxCollisionShapeSphere(float(m.node_radius[i]), mat)
             # SAPIEN's groups: a and b touch where (a0 & b1) or (b0 & a1). Bodies are [2, 1]; nodes [1, 2] touch
             # them but not each other, nodes [1, 3] (self-collision) each other too
-            shape.set_collision_groups([1, 3 if m.scene.contact.self_collision else 2, 0, 0])
+            shape.set_collision_groups([1, 3 if m.contact.self_collision else 2, 0, 0])
             b.attach(shape)
         lock = m.node_lock[i]
         if self.frozen_kinematic and lock[:3].all():
@@ -311,7 +312,7 @@ class PhysxSolver(EngineSolver):
         body_f = np.zeros((m.body_count, 3))
         friction_f = np.zeros((m.body_count, 3))
         node_f = np.zeros((m.node_count, 3))
-        if not m.body_count and not m.scene.contact.self_collision:
+        if not m.body_count and not m.contact.self_collision:
             return body_f, friction_f, node_f
         index = self._owner
         for c in self.scene.get_contacts():

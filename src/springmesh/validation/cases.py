@@ -174,10 +174,12 @@ def uniaxial(topology: str = "grid", cells: int = 40, *, nu: float = 1 / 3, law:
     gz = np.linalg.lstsq(A, u[mid, 2], rcond=None)[0]
     eps_x, eps_z = gx[0], gz[1]
     why = ("the lattice's response to a uniform traction is exactly homogeneous (cell-shared boundary links), "
-           "so only the strain's nonlinearity (1e-4) and the settle tolerance (1e-5 of the load) remain; 2% is the issue's bound")
+           "so only the strain's nonlinearity (1e-4) and the settle tolerance (1e-5 of the load) remain; 2% is the "
+           "issue's bound")
     params = {"topology": topology, "cells": list(c), "law": law, "strain": strain}
     return [
-        Check(f"uniaxial-{topology}", "E_2D [N/m]", sigma / eps_x, E2, 0.02, "E_2D = E t = sigma / eps_xx", why, params),
+        Check(f"uniaxial-{topology}", "E_2D [N/m]", sigma / eps_x, E2, 0.02, "E_2D = E t = sigma / eps_xx", why,
+              params),
         Check(f"uniaxial-{topology}", "Poisson ratio", -eps_z / eps_x, nu, 0.02, "nu = -eps_zz / eps_xx", why, params),
     ]
 
@@ -239,7 +241,8 @@ def plate_scene(support: str, cells: int, *, load: float = 1e-4, side: float = 1
     )
 
 
-def plate(support: str = "clamped", sizes: tuple[int, ...] = (8, 16, 32, 64), *, nu: float = 0.3) -> tuple[list[Check], Series]:
+def plate(support: str = "clamped", sizes: tuple[int, ...] = (8, 16, 32, 64), *, nu: float = 0.3) -> tuple[list[Check],
+    Series]:
     """Central point load on a square plate: w = alpha P L^2 / D (Timoshenko & Woinowsky-Krieger, table 26
     / section 38: alpha = 0.00560 clamped, 0.01160 simply supported, independent of nu)."""
     D = E_REF * THICKNESS**3 / (12 * (1 - nu**2))
@@ -261,7 +264,8 @@ def plate(support: str = "clamped", sizes: tuple[int, ...] = (8, 16, 32, 64), *,
 
 
 # --------------------------------------------------------------------------- vibration
-def plate_mode(sizes: tuple[int, ...] = (8, 16, 32, 64), *, nu: float = 0.3, rho: float = 1000.0) -> tuple[list[Check], Series]:
+def plate_mode(sizes: tuple[int, ...] = (8, 16, 32, 64), *, nu: float = 0.3, rho: float = 1000.0) -> tuple[list[Check],
+    Series]:
     """First bending mode of a simply supported square plate, from the model's own stiffness and mass
     matrices at rest: omega_11 = (2 pi^2 / L^2) sqrt(D / rho_s) (Leissa 1969)."""
     import scipy.sparse.linalg as spla
@@ -330,7 +334,8 @@ def membrane(fit: dict, nu: float = 1 / 3) -> list[Check]:
     q3 = membrane_q(nu) ** 3
     params = {"cells": fit["cells"], "loads_N": fit["loads_N"]}
     return [
-        Check("membrane", "force-deflection exponent", fit["exponent"], 3.0, 0.02, "F ~ d^3 (Foeppl membrane, no pre-tension)",
+        Check("membrane", "force-deflection exponent", fit["exponent"], 3.0, 0.02,
+              "F ~ d^3 (Foeppl membrane, no pre-tension)",
               "the cubic law is exact for a pre-tension-free membrane at moderate deflection (d/L <= 0.1 here); "
               "2% allows the point load's local stretch", params),
         Check("membrane", "coefficient a in F = a E t d^3 / L^2", fit["coefficient"], 3 * q3, 1 / 3,
@@ -418,7 +423,8 @@ def scale_invariance(scales=(1.0, 0.01), *, cube: bool = True) -> list[Check]:
     base, small = results[scales[0]], results[scales[-1]]
     why = ("every tolerance in the solver and the settle test is relative to the scene's own forces and sizes, "
            "so only the settle tolerance (1e-5 of the load) separates the two; 0.1% is the issue's bound")
-    return [Check("scale", f"{key} deflection / side at {scales[-1]:g} m vs {scales[0]:g} m", small[key], base[key], 1e-3,
+    return [Check("scale", f"{key} deflection / side at {scales[-1]:g} m vs {scales[0]:g} m", small[key], base[key],
+                  1e-3,
                   "same non-dimensional response at any scale", why, {"scales": list(scales)})
             for key in base]
 

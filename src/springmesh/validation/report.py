@@ -50,7 +50,8 @@ def markdown(v: Validation, *, command: str, machine: str) -> str:
         lines += ["", "## Mesh refinement", "", "![error against spacing](refinement.png)", "",
                   "| case | relative error at spacing / side |", "|---|---|"]
         for s in v.series:
-            lines.append(f"| {s.case} | " + ", ".join(f"1/{round(1 / h)}: {e:+.2%}" for h, e in zip(s.spacing, s.error)) + " |")
+            lines.append(f"| {s.case} | " + ", ".join(f"1/{round(1 / h)}: {e:+.2%}" for h, e in zip(s.spacing,
+                s.error)) + " |")
         lines += ["", "The error against each closed form falls as the mesh is refined"
                   + ("." if all(s.decreasing for s in v.series) else " except where marked in the table.")]
     if v.membrane_fit:
@@ -58,9 +59,12 @@ def markdown(v: Validation, *, command: str, machine: str) -> str:
         q3 = cases.membrane_q(1 / 3) ** 3
         lines += [
             "", "## Membrane and the paper's K_eq", "",
-            f"A pre-tension-free square membrane ({f['cells']}x{f['cells']} cells, nu = 1/3) under a central point load follows",
-            f"F = a E t d^3 / L^2 with exponent {f['exponent']:.3f} and a = {f['coefficient']:.3f}, inside the closed-form",
-            f"bracket [{2 * q3:.2f}, {4 * q3:.2f}]; its mean deflection is {f['shape_ratio']:.3f} of the centre's at every load.",
+            f"A pre-tension-free square membrane ({f['cells']}x{f['cells']} cells, nu = 1/3) under a central point "
+            f"load follows",
+            f"F = a E t d^3 / L^2 with exponent {f['exponent']:.3f} and a = {f['coefficient']:.3f}, inside the "
+            f"closed-form",
+            f"bracket [{2 * q3:.2f}, {4 * q3:.2f}]; its mean deflection is {f['shape_ratio']:.3f} of the centre's at "
+            f"every load.",
             "So K_eq = F / D_mean grows as F^(2/3) with no dead zone or threshold involved, and the two numbers",
             "predict the paper's cube protocol on a sheet of the same lattice from E t alone:",
             "", "![K_eq predicted and measured](k-eq-prediction.png)", "", "![force against deflection](membrane.png)",
@@ -116,9 +120,11 @@ def _plots(v: Validation, out: Path) -> list[str]:
         if pts:
             fig, ax = plt.subplots(figsize=(6, 4.2))
             masses = np.linspace(0.2, 3.0, 60)
-            pred = [cases.predict_k_eq(f, m, E_2D=cases.PAPER_SHEET["E_2D"], side=cases.PAPER_SHEET["side"]) for m in masses]
+            pred = [cases.predict_k_eq(f, m, E_2D=cases.PAPER_SHEET["E_2D"],
+                                       side=cases.PAPER_SHEET["side"]) for m in masses]
             ax.plot(masses, pred, "-", label="predicted from E t (K_eq ~ F^(2/3))")
-            ax.plot([c.params["mass_kg"] for c in pts], [c.measured for c in pts], "o", label="measured (cube protocol)")
+            ax.plot([c.params["mass_kg"] for c in pts], [c.measured for c in pts], "o",
+                    label="measured (cube protocol)")
             ax.set_xlabel("cube mass [kg]")
             ax.set_ylabel("K_eq = m g / |D_mean| [N/m]")
             ax.set_title("The paper's sheet as a material (E t = 13.3 N/m, 20x20 cells)")
@@ -141,7 +147,8 @@ def write_report(v: Validation, out: Path, *, command: str, machine: str) -> lis
     out.mkdir(parents=True, exist_ok=True)
     rows = [_plain(c.row()) for c in v.checks]
     with open(out / "validation.csv", "w", newline="") as fh:
-        keys = ["case", "quantity", "measured", "reference", "error", "tolerance", "passed", "equation", "why", "params"]
+        keys = ["case", "quantity", "measured", "reference", "error", "tolerance", "passed", "equation", "why",
+                "params"]
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         for r in rows:

@@ -17,7 +17,8 @@ def write_frame(path: str | Path, points: np.ndarray, triangles: np.ndarray, *, 
     try:
         import meshio
     except ImportError:
-        raise SpringmeshError("mesh export needs meshio: pip install 'springmesh[viewer]' (or pip install meshio)") from None
+        raise SpringmeshError("mesh export needs meshio: pip install 'springmesh[viewer]' "
+                              "(or pip install meshio)") from None
     path = Path(path)
     fmt = FORMATS.get(path.suffix.lower())
     if fmt is None:

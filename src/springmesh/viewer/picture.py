@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import rotations as rot
 from ..model import Model, Shape
 from ..state import State
-from .. import rotations as rot
 
 # The original's Scene 1 mesh gradient (unity-original.md section 3), low to high.
 HEIGHT_COLORS = ["#6a0dad", "#1f3fff", "#e0201b", "#ff8c00", "#ffe600", "#2ecc40", "#0b6623", "#ffffff"]
@@ -76,7 +76,8 @@ def draw_frame(ax, triangles, pos, body_shapes, body_half, body_pos, body_quat, 
         elif body_shapes[b] == Shape.SPHERE:
             u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
             r, c = body_half[b, 0], body_pos[b]
-            grid = np.stack([c[0] + r * np.cos(u) * np.sin(v), c[2] + r * np.sin(u) * np.sin(v), c[1] + r * np.cos(v)], axis=-1)
+            grid = np.stack([c[0] + r * np.cos(u) * np.sin(v), c[2] + r * np.sin(u) * np.sin(v), c[1] + r * np.cos(v)],
+                            axis=-1)
             quads = [np.array([grid[i, j], grid[i + 1, j], grid[i + 1, j + 1], grid[i, j + 1]])
                      for i in range(grid.shape[0] - 1) for j in range(grid.shape[1] - 1)]
             polys += quads
@@ -117,7 +118,7 @@ def sheet_picture(model: Model, state: State, path: str | Path, *, title: str | 
                         state.body_positions, state.body_rotations, values=values)
     sm = plt.cm.ScalarMappable(cmap=height_cmap(), norm=plt.Normalize(lo, hi))
     fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.14, label="vertical displacement [m]" if layered else "height y [m]")
-    ax.set_title(title or model.scene.name, fontsize=10)
+    ax.set_title(title or model.provenance.name, fontsize=10)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, bbox_inches="tight")

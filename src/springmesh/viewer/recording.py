@@ -40,11 +40,9 @@ class Recording:
 
     @classmethod
     def for_model(cls, model) -> "Recording":
-        import tomli_w
-
-        data = model.scene.model_dump(mode="json", exclude_none=True)
         return cls(
-            name=model.scene.name, scene_toml=tomli_w.dumps(data), triangles=model.topology.triangles.copy(),
+            name=model.provenance.name, scene_toml=model.provenance.scene_toml,
+            triangles=model.topology.triangles.copy(),
             edges=model.link_ends.copy(), frozen=model.node_frozen.copy(), body_names=list(model.body_name),
             body_shapes=np.asarray(model.body_shape).copy(), body_half_extents=model.body_half_extents.copy(),
         )

@@ -19,7 +19,7 @@ def render(rec: Recording, out: str | Path, *, fps: int = 20, max_frames: int = 
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
-    from .picture import height_cmap, draw_frame
+    from .picture import draw_frame, height_cmap
 
     out = Path(out)
     kind = out.suffix.lower()
@@ -61,7 +61,8 @@ def render(rec: Recording, out: str | Path, *, fps: int = 20, max_frames: int = 
             pass
         if not animation.FFMpegWriter.isAvailable():
             plt.close(fig)
-            raise SpringmeshError("writing .mp4 needs ffmpeg: pip install imageio-ffmpeg (or apt install ffmpeg), or write a .gif")
+            raise SpringmeshError("writing .mp4 needs ffmpeg: pip install imageio-ffmpeg (or apt install ffmpeg), or "
+                                  "write a .gif")
         writer = animation.FFMpegWriter(fps=fps)
     anim.save(out, writer=writer)
     plt.close(fig)

@@ -166,11 +166,13 @@ class Viewer:
                 gui.add_markdown(f"From [material]: E = {mat.youngs_modulus:.3g} Pa, nu = {mat.poisson_ratio:g}"
                                  + (f", t = {mat.thickness:g} m" if mat.thickness else ""))
             self.p_friction = gui.add_number("Friction", initial_value=float(ns.friction_static), min=0.0, step=0.05)
-            self.p_bounce = gui.add_number("Bounciness", initial_value=float(ns.restitution), min=0.0, max=1.0, step=0.05)
+            self.p_bounce = gui.add_number("Bounciness", initial_value=float(ns.restitution), min=0.0, max=1.0,
+                                           step=0.05)
             radius = ns.radius if ns.radius is not None else sc.mesh.spacing
             self.p_radius = gui.add_number("Collider radius [m]", initial_value=float(radius), min=0.0, step=0.01)
             self.p_layers = gui.add_number("Layers", initial_value=int(sc.mesh.layers), min=1, max=10, step=1)
-            self.p_law = gui.add_dropdown("Link law", options=("anchor", "configurable", "distance"), initial_value=ls.law)
+            self.p_law = gui.add_dropdown("Link law", options=("anchor", "configurable", "distance"),
+                                          initial_value=ls.law)
             regen = gui.add_button("Regenerate")
             self.message = gui.add_markdown("")
         regen.on_click(lambda _: self._regenerate_from_panel())
@@ -401,7 +403,8 @@ class Viewer:
         pos = np.asarray(rec.positions[k], dtype=np.float32)
         self._sheet(pos, np.asarray(rec.positions[0], dtype=np.float32))
         for b, name in enumerate(rec.body_names):
-            self._body(b, rec.body_shapes[b], rec.body_half_extents[b], rec.body_positions[k][b], rec.body_rotations[k][b], name)
+            self._body(b, rec.body_shapes[b], rec.body_half_extents[b], rec.body_positions[k][b],
+                       rec.body_rotations[k][b], name)
         self.status.content = f"**{rec.name}**: frame {k} of {rec.frame_count - 1}, t = {rec.times[k]:.2f} s"
         self._history = {"t": list(rec.times[: k + 1]), "d_mean": list(rec.d_mean[: k + 1]),
                          "force": list(rec.contact_force[: k + 1])}

@@ -17,11 +17,10 @@ root of a small number and no division by |v|.
 
 from __future__ import annotations
 
-from .runtime import wp
-
 from . import split
 from .kernels import SS, VS, add_sym, add_vec, rotation_block
 from .radial import add_link_block, add_link_pair, arm_and_delta, gather_link, rotation_sym
+from .runtime import wp
 
 wp.set_module_options(split.module_options())
 
@@ -49,7 +48,8 @@ both rotation blocks; the turning arm's geometric bound) and the arm."""
 SCATTER_FLAGS = ("turning", "angular")
 """Parameters the scatter reads as well."""
 A_SIDE = ("F", "T", "Dt", "Dr")
-"""The accumulators link_run adds node a's side into (split.SplitPass.launch's parts): all four: the angular drive acts on a too."""
+"""The accumulators link_run adds node a's side into (split.SplitPass.launch's parts): all four: the angular drive acts
+on a too."""
 
 
 @wp.kernel
@@ -73,8 +73,12 @@ def gather(a: wp.array(dtype=int), b: wp.array(dtype=int), x: V3, q: wp.array(dt
 
 
 @wp.func
-def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float, qw: float, wx: float, wy: float, wz: float, px: float, py: float, pz: float, pw: float, sx: float, sy: float, sz: float,
-        ox: float, oy: float, oz: float, bx: float, by: float, bz: float, limit: float, k: float, c: float, k_lim: float, c_lim: float, k_ang: float, c_ang: float, groups: float, turning: float, angular: float, spin_groups: float,
+def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float,
+                     qw: float, wx: float, wy: float, wz: float, px: float, py: float, pz: float, pw: float, sx: float,
+                     sy: float, sz: float,
+        ox: float, oy: float, oz: float, bx: float, by: float, bz: float, limit: float, k: float, c: float,
+        k_lim: float, c_lim: float, k_ang: float, c_ang: float, groups: float, turning: float, angular: float,
+        spin_groups: float,
         h: float, moving: float, majorant: float):
     """kernels.links for the configurable law, written per component (see the module docstring)."""
     tn = turning
@@ -158,7 +162,8 @@ def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: 
     o_ax = armx
     o_ay = army
     o_az = armz
-    return o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az
+    return (o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang,
+            o_r_ang, o_geo, o_ax, o_ay, o_az)
 
 
 @wp.func
@@ -200,8 +205,11 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
         s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
     """kernels.links for the configurable law, written per component (see the module docstring)."""
     e = wp.tid()  # the block's slot (the parameters are the block's views)
-    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
-        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], px[e], py[e], pz[e], pw[e], sx[e], sy[e], sz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    (o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang,
+     o_geo, o_ax, o_ay, o_az) = configurable_law(
+        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], px[e], py[e], pz[e],
+        pw[e], sx[e], sy[e], sz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e],
+        k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
     put_results(e, o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i,
                 o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az, fx, fy, fz, tax, tay, taz, tbx, tby, tbz, ux, uy, uz,
                 s_u, s_i, s_ang, r_ang, geo, ax, ay, az)
@@ -209,9 +217,11 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
 
 @wp.kernel
 def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
-            ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1, k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+            ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1, k_ang: F1,
+            c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
             h: float, moving: float, majorant: float,
-            fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1,
+            fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
+            s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1,
             F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
             D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
     """`gather`, `law` and `scatter`'s a side in one launch over a run of links (split.layout): link e joins node e
@@ -220,9 +230,13 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     e = wp.tid()
     e3 = 3 * e
     e4 = 4 * e
-    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
-        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2], qa[e4], qa[e4 + 1], qa[e4 + 2], qa[e4 + 3], wa[e3] - wb[e3], wa[e3 + 1] - wb[e3 + 1], wa[e3 + 2] - wb[e3 + 2],
-        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    (o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang,
+     o_geo, o_ax, o_ay, o_az) = configurable_law(
+        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1],
+        va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2], qa[e4],
+        qa[e4 + 1], qa[e4 + 2], qa[e4 + 3], wa[e3] - wb[e3], wa[e3 + 1] - wb[e3 + 1], wa[e3 + 2] - wb[e3 + 2],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e],
+        groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
     put_results(e, o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i,
                 o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az, fx, fy, fz, tax, tay, taz, tbx, tby, tbz, ux, uy, uz,
                 s_u, s_i, s_ang, r_ang, geo, ax, ay, az)
@@ -332,7 +346,8 @@ def store_run(turning: F1, angular: F1, fx: F1, fy: F1, fz: F1, tax: F1, tay: F1
 def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1: F1, qa2: F1, qa3: F1, qb0: F1, qb1: F1,
              qb2: F1, qb3: F1, va0: F1, va1: F1, va2: F1, vb0: F1, vb1: F1, vb2: F1, wa0: F1, wa1: F1, wa2: F1, wb0: F1,
              wb1: F1, wb2: F1,
-             ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1, k_ang: F1, c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
+             ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, limit: F1, k: F1, c: F1, k_lim: F1, c_lim: F1, k_ang: F1,
+             c_ang: F1, groups: F1, turning: F1, angular: F1, spin_groups: F1,
              h: float, moving: float, majorant: float,
              A0: F1, A1: F1, A2: F1, AT0: F1, AT1: F1, AT2: F1,
              AD0: F1, AD1: F1, AD2: F1, AD3: F1, AD4: F1, AD5: F1, AR0: F1, AR1: F1, AR2: F1, AR3: F1, AR4: F1, AR5: F1,
@@ -341,9 +356,13 @@ def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1:
     """law_run and scatter_run_b in one launch, with no per-link results, the nodes' state from rows
     (radial.link_run says how)."""
     e = wp.tid()
-    o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang, o_geo, o_ax, o_ay, o_az = configurable_law(
-        xa0[e] - xb0[e], xa1[e] - xb1[e], xa2[e] - xb2[e], va0[e] - vb0[e], va1[e] - vb1[e], va2[e] - vb2[e], qb0[e], qb1[e], qb2[e], qb3[e], wb0[e], wb1[e], wb2[e], qa0[e], qa1[e], qa2[e], qa3[e], wa0[e] - wb0[e], wa1[e] - wb1[e], wa2[e] - wb2[e],
-        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e], groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
+    (o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang,
+     o_geo, o_ax, o_ay, o_az) = configurable_law(
+        xa0[e] - xb0[e], xa1[e] - xb1[e], xa2[e] - xb2[e], va0[e] - vb0[e], va1[e] - vb1[e], va2[e] - vb2[e], qb0[e],
+        qb1[e], qb2[e], qb3[e], wb0[e], wb1[e], wb2[e], qa0[e], qa1[e], qa2[e], qa3[e], wa0[e] - wb0[e],
+        wa1[e] - wb1[e], wa2[e] - wb2[e],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], limit[e], k[e], c[e], k_lim[e], c_lim[e], k_ang[e], c_ang[e],
+        groups[e], turning[e], angular[e], spin_groups[e], h, moving, majorant)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, A0, A1, A2, AD0, AD1, AD2, AD3, AD4, AD5)
     add_drive_a(e, o_tax, o_tay, o_taz, o_r_ang, AT0, AT1, AT2, AR0, AR3, AR5)
     add_link_block(e, 1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)

@@ -26,9 +26,8 @@ keep kernels.update, and predict in both schemes.
 
 from __future__ import annotations
 
-from .runtime import wp
-
 from . import split
+from .runtime import wp
 
 wp.set_module_options(split.module_options())
 

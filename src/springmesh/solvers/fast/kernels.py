@@ -224,7 +224,8 @@ def rotation_block(u: wp.vec3, arm: wp.vec3, s_u: float, s_i: float, geo: float)
 @wp.kernel
 def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=int),
           k: wp.array(dtype=float), c: wp.array(dtype=float), rest_length: wp.array(dtype=float),
-          rest_offset: wp.array(dtype=wp.vec3), base: wp.array(dtype=wp.vec3), lower: wp.array(dtype=float), upper: wp.array(dtype=float),
+          rest_offset: wp.array(dtype=wp.vec3), base: wp.array(dtype=wp.vec3), lower: wp.array(dtype=float),
+          upper: wp.array(dtype=float),
           limit: wp.array(dtype=float), k_lim: wp.array(dtype=float), c_lim: wp.array(dtype=float),
           k_ang: wp.array(dtype=float), c_ang: wp.array(dtype=float), spin: wp.array(dtype=int),
           tfree: wp.array(dtype=int), x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat),
@@ -996,7 +997,8 @@ def cg_dot(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), mot
 
 
 @wp.kernel
-def cg_advance(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3),
+def cg_advance(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), pt: wp.array(dtype=wp.vec3),
+               pr: wp.array(dtype=wp.vec3),
                yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), xt: wp.array(dtype=wp.vec3),
                xr: wp.array(dtype=wp.vec3), rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3)):
     """alpha = r.z / p.A p; x += alpha p; r -= alpha A p."""
@@ -1012,7 +1014,8 @@ def cg_advance(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), pt: wp.a
 
 
 @wp.kernel
-def cg_direction(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), zt: wp.array(dtype=wp.vec3), zr: wp.array(dtype=wp.vec3),
+def cg_direction(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), zt: wp.array(dtype=wp.vec3),
+                 zr: wp.array(dtype=wp.vec3),
                  pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3)):
     """beta = new r.z / r.z; p = z + beta p."""
     i = wp.tid()

@@ -13,10 +13,9 @@ arrays no longer fit in cache.
 
 from __future__ import annotations
 
-from .runtime import wp
-
 from . import split
 from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
+from .runtime import wp
 
 wp.set_module_options(split.module_options())
 
@@ -36,7 +35,8 @@ the turning arm's geometric bound), and the arm."""
 SCATTER_FLAGS = ("turning",)
 """Parameters the scatter reads as well."""
 A_SIDE = ("F", "Dt")
-"""The accumulators link_run adds node a's side into (split.SplitPass.launch's parts): the force and the translation block: the SpringJoint turns only b's attachment."""
+"""The accumulators link_run adds node a's side into (split.SplitPass.launch's parts): the force and the translation
+block: the SpringJoint turns only b's attachment."""
 
 
 @wp.kernel
@@ -91,8 +91,10 @@ def arm_and_delta(qx: float, qy: float, qz: float, qw: float, ox: float, oy: flo
 
 
 @wp.func
-def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float, qw: float, wx: float, wy: float, wz: float,
-        ox: float, oy: float, oz: float, bx: float, by: float, bz: float, upper: float, lower: float, rest: float, k: float, c: float, groups: float, turning: float, distance: float,
+def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float,
+               qw: float, wx: float, wy: float, wz: float,
+        ox: float, oy: float, oz: float, bx: float, by: float, bz: float, upper: float, lower: float, rest: float,
+        k: float, c: float, groups: float, turning: float, distance: float,
         h: float, moving: float, majorant: float):
     """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
     armx, army, armz, ex, ey, ez, gx, gy, gz = arm_and_delta(qx, qy, qz, qw, ox, oy, oz, turning, bx, by, bz, dx, dy,
@@ -168,16 +170,20 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
     """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
     e = wp.tid()  # the block's slot (the parameters are the block's views)
     o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
-        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+        dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], ox[e], oy[e], oz[e],
+        bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving,
+        majorant)
     put_results(e, o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, fx,
                 fy, fz, tx, ty, tz, ux, uy, uz, s_u, s_i, geo, ax, ay, az)
 
 
 @wp.kernel
 def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
-            ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1, turning: F1, distance: F1,
+            ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1,
+            turning: F1, distance: F1,
             h: float, moving: float, majorant: float,
-            fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1, ax: F1, ay: F1, az: F1,
+            fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1, ax: F1,
+            ay: F1, az: F1,
             F0: F1, F1_: F1, F2: F1, T0: F1, T1: F1, T2: F1,
             D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
     """`gather`, `law` and `scatter`'s a side in one launch over a run of links (split.layout): link e joins node e
@@ -187,8 +193,10 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
     e3 = 3 * e
     e4 = 4 * e
     o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
-        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1], va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2],
-        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+        xa[e3] - xb[e3], xa[e3 + 1] - xb[e3 + 1], xa[e3 + 2] - xb[e3 + 2], va[e3] - vb[e3], va[e3 + 1] - vb[e3 + 1],
+        va[e3 + 2] - vb[e3 + 2], qb[e4], qb[e4 + 1], qb[e4 + 2], qb[e4 + 3], wb[e3], wb[e3 + 1], wb[e3 + 2],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e],
+        distance[e], h, moving, majorant)
     put_results(e, o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, fx,
                 fy, fz, tx, ty, tz, ux, uy, uz, s_u, s_i, geo, ax, ay, az)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
@@ -253,7 +261,8 @@ def rotation_sym(ux: float, uy: float, uz: float, ax: float, ay: float, az: floa
     c2 = ux * ay - uy * ax
     aa = ax * ax + ay * ay + az * az
     return (si * (aa - ax * ax) + geo + su * c0 * c0, -si * ax * ay + su * c0 * c1, -si * ax * az + su * c0 * c2,
-            si * (aa - ay * ay) + geo + su * c1 * c1, -si * ay * az + su * c1 * c2, si * (aa - az * az) + geo + su * c2 * c2)
+            si * (aa - ay * ay) + geo + su * c1 * c1, -si * ay * az + su * c1 * c2,
+            si * (aa - az * az) + geo + su * c2 * c2)
 
 
 @wp.func
@@ -312,7 +321,8 @@ def store_run(turning: F1, fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F
 def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1: F1, qa2: F1, qa3: F1, qb0: F1, qb1: F1,
              qb2: F1, qb3: F1, va0: F1, va1: F1, va2: F1, vb0: F1, vb1: F1, vb2: F1, wa0: F1, wa1: F1, wa2: F1, wb0: F1,
              wb1: F1, wb2: F1,
-             ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1, turning: F1, distance: F1,
+             ox: F1, oy: F1, oz: F1, bx: F1, by: F1, bz: F1, upper: F1, lower: F1, rest: F1, k: F1, c: F1, groups: F1,
+             turning: F1, distance: F1,
              h: float, moving: float, majorant: float,
              A0: F1, A1: F1, A2: F1, AT0: F1, AT1: F1, AT2: F1,
              AD0: F1, AD1: F1, AD2: F1, AD3: F1, AD4: F1, AD5: F1, AR0: F1, AR1: F1, AR2: F1, AR3: F1, AR4: F1, AR5: F1,
@@ -324,8 +334,10 @@ def link_run(xa0: F1, xa1: F1, xa2: F1, xb0: F1, xb1: F1, xb2: F1, qa0: F1, qa1:
     F, T, Dt, Dr."""
     e = wp.tid()
     o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
-        xa0[e] - xb0[e], xa1[e] - xb1[e], xa2[e] - xb2[e], va0[e] - vb0[e], va1[e] - vb1[e], va2[e] - vb2[e], qb0[e], qb1[e], qb2[e], qb3[e], wb0[e], wb1[e], wb2[e],
-        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e], distance[e], h, moving, majorant)
+        xa0[e] - xb0[e], xa1[e] - xb1[e], xa2[e] - xb2[e], va0[e] - vb0[e], va1[e] - vb1[e], va2[e] - vb2[e], qb0[e],
+        qb1[e], qb2[e], qb3[e], wb0[e], wb1[e], wb2[e],
+        ox[e], oy[e], oz[e], bx[e], by[e], bz[e], upper[e], lower[e], rest[e], k[e], c[e], groups[e], turning[e],
+        distance[e], h, moving, majorant)
     add_link_block(e, -1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, A0, A1, A2, AD0, AD1, AD2, AD3, AD4, AD5)
     add_link_block(e, 1.0, o_fx, o_fy, o_fz, o_ux, o_uy, o_uz, o_s_u, o_s_i, F0, F1_, F2, D0, D1, D2, D3, D4, D5)
     add_turning_block(e, turning[e], o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az, T0, T1,

@@ -24,6 +24,7 @@ What it models, and how it differs from the float64 reference (springmesh.solver
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -32,6 +33,7 @@ import numpy as np
 from ...errors import SceneError, SimulationError
 from ...links import LinkLaw
 from ...model import Model, Motion, Shape, combine
+from ...options import FastOptions
 from ...state import State
 from ..base import Solver
 
@@ -79,7 +81,7 @@ def _diagonal_sums(m: Model):
     cj = m.link_law == LinkLaw.CONFIGURABLE
     a, b = m.link_ends.T
     kt = np.bincount(a, k, n) + np.bincount(b, k, n)
-    if m.scene.contact.self_collision:  # a node's neighbours push on it through one contact's stiffness at least
+    if m.contact.self_collision:  # a node's neighbours push on it through one contact's stiffness at least
         kt = kt + np.where(m.node_radius > 0, m.contact_stiffness, 0.0)
     ct = np.bincount(a, c, n) + np.bincount(b, c, n)
     from ...elements import measure
@@ -166,41 +168,6 @@ K_eq 232.1 N/m; CJ at 66.2 s, 87.06 N/m); a stiff cloth (k = 1000, c = 100 on 10
 native solver's drop at 10 and within 15% at 20, hence auto_cg_iterations."""
 CG_MAX_ITERATIONS = 100
 
-FLUSH_SUBNORMALS = True
-"""On the CPU, flush subnormal floats to zero while stepping (kernels.flush_subnormals). Over the first 300
-steps of the 50x50 SJ sheet on the jacobi scheme: 0.68-0.69 ms per step against 0.82-0.87 ms kept, the same
-D_mean to 6 digits; on the CJ sheet no difference beyond the noise (`python benchmarks/bench_fast.py
-subnormals`, three alternating rounds on the project's 2-core Xeon). False keeps IEEE subnormals."""
-
-SPLIT_PASSES = True
-"""Links go through split.py's passes, three launches over plain float arrays that the CPU vectorizes:
-radial.py for distance and anchor links (the SJ sheet's link pass about 23 ns a link down to 14),
-configurable.py for ConfigurableJoints. False sends every link through kernels.links (the comparison in
-tests and in `bench_fast.py profile --links-in-one-kernel`)."""
-
-FLAT_KERNELS = True
-"""flat.py's kernels, kernels.update's and kernels.predict's arithmetic on flat float views that the CPU
-vectorizes: the jacobi scheme updates its nodes with flat.update_nodes (on the 50x50 CJ sheet about 50 ns a
-node down to 13, SJ 20 down to 12; the bodies keep kernels.update), and both schemes predict with
-flat.predict; on the CPU flat.near_body marks the nodes within reach of each body before the contact pass.
-False: kernels.update and kernels.predict, and every pair through kernels.contacts' own tests (the
-comparison in tests)."""
-
-FUSED_RUNS = True
-"""On the CPU, outside the CG scheme's store: a run's law and both its sides in one launch (split.py's link_run,
-node a's side into a second set of accumulators, self.parts), reading the state as rows (self.rows, written by
-flat.predict_rows), in place of law_run and scatter_run_b with the per-link results between them: a jacobi step
-of the 50x50 sheets 1.06x (SJ) and 1.11x (CJ) faster (`python benchmarks/bench_fast.py fused`, on the project's
-2-core Xeon). False: the two launches."""
-
-FUSED_MAX_NODES = 8192
-"""FUSED_RUNS up to this many nodes (all scenes of a batch together). The second set of accumulators, its merge
-and the rows cost memory traffic that pays only while a link pass's data stays in the core's 2 MB cache.
-`python benchmarks/bench_fast.py fused` (a jacobi step in one launch a run against two, SJ and CJ sheets)
-on the project's 2-core Xeon: 1.02x and 1.10x faster at 32x32, 1.06x and 1.11x at 50x50, 1.05x and 1.08x at
-70x70 (5,041 nodes), 0.99x and 1.06x at 100x100 (10,201 nodes), 0.90x and 0.85x at 140x140, 0.91x and 0.62x
-at 316x316."""
-
 NEAR_MARGIN = 1.01
 """flat.near_body marks a node within sqrt(1.01) times the reach of closest()'s own first test, so that float32
 round-off in either never drops a contact closest() would find."""
@@ -216,8 +183,10 @@ class FastSolver(Solver):
     name = "fast"
     has_residual = True
 
-    def __init__(self, models: Model | list[Model], *, device: str | None = None, substeps: int | None = None,
-                 scheme: str | None = None, cg_iterations: int | None = None):
+    def __init__(self, models: Model | list[Model], *, options: FastOptions | None = None, device: str | None = None,
+                 substeps: int | None = None, scheme: str | None = None, cg_iterations: int | None = None):
+        """`options` (default: the first model's) with `device`, `substeps`, `scheme` and `cg_iterations`
+        replacing its fields where given."""
         models = [models] if isinstance(models, Model) else list(models)
         if not models:
             raise ValueError("FastSolver needs at least one model")
@@ -225,18 +194,20 @@ class FastSolver(Solver):
         for other in models[1:]:
             if (other.node_count, other.link_count, other.body_count) != (m.node_count, m.link_count, m.body_count) \
                     or not np.array_equal(other.body_shape, m.body_shape) or other.dt != m.dt:
-                raise SceneError("a batch needs scenes of one shape: the same node, link and body counts, body shapes and dt")
-        spec = getattr(m.scene, "fast", None)
+                raise SceneError("a batch needs scenes of one shape: the same node, link and body counts, body shapes "
+                                 "and dt")
+        given = {"device": device, "substeps": substeps, "scheme": scheme, "cg_iterations": cg_iterations}
+        o = dataclasses.replace(options or m.options.fast, **{k: v for k, v in given.items() if v is not None})
         self.wp = _wp()
-        self.device = pick_device(device if device is not None else (spec.device if spec is not None else "cpu"))
-        if substeps is None and spec is not None:
-            substeps = spec.substeps
-        self.scheme = scheme or (spec.scheme if spec is not None else "cg")
+        self.device = pick_device(o.device)
+        self.scheme = o.scheme
         if self.scheme not in SCHEMES:
             raise SceneError(f"fast.scheme = {self.scheme!r}: use one of {', '.join(SCHEMES)}")
+        substeps = o.substeps
         if substeps is None and self.scheme == "cg":
             substeps = max(CG_SUBSTEPS, math.ceil(max(auto_substeps(mm) for mm in models) / 4))
         self.substeps = int(substeps) if substeps else max(auto_substeps(mm) for mm in models)
+        self.options = o = dataclasses.replace(o, device=self.device, substeps=self.substeps)
         self.models = models
         self.batch = len(models)
         self.n = n = m.node_count
@@ -245,9 +216,7 @@ class FastSolver(Solver):
         self.N = B * n
         self.total = B * (n + nb)
         self.h = m.dt / self.substeps
-        if cg_iterations is None and spec is not None:
-            cg_iterations = spec.cg_iterations
-        self.cg_iterations = int(cg_iterations or max(auto_cg_iterations(mm, self.h) for mm in models))
+        self.cg_iterations = int(o.cg_iterations or max(auto_cg_iterations(mm, self.h) for mm in models))
         self.speed_floor = self._floor(1.0)
         """[m/s] a node moving one float32 step of its displacement per substep: the settle test's speed
         threshold is never below this (5e-5 m/s for displacements under 1 m at h = 5 ms); updated every step."""
@@ -279,20 +248,24 @@ class FastSolver(Solver):
         dyn = [mm.body_motion == Motion.DYNAMIC for mm in models]
         # per body, nodes of every scene first and then the bodies of every scene
         node_part = lambda get: cat(get)  # noqa: E731
-        mass = np.concatenate([node_part(lambda mm: mm.node_mass), cat(lambda mm: np.where(mm.body_motion == Motion.DYNAMIC, mm.body_mass, 1.0))])
+        mass = np.concatenate([node_part(lambda mm: mm.node_mass),
+                               cat(lambda mm: np.where(mm.body_motion == Motion.DYNAMIC, mm.body_mass, 1.0))])
         inertia = np.concatenate([np.repeat(cat(lambda mm: mm.node_inertia)[:, None], 3, 1),
-                                  cat(lambda mm: np.where((mm.body_motion == Motion.DYNAMIC)[:, None], mm.body_inertia, 1.0))])
-        lock = np.concatenate([cat(lambda mm: mm.node_lock), cat(lambda mm: mm.body_lock | (mm.body_motion != Motion.DYNAMIC)[:, None])])
+                                  cat(lambda mm: np.where((mm.body_motion == Motion.DYNAMIC)[:, None], mm.body_inertia,
+                                                          1.0))])
+        lock = np.concatenate([cat(lambda mm: mm.node_lock),
+                               cat(lambda mm: mm.body_lock | (mm.body_motion != Motion.DYNAMIC)[:, None])])
         free_t = (~lock[:, :3]).astype(f32)
         free_r = (~lock[:, 3:]).astype(f32)
         spin = (free_r.sum(axis=1) > 0).astype(np.int32)
         motion = np.concatenate([np.full(B * n, int(Motion.DYNAMIC)), cat(lambda mm: mm.body_motion)]).astype(np.int32)
         grav = []
-        for mm, d in zip(models, dyn):
+        for mm in models:
             w = np.where(mm.node_gravity[:, None], mm.node_mass[:, None] * mm.gravity, 0.0) + mm.node_force
             grav.append(w)
         for mm, d in zip(models, dyn):
-            grav.append(np.where((mm.body_gravity & d)[:, None], np.where(d, mm.body_mass, 0.0)[:, None] * mm.gravity, 0.0))
+            grav.append(np.where((mm.body_gravity & d)[:, None], np.where(d, mm.body_mass, 0.0)[:, None] * mm.gravity,
+                                 0.0))
         weight = np.concatenate(grav)
         drag = np.concatenate([cat(lambda mm: mm.node_drag), cat(lambda mm: mm.body_drag)])
         ang_drag = np.concatenate([cat(lambda mm: mm.node_angular_drag), cat(lambda mm: mm.body_angular_drag)])
@@ -315,13 +288,14 @@ class FastSolver(Solver):
         law = cat(lambda mm: mm.link_law).astype(np.int32)
         all_ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int64)
         cj = law == int(LinkLaw.CONFIGURABLE)
-        if SPLIT_PASSES:
+        if self.options.split_passes:
             from .split import layout
 
             on_cpu = wp.get_device(dev).is_cpu
             groups_ = []
             for members in (np.flatnonzero(~cj), np.flatnonzero(cj)):
-                slot_link, sa, sb, segments = layout(all_ends[members, 0], all_ends[members, 1], runs=on_cpu)
+                slot_link, sa, sb, segments = layout(all_ends[members, 0], all_ends[members, 1],
+                                                     self.options.min_run if on_cpu else None)
                 groups_.append((np.where(slot_link >= 0, members[np.maximum(slot_link, 0)], -1), sa, sb, segments))
             order = np.concatenate([g[0] for g in groups_])
             ends = np.stack([np.concatenate([g[1] for g in groups_]), np.concatenate([g[2] for g in groups_])], axis=1)
@@ -345,7 +319,8 @@ class FastSolver(Solver):
         rest, offset = links(lambda mm: mm.link_rest_length), links(lambda mm: mm.link_rest_offset)
         limit = links(lambda mm: mm.link_limit)
         k_lim, c_lim = zero(links(lambda mm: mm.link_limit_stiffness)), zero(links(lambda mm: mm.link_limit_damping))
-        k_ang, c_ang = zero(links(lambda mm: mm.link_angular_stiffness)), zero(links(lambda mm: mm.link_angular_damping))
+        k_ang = zero(links(lambda mm: mm.link_angular_stiffness))
+        c_ang = zero(links(lambda mm: mm.link_angular_damping))
         self.L = ends.shape[0]
         self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
         self.l_law = arr(law, wp.int32)
@@ -359,7 +334,7 @@ class FastSolver(Solver):
         self.l_kang, self.l_cang = arr(k_ang, f32), arr(c_ang, f32)
         self.passes = []
         """split.SplitPass per group of links (radial.py's, configurable.py's), or none: all in kernels.links"""
-        if SPLIT_PASSES and self.L:
+        if self.options.split_passes and self.L:
             from . import configurable, radial
             from .split import SplitPass
 
@@ -381,7 +356,7 @@ class FastSolver(Solver):
                 if end > start:
                     self.passes.append(SplitPass(module, start, end - start,
                                                  {name: params[name][start:end] for name in module.PARAMETERS}, dev,
-                                                 segments=segments, ends=(sa, sb)))
+                                                 self.options.cpu_block, segments=segments, ends=(sa, sb)))
                 start = end
         self.L_split = sum(p_.count for p_ in self.passes)
         """links from 0 to L_split go through the split passes, the rest through kernels.links"""
@@ -389,9 +364,11 @@ class FastSolver(Solver):
         # contacts: every node against every body of its own scene
         m0 = models[0]
         self.collide = nb > 0 and any(np.any(mm.node_radius > 0) for mm in models)
-        fc = m0.scene.contact.friction_combine
-        mu_s = np.concatenate([combine(mm.node_friction_static[:, None], mm.body_friction_static[None, :], fc) for mm in models]) if nb else np.zeros((B * n, 0))
-        mu_d = np.concatenate([combine(mm.node_friction_dynamic[:, None], mm.body_friction_dynamic[None, :], fc) for mm in models]) if nb else np.zeros((B * n, 0))
+        fc = m0.contact.friction_combine
+        mu_s = np.concatenate([combine(mm.node_friction_static[:, None], mm.body_friction_static[None, :],
+                                       fc) for mm in models]) if nb else np.zeros((B * n, 0))
+        mu_d = np.concatenate([combine(mm.node_friction_dynamic[:, None], mm.body_friction_dynamic[None, :],
+                                       fc) for mm in models]) if nb else np.zeros((B * n, 0))
         nbw = max(nb, 1)
         pad = lambda a_: a_ if nb else np.zeros((B * n, 1))  # noqa: E731
         self.c_radius = arr(cat(lambda mm: mm.node_radius), f32)
@@ -422,10 +399,11 @@ class FastSolver(Solver):
                                    max(float(mm.link_stiffness.max(initial=0.0)) for mm in models)))
         """[N/m] the stiffest contact or link of the batch (the settle test's force floor), kept on the host:
         read from the device it was a copy and a wait each step on a GPU"""
-        if any(mm.scene.contact != m0.scene.contact for mm in models[1:]):
-            raise SceneError("a batch needs one [contact] table (damping ratio, slip speed, combine rules) in all its scenes")
-        self.damping_ratio = float(m0.scene.contact.damping_ratio)
-        self.slip_speed = float(m0.scene.contact.slip_speed)
+        if any(mm.contact != m0.contact for mm in models[1:]):
+            raise SceneError("a batch needs one [contact] table (damping ratio, slip speed, combine rules) in all its "
+                             "scenes")
+        self.damping_ratio = float(m0.contact.damping_ratio)
+        self.slip_speed = float(m0.contact.slip_speed)
         self.skin = 1e-3  # the native solver's contact onset, a fraction of the node radius
         zeros2 = lambda dtype: wp.zeros((B * n, nbw), dtype=dtype, device=dev)  # noqa: E731
         self.p_spring, self.p_normal, self.p_point = zeros2(wp.vec3), zeros2(wp.vec3), zeros2(wp.vec3)
@@ -453,7 +431,8 @@ class FastSolver(Solver):
         adds the set into F, T, Dt, Dr (flat.merge, which clears it again)"""
         self._merges = []
         """(flat view of an accumulator, flat view of its part) for each accumulator a run's link_run writes"""
-        if FUSED_RUNS and self.N <= FUSED_MAX_NODES and any(p_.has_runs for p_ in self.passes):
+        o = self.options
+        if o.fused_runs and self.N <= o.fused_max_nodes and any(p_.has_runs for p_ in self.passes):
             from .split import view
 
             accs = {"F": self.F, "T": self.T, "Dt": self.Dt, "Dr": self.Dr}
@@ -470,7 +449,7 @@ class FastSolver(Solver):
         self.speed = wp.zeros(1, dtype=float, device=dev)
         self._node_update = None
         self._predict = None
-        if FLAT_KERNELS:
+        if self.options.flat_kernels:
             from .split import view
 
             N = self.N  # the nodes come first in every per-body array; their inertia is a sphere's
@@ -481,8 +460,10 @@ class FastSolver(Solver):
                 rows = [inertia[:N, 0], *free_t[:N].T, *free_r[:N].T, *weight[:N].T]
                 self._node_rows = [arr(np.ascontiguousarray(row), f32) for row in rows]
                 self._node_update = [self.a_mass, *self._node_rows, self.a_drag, self.a_ang_drag, self.a_spin,
-                                     *(acc[c] for acc in (self.F, self.T, self.Dt, self.Dr) for c in range(acc.shape[0])),
-                                     self.h, view(self.x, N, 3), view(self.q, N, 4), view(self.v, N, 3), view(self.w, N, 3)]
+                                     *(acc[c] for acc in (self.F, self.T, self.Dt,
+                                                          self.Dr) for c in range(acc.shape[0])),
+                                     self.h, view(self.x, N, 3), view(self.q, N, 4), view(self.v, N, 3), view(self.w, N,
+                                         3)]
                 """flat.update_nodes' arguments: rows of the nodes' fixed parameters (inertia, free axes, weight) and
                 of the accumulators, and flat float views of the nodes' part of the state"""
         measured = cat(lambda mm: ~mm.node_frozen).astype(np.int32)
@@ -490,7 +471,8 @@ class FastSolver(Solver):
         self._X0 = np.concatenate([cat(lambda mm: mm.node_position), cat(lambda mm: mm.body_position)])
         self.x0 = arr(self._X0, wp.vec3)  # the state's x are displacements from these (float32 round-off)
         self.metric_out = wp.zeros((B, 3), dtype=float, device=dev)
-        moves = np.concatenate([(free_t[: B * n].sum(axis=1) > 0), motion[B * n:] == int(Motion.DYNAMIC)]).astype(np.int32)
+        moves = np.concatenate([(free_t[: B * n].sum(axis=1) > 0),
+                                motion[B * n:] == int(Motion.DYNAMIC)]).astype(np.int32)
         moves[B * n:] &= (free_t[B * n:].sum(axis=1) > 0)
         self.a_moves = arr(moves, wp.int32)
         # material elements (hinges, areas, volumes), node indices offset scene by scene
@@ -508,7 +490,8 @@ class FastSolver(Solver):
                                   arr(cat(lambda mm: getattr(mm, f"{kind}_rest")), f32),
                                   wp.zeros((idx.shape[0], 4), dtype=wp.vec3, device=dev),
                                   wp.zeros(idx.shape[0], dtype=float, device=dev)))
-        self._kinematic = [(r, j) for r, mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
+        self._kinematic = [(r, j) for r,
+                           mm in enumerate(models) for j in np.flatnonzero(mm.body_motion == Motion.KINEMATIC)]
         if self._kinematic:  # their poses, computed on the host each step, go up in these (a few values, not the state)
             k = len(self._kinematic)
             self.k_index = arr([B * n + r * nb + j for r, j in self._kinematic], wp.int32)
@@ -523,7 +506,7 @@ class FastSolver(Solver):
 
         m0 = models[0]
         radius = np.concatenate([mm.node_radius for mm in models])
-        self.self_collide = bool(m0.scene.contact.self_collision) and bool(np.any(radius > 0))
+        self.self_collide = bool(m0.contact.self_collision) and bool(np.any(radius > 0))
         self.self_overflow_warned = False
         if not self.self_collide:
             return
@@ -533,10 +516,11 @@ class FastSolver(Solver):
         self.s_grid.reserve(N, with_groups=True)
         self.s_points = wp.zeros(N, dtype=wp.vec3, device=dev)
         self.s_groups = wp.array(np.repeat(np.arange(self.batch), self.n).astype(np.int32), dtype=wp.int32, device=dev)
-        f32 = lambda get: wp.array(np.concatenate([get(mm) for mm in models]).astype(np.float32), dtype=float, device=dev)  # noqa: E731
+        f32 = lambda get: wp.array(np.concatenate([get(mm) for mm in models]).astype(np.float32), dtype=float,
+                                   device=dev)  # noqa: E731
         self.s_mu_static = f32(lambda mm: mm.node_friction_static)
         self.s_mu_dynamic = f32(lambda mm: mm.node_friction_dynamic)
-        self.s_rule = K.COMBINE_RULES.index(m0.scene.contact.friction_combine)
+        self.s_rule = K.COMBINE_RULES.index(m0.contact.friction_combine)
         slots = SELF_SLOTS if self.scheme == "cg" else 1
         self.s_pair_j = wp.zeros((N, slots), dtype=wp.int32, device=dev)
         self.s_pair_S = wp.zeros((N, slots), dtype=wp.mat33, device=dev)
@@ -572,7 +556,8 @@ class FastSolver(Solver):
             self.self_overflow_warned = True
             warnings.warn(f"some nodes touched more than {SELF_SLOTS} others: the CG scheme's matrix left those "
                           "self-contacts out (their forces still act); node spheres overlap deeply, so check "
-                          "mesh.nodes.radius against the spacing or raise contact.stiffness", RuntimeWarning, stacklevel=2)
+                          "mesh.nodes.radius against the spacing or raise contact.stiffness", RuntimeWarning,
+                          stacklevel=2)
         self.speed_floor = self._floor(reach)
         self.force_floor = self._force_floor(reach)
         out = []
@@ -636,11 +621,12 @@ class FastSolver(Solver):
             self._self_contacts(xn, moving, store, report)
         if not self.collide:
             return
-        use_near = int(FLAT_KERNELS and self.wp.get_device(self.device).is_cpu)
+        use_near = int(self.options.flat_kernels and self.wp.get_device(self.device).is_cpu)
         if use_near:
             self._mark_near(xn, xb)
         self.wp.launch(K.contacts, self.N * self.nb,
-                       [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape, self.c_half,
+                       [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape,
+                        self.c_half,
                         self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
                         self.slip_speed, self.x0, xn, xb, qb, self.v, self.w, self.h, moving, side,
                         0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
@@ -696,7 +682,8 @@ class FastSolver(Solver):
                                     c.rt, c.rr, c.xt, c.xr], device=dev)
         c.s.zero_()
         masks = [self.a_free_t, self.a_free_r, self.a_motion, self.a_spin]
-        wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0], device=dev)
+        wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0],
+                  device=dev)
         wp.copy(c.pt, c.zt)
         wp.copy(c.pr, c.zr)
         for _ in range(self.cg_iterations):
@@ -715,8 +702,10 @@ class FastSolver(Solver):
             for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
                 wp.launch(K.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
             wp.launch(K.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, self.a_scene, c.s, 1], device=dev)
-            wp.launch(K.cg_advance, tot, [self.a_scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr], device=dev)
-            wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2], device=dev)
+            wp.launch(K.cg_advance, tot, [self.a_scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr],
+                      device=dev)
+            wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2],
+                      device=dev)
             wp.launch(K.cg_direction, tot, [self.a_scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
             wp.launch(K.cg_roll, self.batch, [c.s], device=dev)
         if self.collide:
@@ -733,7 +722,8 @@ class FastSolver(Solver):
 
         if self.collide:
             self.wp.launch(K.friction_update, self.N * self.nb,
-                           [self.N, self.nb, self.a_scene, self.c_radius, self.c_mu_hold, self.c_mu_slide, self.k_contact,
+                           [self.N, self.nb, self.a_scene, self.c_radius, self.c_mu_hold, self.c_mu_slide,
+                            self.k_contact,
                             self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point,
                             self.p_depth, self.p_spring],
                            device=self.device)
@@ -829,7 +819,7 @@ class FastSolver(Solver):
         wp = self.wp
         from . import kernels as K
 
-        cpu = self.device == "cpu" and FLUSH_SUBNORMALS
+        cpu = self.device == "cpu" and self.options.flush_subnormals
         if cpu:
             wp.launch(K.flush_subnormals, 1, [self._fp_saved], device=self.device)
         try:
@@ -925,7 +915,7 @@ class FastSolver(Solver):
         """On the device, per scene of the batch: (D_mean [m], D_max |dy| [m]) as an array (batch, 2)."""
         from . import kernels as K
 
-        thr = self.model.scene.metrics.d_mean_threshold if threshold is None else threshold
+        thr = self.model.d_mean_threshold if threshold is None else threshold
         self.metric_out.zero_()
         self.wp.launch(K.node_metrics, self.N, [self.x, self.a_measured, self.n, float(thr), self.metric_out],
                        device=self.device)

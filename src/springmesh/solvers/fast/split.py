@@ -1,4 +1,5 @@
-r"""A link pass split in three launches over plain float arrays, so that the CPU runs a law's arithmetic 8 links at once.
+r"""A link pass split in three launches over plain float arrays, so that the CPU runs a law's arithmetic 8 links at
+once.
 
 kernels.links computes a link's forces and diagonal blocks in one thread, reading its two nodes through the
 link's ends and adding into them. LLVM vectorizes no loop that does either: it cannot bound an access through
@@ -15,7 +16,7 @@ return type cannot be vectorized"). A split pass therefore runs a group of links
 
 Two passes use this: radial.py (distance and anchor links: the SpringJoint) and configurable.py (the
 ConfigurableJoint). Their kernels share one signature each, so `SplitPass` launches either. On the CPU the
-launches go block by block (`CPU_BLOCK` links), so that a block's inputs and results stay in cache between
+launches go block by block (`FastOptions.cpu_block` links), so that a block's inputs and results stay in cache between
 them; on CUDA each is one launch over the pass's links, plain coalesced kernels.
 
 **Runs.** Through a link's ends, the gather and the scatter stay scalar. But a lattice's links fall into
@@ -35,6 +36,7 @@ blocks). Links outside long runs keep the indexed gather and scatter.
 from __future__ import annotations
 
 import numpy as np
+
 from .runtime import wp
 
 VECTORIZE_FLAGS = "-mllvm=-runtime-memory-check-threshold=2000 -mllvm=-vectorize-memory-check-threshold=2000"
@@ -55,18 +57,11 @@ def module_options() -> dict:
             "cpu_compiler_flags": f"{wp.config.cpu_compiler_flags or '-march=native'} {VECTORIZE_FLAGS}"}
 
 
-CPU_BLOCK = 4096
-"""Links per launch on the CPU: the gathered inputs and the results of a block (up to 228 bytes a link) stay
-in the core's 2 MB L2 cache from gather to scatter. In one block radial.py's pass was 1.4x slower than
-kernels.links on a 316x316 sheet; on CUDA a pass is one launch each."""
-
-MIN_RUN = 256
-"""Links in a run (below) worth their own launches on the CPU; shorter runs go through the indexed gather."""
 MAX_GAP = 4
 """A run goes on across up to this many missing links, filled with dummy links (no stiffness, no damping)."""
 
 
-def layout(a: np.ndarray, b: np.ndarray, runs: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+def layout(a: np.ndarray, b: np.ndarray, min_run: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
     """Order a group of links (ends a, b) for a split pass: (link, a, b, segments).
 
     A lattice's links fall into families of one offset d = b - a (a grid's: 1, the row length and the two
@@ -76,12 +71,12 @@ def layout(a: np.ndarray, b: np.ndarray, runs: bool = True) -> tuple[np.ndarray,
     is filled with dummy links, so that a family of a grid is one run.
 
     link: for each slot of the pass, the link it holds, or -1 for a dummy; a, b: the slots' ends; segments:
-    (first slot, slots, affine) with affine True for a run of at least MIN_RUN slots (slot k of it joins nodes
-    a[first] + k and b[first] + k), False for the links left over, in the order given. runs = False: one
+    (first slot, slots, affine) with affine True for a run of at least `min_run` slots (slot k of it joins nodes
+    a[first] + k and b[first] + k), False for the links left over, in the order given. min_run = None: one
     segment of every link, in the order given (on CUDA, where an access through the ends costs no more).
     """
     count = a.size
-    if not runs or count == 0:
+    if min_run is None or count == 0:
         return np.arange(count), a.copy(), b.copy(), [(0, count, False)] if count else []
     order = np.lexsort((a, b - a))
     d, aa = (b - a)[order], a[order]
@@ -93,7 +88,7 @@ def layout(a: np.ndarray, b: np.ndarray, runs: bool = True) -> tuple[np.ndarray,
     for lo, hi in zip(bounds[:-1], bounds[1:]):
         a0, a1 = int(aa[lo]), int(aa[hi - 1])
         span = a1 - a0 + 1
-        if span < MIN_RUN:
+        if span < min_run:
             rest.append(order[lo:hi])
             continue
         held = np.full(span, -1, dtype=np.int64)
@@ -123,12 +118,12 @@ class SplitPass:
     affine ones are gathered by the module's `gather_run` from flat float views of the node arrays starting
     at the segment's nodes, the others by `gather` through the link's ends."""
 
-    def __init__(self, module, offset: int, count: int, params: dict[str, np.ndarray], device: str,
+    def __init__(self, module, offset: int, count: int, params: dict[str, np.ndarray], device: str, cpu_block: int,
                  segments: list | None = None, ends: tuple[np.ndarray, np.ndarray] | None = None):
         self.module = module
         self.offset = offset
         self.count = count
-        self.block = min(count, CPU_BLOCK) if wp.get_device(device).is_cpu else count
+        self.block = min(count, cpu_block) if wp.get_device(device).is_cpu else count
         self.gathered = [wp.zeros(self.block, dtype=float, device=device) for _ in module.GATHERED]
         self.params = {name: wp.array(np.ascontiguousarray(params[name], dtype=np.float32), dtype=float, device=device)
                        for name in module.PARAMETERS}

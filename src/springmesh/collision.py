@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotations as rot
-from ..model import Shape
+from . import rotations as rot
+from .model import Shape
 
 
 def node_body(x, radius, body_pos, body_quat, body_half, body_normal, body_shape):

@@ -17,12 +17,13 @@ import numpy as np
 
 from .. import build, load_scene, simulator
 from ..errors import SpringmeshError
+from ..experiments.report import write_csv
+from ..experiments.runner import cpu_model, git_commit, versions
 from ..scene import Scene
-from .report import write_csv
-from .runner import cpu_model, git_commit, versions
+from .prepared import Prepared
 
 PEERS = ("physx", "mujoco", "newton-semi", "newton-vbd")
-"""Peers for --peers: the engine backends, and Newton as a benchmark-only peer (experiments/newton_peer.py)."""
+"""Peers for --peers: the engine backends, and Newton as a benchmark-only peer (benchmarks/newton_peer.py)."""
 LAWS = ("SJ", "CJ")
 
 
@@ -58,16 +59,6 @@ WARM_STEPS = 1
 its own data in the cache, as in a run of its own, not with what the solver before it left there (on the
 50x50 SJ sheet a 10-step chunk of the fast solver is about 3 ms, and the native solver's chunk before it
 works through tens of megabytes)."""
-
-
-class Prepared:
-    """A solver set up on a scene, its first step and warm-up done: `advance(k)` runs k more steps, `row` holds
-    what is known before timing (build time, first step, substeps), `finish()` adds what is read after it."""
-
-    def __init__(self, row: dict, advance, finish=None):
-        self.row = row
-        self.advance = advance
-        self.finish = finish or (lambda: {})
 
 
 def _timed(advance, steps: int) -> tuple[float, float]:
@@ -134,7 +125,8 @@ def prepare(scene: Scene, solver: str, *, warmup: int, device: str = "cpu") -> P
         sim.step(warmup)
         advance = sim.step
         device_name, substeps, scheme = "cpu", "", ""
-    return Prepared({"scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps, "scheme": scheme,
+    return Prepared({"scene": scene.name, "solver": solver, "device": device_name, "substeps": substeps,
+                     "scheme": scheme,
                      "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,
                      "first_step_s": t_first, "warmup": warmup}, advance)
 
@@ -175,7 +167,8 @@ def measure_batch(scene: Scene, count: int, *, steps: int, warmup: int, device: 
         "scene": f"{scene.name} x{count}", "solver": "fast-batch", "device": fs.device, "substeps": fs.substeps,
         "nodes": base.node_count * count, "links": base.link_count * count, "batch": count,
         "dt_s": base.dt, "build_s": t_build, "first_step_s": float("nan"), "step_s": per_step, "step_best_s": best,
-        "wall_s_per_sim_s": per_step / base.dt, "best_wall_s_per_sim_s": best / base.dt, "node_steps_per_s": base.node_count * count / per_step,
+        "wall_s_per_sim_s": per_step / base.dt, "best_wall_s_per_sim_s": best / base.dt,
+        "node_steps_per_s": base.node_count * count / per_step,
         "scene_steps_per_s": count / per_step, "steps": steps, "warmup": warmup,
     }
 
@@ -227,7 +220,8 @@ def run(sizes=(10, 20, 50), *, peers: bool = False, steps: int = 50, warmup: int
                     # the batch speed-up is against one scene after another on the CPU: measure that too
                     if progress is not None:
                         progress(f"{scene.name} on fast (cpu), the batch's reference")
-                    rows.append({**measure(scene, "fast", steps=steps, warmup=warmup, device="cpu"), **versions("fast"), **info})
+                    rows.append({**measure(scene, "fast", steps=steps, warmup=warmup, device="cpu"), **versions("fast"),
+                                 **info})
                 if progress is not None:
                     progress(f"{scene.name} x{batch} batched on fast ({device})")
                 rows.append({**measure_batch(scene, batch, steps=steps, warmup=warmup, device=device),
@@ -280,7 +274,8 @@ def plot(rows: list[dict], path: Path) -> Path:
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=8)
     machine = rows[0]["machine"] if rows else ""
-    fig.suptitle(f"The paper's sheets (solid: SJ, dashed: CJ) under the 10 kg cube, dt = 0.01 s, one process, {machine}",
+    fig.suptitle("The paper's sheets (solid: SJ, dashed: CJ) under the 10 kg cube, dt = 0.01 s, one process, "
+                 f"{machine}",
                  fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -320,7 +315,8 @@ def paired_ratio(fast: dict, peer: dict) -> float:
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| scene | nodes | solver | device | step [ms], median | wall s per simulated s, median | best | node-steps/s |",
+    lines = ["| scene | nodes | solver | device | step [ms], median | wall s per simulated s, median | best | "
+             "node-steps/s |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         best = r.get("best_wall_s_per_sim_s", float("nan"))
@@ -344,7 +340,8 @@ def markdown(rows: list[dict]) -> str:
         out += "\nLog-log slope of step time against node count (1 = linear): " + ", ".join(slopes) + "\n"
     for r in rows:
         if r["solver"] == "fast-batch":
-            one = [q for q in rows if q["solver"] == "fast" and q["device"] == "cpu" and q["scene"] == r["scene"].split(" x")[0]]
+            one = [q for q in rows
+                   if q["solver"] == "fast" and q["device"] == "cpu" and q["scene"] == r["scene"].split(" x")[0]]
             if one:
                 ratio = r["scene_steps_per_s"] * one[0]["step_s"]
                 out += (f"\n{r['scene']} on {r['device']}: {r['scene_steps_per_s']:.3g} scene-steps/s, "

@@ -89,11 +89,11 @@ def _build(model, variant: str, device: str):
 
 
 def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
-    """(scene, 'newton-semi' | 'newton-vbd') -> a springmesh.experiments.bench.Prepared run, timed as the others."""
+    """(scene, 'newton-semi' | 'newton-vbd') -> a springmesh.benchmarks.bench.Prepared run, timed as the others."""
     import warp as wp
 
     from .. import build
-    from .bench import Prepared
+    from .prepared import Prepared
 
     t0 = time.perf_counter()
     model = build(scene)
@@ -161,7 +161,8 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
         y = latest.particle_q.numpy()[:, 1]
         finite = bool(np.all(np.isfinite(y)))
         return {"finite": finite,
-                "d_mean_m": float(np.mean((y - model.node_position[:, 1])[~model.node_frozen])) if finite else float("nan")}
+                "d_mean_m": float(np.mean((y - model.node_position[:, 1])[~model.node_frozen]))
+                if finite else float("nan")}
 
     row = {"scene": scene.name, "solver": variant, "device": dev, "substeps": substeps, "scheme": "",
            "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from springmesh.experiments import bench
+from springmesh.benchmarks import bench
 
 
 def test_chunks_take_turns_and_rotate_who_goes_first():
@@ -50,7 +50,7 @@ def test_newton_peer_runs_exactly_the_steps_asked(variant):
     """newton-vbd takes one solver step per dt, which swaps Newton's two states, so its graphs alternate;
     k steps in one call must end where k calls of one step do (a graph holding two steps would run 2k)."""
     pytest.importorskip("newton")
-    from springmesh.experiments import newton_peer
+    from springmesh.benchmarks import newton_peer
 
     scene = bench.sheet("SJ", 4)
     ends = []
