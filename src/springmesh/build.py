@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import links
 from . import rotations as rot
 from .errors import SceneError
 from .grippers import all_bodies
-from .links import LinkLaw
 from .model import BodyPath, Model, Motion, Shape, check_memory
 from .options import (
     ContactOptions,
@@ -214,7 +214,7 @@ def build(scene: Scene) -> Model:
         h = length[brace] / topo.layer_gap if ls.brace_factor == "length-over-gap" else ls.brace_factor
         stiff[brace] *= h
         damp[brace] *= h
-    law = np.full(e, LinkLaw.parse(ls.law), dtype=np.int8)
+    law = np.full(e, links.law(ls.law).code, dtype=np.int8)
     r_link = np.where(radius[a] > 0, radius[a], spacing)
     ang_k = stiff * r_link**2 if ls.angular_stiffness is None else np.full(e, ls.angular_stiffness)
     ang_c = damp * r_link**2 if ls.angular_damping is None else np.full(e, ls.angular_damping)

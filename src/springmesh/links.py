@@ -34,6 +34,8 @@ angular drive (the ConfigurableJoint's angular X and YZ drives)
 from __future__ import annotations
 
 import enum
+from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -82,12 +84,13 @@ def _damper(damping, unit, axis):
     return damping[:, None, None] * u[:, :, None] * u[:, None, :]
 
 
-def distance_law(delta, stiffness, damping, rest_length, axis=None):
+def distance_law(delta, stiffness, damping, rest_length, axis=None, length0=None):
     """(Delta, k, c, L0) -> g, H, D for a classical rest-length spring-damper.
 
     `axis`, (n, 3) unit vectors or zeros, fixes the damper's direction; the native solver
     passes the direction at the start of the step so that the damping is linear in the
-    new velocities (a zero-length link's direction is undefined at rest).
+    new velocities (a zero-length link's direction is undefined at rest). `length0`, the length at the
+    start of the step, is there for laws whose damping depends on it (configurable); this one ignores it.
     """
     length, unit, has_dir = _direction(delta)
     e = np.where(has_dir, length - rest_length, 0.0)
@@ -96,7 +99,7 @@ def distance_law(delta, stiffness, damping, rest_length, axis=None):
     return g, H, D
 
 
-def anchor_law(delta, stiffness, damping, tolerance, min_distance, max_distance, axis=None):
+def anchor_law(delta, stiffness, damping, tolerance, min_distance, max_distance, axis=None, length0=None):
     """(Delta, k, c, tolerance, min, max) -> g, H, D for the Unity SpringJoint (zero-length, dead zone)."""
     length, unit, has_dir = _direction(delta)
     upper = max_distance + tolerance
@@ -115,10 +118,10 @@ t = 1.33 s that way; benchmarks/native_hard_cases.py cj50 runs it). Rest states 
 acts."""
 
 
-def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None, ramp_length=None):
+def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_damping, axis=None, length0=None):
     """(Delta, k, c, limit, k_lim, c_lim) -> g, H, D for the Unity ConfigurableJoint's linear part.
 
-    `ramp_length` (default |Delta|) is the length at which the limit's damper ramp is read. The native
+    `length0` (default |Delta|) is the length at which the limit's damper ramp is read. The native
     solver passes the length at the start of the step, as it fixes the damper's `axis` there: the
     damper is then linear in the step's velocities. Read at the current length, the ramp's slope
     (c_lim / (LIMIT_DAMPER_RAMP limit) times the link's speed, 4000 N/m for the paper's CJ links at
@@ -133,7 +136,7 @@ def configurable_law(delta, stiffness, damping, limit, limit_stiffness, limit_da
     over = length > limit
     e = np.where(over, length - limit, 0.0)
     g_lim, H_lim = _radial_spring(unit, length, limit_stiffness, e)
-    e_ramp = e if ramp_length is None else np.maximum(ramp_length - limit, 0.0)
+    e_ramp = e if length0 is None else np.maximum(length0 - limit, 0.0)
     ramp = np.clip(e_ramp / np.maximum(LIMIT_DAMPER_RAMP * limit, 1e-300), 0.0, 1.0)
     D = D + _damper(limit_damping * ramp, unit, axis)
     return g + g_lim, H + H_lim, D
@@ -143,3 +146,112 @@ def angular_drive_law(phi, stiffness, damping):
     """(relative rotation vector [rad], k_r [N m/rad], c_r [N m s/rad]) -> g [N m], H, D."""
     eye = np.broadcast_to(np.eye(3), (phi.shape[0], 3, 3))
     return stiffness[:, None] * phi, stiffness[:, None, None] * eye, damping[:, None, None] * eye
+
+
+# ---------------------------------------------------------------------------------------------- registry
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A per-link constant a law reads besides k and c: the Model field holding it, its unit and meaning."""
+
+    field: str
+    """Model field, (link_count,)."""
+    unit: str
+    doc: str
+
+
+@dataclass(frozen=True, eq=False)
+class Law:
+    """One link law, declared once: everything the scene, the solvers, the materials and the tests need of it.
+
+    numpy(delta, k, c, *parameters, axis=None, length0=None) -> (g, H, D) is the law the native solver uses
+    (this module's functions). fast() returns the law's Warp function, which the fast solver's kernel for
+    registered laws calls (the built-in laws, fast = None, have the fast solver's own kernels):
+    (delta: vec3, length: float, u: vec3, k: float, c: float, p: array2d, e: int) -> (g: vec3, kh_u, kh_i,
+    c_u, c_i), the force on Delta and its stiffness and damping as a u u^T + b I, with p[e, i] the link's
+    i-th parameter (solvers/fast/registered.py). `engines` maps an engine to the reason it cannot express
+    the law; an engine not named there has a mapping of its own.
+    """
+
+    name: str
+    doc: str
+    numpy: Callable
+    parameters: tuple[Parameter, ...] = ()
+    anchored: bool = True
+    """Delta = x_a - (x_b + R_b r0), to a point fixed to b (turns with b); False: x_a - x_b, centre to centre."""
+    rigid_nodes: bool = False
+    """The law turns the nodes (needs mesh.nodes.kind = "rigid")."""
+    angular_drive: bool = False
+    """The link also carries an angular drive on the nodes' relative rotation (angular_drive_law)."""
+    zero_length: bool = True
+    """For calibration from a material: a zero-length spring (True) or a rest-length one (False)."""
+    fast: Callable[[], object] | None = None
+    engines: dict[str, str] = field(default_factory=dict)
+    code: int = -1
+    """Stored in Model.link_law; set by register()."""
+
+    def params(self, model, sel) -> list[np.ndarray]:
+        """The law's parameters for the links `sel` of `model`, in declaration order."""
+        return [getattr(model, p.field)[sel] for p in self.parameters]
+
+
+_NO_ENGINE = "a law registered outside springmesh has no engine mapping; run it on the native or fast solver"
+
+LAWS: dict[str, Law] = {}
+"""Every link law by name, the built-in ones first (their codes are LinkLaw's)."""
+
+
+def register(law: Law) -> Law:
+    """Add a law to the registry and return it with its code; a scene's links.law may then name it.
+
+    A law from outside the library runs on the native solver and, given `fast`, on the fast solver; the
+    engines refuse it unless its `engines` says otherwise.
+    """
+    if law.name in LAWS:
+        raise ValueError(f"a link law named {law.name!r} is registered already")
+    code = len(LAWS)
+    engines = law.engines if code < len(LinkLaw) else {"physx": _NO_ENGINE, "mujoco": _NO_ENGINE, **law.engines}
+    LAWS[law.name] = out = Law(**{**law.__dict__, "code": code, "engines": engines})
+    return out
+
+
+def unregister(name: str) -> None:
+    """Remove a law registered outside the library (tests use it to leave the registry as they found it)."""
+    law = LAWS[name]
+    if law.code < len(LinkLaw) or law.code != len(LAWS) - 1:
+        raise ValueError(f"link law {name!r}: only the last law registered outside the library can be removed")
+    del LAWS[name]
+
+
+def law(key: str | int) -> Law:
+    """A law by name or by its code in Model.link_law."""
+    if isinstance(key, str):
+        try:
+            return LAWS[key]
+        except KeyError:
+            raise KeyError(f"unknown link law {key!r}; registered: {', '.join(LAWS)}") from None
+    for candidate in LAWS.values():
+        if candidate.code == int(key):
+            return candidate
+    raise KeyError(f"no link law has code {key}")
+
+
+def law_names() -> tuple[str, ...]:
+    return tuple(LAWS)
+
+
+_LIMIT = (Parameter("link_limit", "m", "soft spherical limit radius"),
+          Parameter("link_limit_stiffness", "N/m", "the limit's spring"),
+          Parameter("link_limit_damping", "N s/m", "the limit's damper"))
+
+register(Law(
+    "distance", "rest-length spring-damper between node centres (textbook springs; Newton's, MuJoCo's tendons)",
+    distance_law, (Parameter("link_rest_length", "m", "rest length"),), anchored=False, zero_length=False))
+register(Law(
+    "anchor", "Unity SpringJoint: zero-length spring to a point fixed to b, with a dead zone (PhysX distance joint)",
+    anchor_law, (Parameter("link_tolerance", "m", "dead zone"), Parameter("link_min_distance", "m", "min distance"),
+                 Parameter("link_max_distance", "m", "max distance"))))
+register(Law(
+    "configurable", "Unity ConfigurableJoint: 3-axis linear drive, soft spherical limit, angular drives (PhysX D6)",
+    configurable_law, _LIMIT, rigid_nodes=True, angular_drive=True))

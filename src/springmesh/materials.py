@@ -38,13 +38,16 @@ from itertools import permutations
 
 import numpy as np
 
+from . import links
 from .elements import dihedral
 from .errors import SceneError
 from .topology import LinkKind, Topology, beehive, grid, stack
 from .topology.cells import Cells, cells, hinges, period, triangulations
 
-LAWS = ("distance", "anchor", "configurable")
-ZERO_LENGTH = ("anchor", "configurable")
+
+def _zero_length(law: str) -> bool:
+    """Whether the law is a zero-length spring at small strain (the Unity joints) or a rest-length one."""
+    return links.law(law).zero_length
 
 
 @dataclass(frozen=True)
@@ -313,7 +316,7 @@ def elastic_tensor(
     d = d[inside]
     L = np.linalg.norm(d, axis=1)
     n = d / L[:, None]
-    if law in ZERO_LENGTH:
+    if _zero_length(law):
         # offset change eps.d: 3 components per link -> B (links, 3, m)
         B = np.einsum("mij,ej->eim", basis, d)
         C = np.einsum("e,eim,eip->mp", k, B, B)
@@ -386,7 +389,7 @@ def _in_plane_stiffness(topo: Topology, k: np.ndarray, law: str, area_nodes, are
     a, b = topo.edges.T
     d = X[a] - X[b]
     u = d / np.linalg.norm(d, axis=1)[:, None]
-    blocks = np.einsum("e,ei,ej->eij", k, u, u) if law not in ZERO_LENGTH else k[:, None, None] * np.eye(3)
+    blocks = np.einsum("e,ei,ej->eij", k, u, u) if not _zero_length(law) else k[:, None, None] * np.eye(3)
     for p, q, sgn in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
         for i in range(3):
             for j in range(3):
@@ -411,7 +414,7 @@ def _stable_patch(topo_kind: str, spacing: float, k_scale: float, kappa: float, 
     K = _in_plane_stiffness(topo, k, law, tri, c)
     keep = np.ravel(np.column_stack([3 * np.arange(topo.node_count), 3 * np.arange(topo.node_count) + 2]))
     ev = np.linalg.eigvalsh(K[np.ix_(keep, keep)])
-    rigid = 3 if law not in ZERO_LENGTH else 2  # zero-length links with locked rotations resist a turn
+    rigid = 3 if not _zero_length(law) else 2  # zero-length links with locked rotations resist a turn
     scale = np.abs(ev).max()
     low = ev[rigid] / scale
     return bool(ev.min() > -1e-9 * scale and low > 1e-9), float(low)
@@ -493,8 +496,8 @@ def _patch_like(topo: Topology) -> Topology:
 # ---------------------------------------------------------------------------------- calibrate
 def calibrate(topo: Topology, material: Material, *, law: str = "distance") -> Calibration:
     """(topology, material, link law) -> Calibration; SceneError when the lattice cannot represent it."""
-    if law not in LAWS:
-        raise SceneError(f"unknown link law '{law}'; one of {', '.join(LAWS)}")
+    if law not in links.LAWS:
+        raise SceneError(f"unknown link law '{law}'; one of {', '.join(links.law_names())}")
     E, nu = material.youngs_modulus, material.poisson_ratio
     dim3 = topo.layer_count > 1
     cs = cells(topo)
@@ -525,7 +528,7 @@ def calibrate(topo: Topology, material: Material, *, law: str = "distance") -> C
         kappa = 0.0
     if kappa < 0:
         if dim3:
-            least = "0" if law in ZERO_LENGTH else "0.25"
+            least = "0" if _zero_length(law) else "0.25"
             raise SceneError(
                 f"material poisson_ratio = {nu} is below what this pad reaches: its {law} links alone give {least} "
                 f"and a volume term can only raise it; use poisson_ratio >= {least}"
@@ -538,7 +541,7 @@ def calibrate(topo: Topology, material: Material, *, law: str = "distance") -> C
             )
         notes.append(f"poisson_ratio {nu} < 1/3: negative area term kappa = {kappa:.4g} N/m, checked stable on a free "
                      f"patch")
-    if law in ZERO_LENGTH:
+    if _zero_length(law):
         notes.append(
             f"{law} links are zero-length springs on the whole offset, and the area term gives all of the "
             "Poisson ratio's lambda: with nodes that cannot turn (nodes.kind = point) they also resist an "

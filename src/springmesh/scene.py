@@ -14,8 +14,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from . import links
 from .errors import SceneError
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -135,8 +136,9 @@ class MeshSpec(_Spec):
 
 
 class LinkSpec(_Spec):
-    law: Literal["distance", "anchor", "configurable"] = "anchor"
-    """distance: rest-length spring; anchor: Unity SpringJoint; configurable: Unity ConfigurableJoint."""
+    law: str = "anchor"
+    """distance: rest-length spring; anchor: Unity SpringJoint; configurable: Unity ConfigurableJoint; or a law
+    registered with springmesh.links.register."""
     stiffness: PositiveFloat = 10.0
     """Spring constant k of in-layer axial links [N/m]."""
     damping: NonNegFloat = 1.0
@@ -177,6 +179,13 @@ class LinkSpec(_Spec):
                 f"min_distance = {self.min_distance} m exceeds max_distance = {self.max_distance} m"
             )
         return self
+
+    @field_validator("law")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        if value not in links.LAWS:
+            raise ValueError(f"{value!r} is not a link law; use one of {', '.join(links.law_names())}")
+        return value
 
 
 class FreezeSpec(_Spec):
@@ -498,9 +507,9 @@ class Scene(_Spec):
             raise ValueError(f"body names must be unique, got {names}")
         if self.metrics.load is not None and self.metrics.load not in names:
             raise ValueError(f"metrics.load = '{self.metrics.load}' names no body; bodies: {names}")
-        if self.links.law == "configurable" and self.mesh.nodes.kind != "rigid":
+        if links.law(self.links.law).rigid_nodes and self.mesh.nodes.kind != "rigid":
             raise ValueError(
-                'links.law = "configurable" turns nodes (angular drives, turning anchors): '
+                f'links.law = "{self.links.law}" turns nodes (angular drives, turning anchors): '
                 'set mesh.nodes.kind = "rigid"'
             )
         if self.material is not None:

@@ -19,7 +19,7 @@ import pytest
 import tomli_w
 
 import springmesh as sm
-from springmesh import metrics
+from springmesh import links, metrics
 from springmesh.errors import SceneError
 from springmesh.experiments import paper
 from springmesh.simulation import SOLVERS, installed_solvers
@@ -27,7 +27,7 @@ from springmesh.solvers.base import MEASURED_FIELDS, Solver
 
 from ..conftest import build, sheet
 
-LAWS = ("distance", "anchor", "configurable")
+LAWS = links.law_names()
 
 CANNOT = {("mujoco", "configurable"): "angular"}
 """(solver, law) -> the word its refusal must contain: MuJoCo has no spring on two bodies' relative orientation."""

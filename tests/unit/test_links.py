@@ -56,8 +56,8 @@ def test_soft_limit_damper_ramps_in_continuously():
         assert g[0, 1] == pytest.approx(-(10 * length + 100 * max(length - limit, 0.0)))
 
 
-def test_soft_limit_damper_ramp_is_read_at_ramp_length():
-    """With ramp_length (the native solver's length at the step's start) the damper's ramp is read there,
+def test_soft_limit_damper_ramp_is_read_at_the_start_length():
+    """With length0 (the native solver's length at the step's start) the damper's ramp is read there,
     not at the current length, so the damper is the same wherever the link moves within the step; the
     springs still use the current length."""
     from springmesh.links import LIMIT_DAMPER_RAMP
@@ -67,7 +67,7 @@ def test_soft_limit_damper_ramp_is_read_at_ramp_length():
     for length in (limit - 0.1, limit + 0.5 * ramp, limit + 3 * ramp):
         g, _, D = configurable_law(np.array([[0.0, -length, 0.0]]), one(10.0), one(1.0), one(limit), one(100.0),
                                    one(10.0),
-                                   ramp_length=np.array([limit + 0.25 * ramp]))
+                                   length0=np.array([limit + 0.25 * ramp]))
         assert D[0, 1, 1] == pytest.approx(1.0 + 2.5, abs=1e-5), length
         assert g[0, 1] == pytest.approx(-(10 * length + 100 * max(length - limit, 0.0)))
 

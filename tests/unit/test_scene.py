@@ -71,7 +71,7 @@ def _error(data) -> str:
         ({"mesh__nodes__mass": -0.01}, "mesh.nodes.mass", "greater than 0"),
         ({"mesh__cells": [0, 5]}, "mesh.cells.0", "greater than or equal to 1"),
         ({"mesh__nodes__colour": "red"}, "mesh.nodes.colour", "unknown key"),
-        ({"links__law": "rubber"}, "links.law", "'distance', 'anchor' or 'configurable'"),
+        ({"links__law": "rubber"}, "links.law", "use one of distance, anchor, configurable"),
         ({"simulation__dt": 0.5}, "simulation", "use dt <= 0.01"),
         ({"simulation__dt": float("nan")}, "simulation.dt", "finite"),
         ({"links__law": "configurable"}, "(top level)", 'mesh.nodes.kind = "rigid"'),

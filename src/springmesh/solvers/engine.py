@@ -2,8 +2,21 @@
 
 from __future__ import annotations
 
+import numpy as np
+
+from .. import links
+from ..errors import SceneError
+from ..model import Model
 from ..state import State
 from .base import Solver
+
+
+def refuse_unexpressed_laws(model: Model, engine: str) -> None:
+    """SceneError naming the first link law of `model` that `engine` cannot express (springmesh.links.Law.engines)."""
+    for code in np.unique(model.link_law):
+        law = links.law(int(code))
+        if engine in law.engines:
+            raise SceneError(f"links.law = {law.name!r} on the {engine} solver: {law.engines[engine]}")
 
 
 class EngineSolver(Solver):
@@ -19,4 +32,4 @@ class EngineSolver(Solver):
         return None
 
 
-__all__ = ["EngineSolver"]
+__all__ = ["EngineSolver", "refuse_unexpressed_laws"]

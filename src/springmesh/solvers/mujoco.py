@@ -30,7 +30,7 @@ from ..links import LinkLaw
 from ..model import Model, Motion, Shape, combine
 from ..options import MujocoOptions
 from ..state import State
-from .engine import EngineSolver
+from .engine import EngineSolver, refuse_unexpressed_laws
 
 
 def _import():
@@ -67,6 +67,7 @@ def _joints(prefix: str, lock: np.ndarray, *, mass: float, inertia: float, drag:
 def to_mjcf(model: Model, *, options: MujocoOptions | None = None) -> str:
     """(Model) -> MJCF text: a complete model a MuJoCo user can load or include."""
     m = model
+    refuse_unexpressed_laws(m, "mujoco")
     if m.hinge_nodes.shape[0] or m.area_nodes.shape[0] or m.volume_nodes.shape[0]:
         raise SceneError(
             "MuJoCo export has no hinge, area or volume elements: a [material] scene exports only with "

@@ -29,11 +29,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .. import collision
+from .. import collision, links
 from .. import rotations as rot
 from ..elements import measure
 from ..errors import SimulationError
-from ..links import LinkLaw, anchor_law, angular_drive_law, configurable_law, distance_law
+from ..links import angular_drive_law
 from ..model import Model, Motion, combine
 from ..options import NativeOptions
 from ..state import State
@@ -202,14 +202,14 @@ class NativeSolver(Solver):
         self.spin = self.free[:, 3:].any(axis=1)  # bodies with a rotation DOF
 
         a, b = m.link_ends.T
-        self._links = {}
-        for law in LinkLaw:
-            sel = np.flatnonzero(m.link_law == law)
-            if sel.size == 0:
-                continue
-            turning = self.spin[b[sel]]
+        self._links = {}  # law -> (links whose b does not turn, links whose b turns)
+        for code in np.unique(m.link_law):
+            law = links.law(int(code))
+            sel = np.flatnonzero(m.link_law == code)
+            turning = self.spin[b[sel]] if law.anchored else np.zeros(sel.size, dtype=bool)
             self._links[law] = (sel[~turning], sel[turning])
-        ang = np.flatnonzero((m.link_law == LinkLaw.CONFIGURABLE) & (self.spin[a] | self.spin[b]))
+        drives = np.isin(m.link_law, [law.code for law in self._links if law.angular_drive])
+        ang = np.flatnonzero(drives & (self.spin[a] | self.spin[b]))
         self._angular = ang[(m.link_angular_stiffness[ang] > 0) | (m.link_angular_damping[ang] > 0)]
         sc = m.contact
         self._contact = sc
@@ -239,7 +239,8 @@ class NativeSolver(Solver):
         m = self.model
         a, b = m.link_ends.T
         arm = rot.rotate(Q[b], m.link_rest_offset)
-        delta = np.where((m.link_law == LinkLaw.DISTANCE)[:, None], X[a] - X[b], X[a] - X[b] - arm)
+        centres = np.isin(m.link_law, [law.code for law in self._links if not law.anchored])
+        delta = np.where(centres[:, None], X[a] - X[b], X[a] - X[b] - arm)
         length = np.linalg.norm(delta, axis=1)
         return np.where((length > 1e-12)[:, None], delta / np.maximum(length, 1e-12)[:, None], 0.0), length
 
@@ -289,30 +290,17 @@ class NativeSolver(Solver):
                     continue
                 a, b = a_all[sel], b_all[sel]
                 axis = None if self._axis is None else self._axis[sel]
-                if law == LinkLaw.DISTANCE:
-                    delta = X[a] - X[b]
-                    g, H, D = distance_law(
-                        delta, m.link_stiffness[sel], m.link_damping[sel], m.link_rest_length[sel], axis
-                    )
-                    groups = [(a, 0, 1.0), (b, 0, -1.0)]
-                    turning = False  # a distance link acts between node centres: no lever arm
-                else:
+                length0 = None if self._length0 is None else self._length0[sel]
+                if law.anchored:
                     arm = rot.rotate(Q[b], m.link_rest_offset[sel]) if turning else m.link_rest_offset[sel]
                     delta = X[a] - X[b] - arm
-                    if law == LinkLaw.ANCHOR:
-                        g, H, D = anchor_law(
-                            delta, m.link_stiffness[sel], m.link_damping[sel], m.link_tolerance[sel],
-                            m.link_min_distance[sel], m.link_max_distance[sel], axis,
-                        )
-                    else:
-                        g, H, D = configurable_law(
-                            delta, m.link_stiffness[sel], m.link_damping[sel], m.link_limit[sel],
-                            m.link_limit_stiffness[sel], m.link_limit_damping[sel], axis,
-                            None if self._length0 is None else self._length0[sel],
-                        )
-                    groups = [(a, 0, 1.0), (b, 0, -1.0)]
-                    if turning:
-                        groups.append((b, 3, rot.skew(arm)))
+                else:  # between node centres: no lever arm
+                    delta = X[a] - X[b]
+                g, H, D = law.numpy(delta, m.link_stiffness[sel], m.link_damping[sel], *law.params(m, sel),
+                                    axis=axis, length0=length0)
+                groups = [(a, 0, 1.0), (b, 0, -1.0)]
+                if turning:
+                    groups.append((b, 3, rot.skew(arm)))
                 asm.element(groups, g, H, D, vel)
                 if turning:
                     # the arm turns with b: d(arm x g)/d(theta_b) adds (g.arm) I - arm g^T to K

@@ -31,7 +31,7 @@ from ..links import LinkLaw
 from ..model import Model, Motion, Shape
 from ..options import PhysxOptions
 from ..state import State
-from .engine import EngineSolver
+from .engine import EngineSolver, refuse_unexpressed_laws
 
 
 def _import():
@@ -71,6 +71,7 @@ class PhysxSolver(EngineSolver):
     name = "physx"
 
     def __init__(self, model: Model, options: PhysxOptions | None = None):
+        refuse_unexpressed_laws(model, "physx")
         sapien, physx = _import()
         self._sapien = sapien
         self.model = m = model

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import build, simulator
+from .. import build, links, simulator
 from ..metrics import d_mean
 from ..scene import Scene, scene_from_dict
 
-LAWS = ("distance", "anchor", "configurable")
+LAWS = tuple(name for name, law in links.LAWS.items() if not law.engines)
+"""The laws every engine expresses (springmesh.links: those whose Law.engines names no engine)."""
 TOLERANCE = 0.02
 CONVERGED_PGS = 100
 """PGS position iterations at which PhysX's rest state is native's on every case (the turning CJ case is 3.5% off

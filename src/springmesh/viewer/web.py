@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from .. import links
 from ..errors import SpringmeshError
 from ..model import Shape
 from .picture import HEIGHT_COLORS
@@ -171,7 +172,7 @@ class Viewer:
             radius = ns.radius if ns.radius is not None else sc.mesh.spacing
             self.p_radius = gui.add_number("Collider radius [m]", initial_value=float(radius), min=0.0, step=0.01)
             self.p_layers = gui.add_number("Layers", initial_value=int(sc.mesh.layers), min=1, max=10, step=1)
-            self.p_law = gui.add_dropdown("Link law", options=("anchor", "configurable", "distance"),
+            self.p_law = gui.add_dropdown("Link law", options=links.law_names(),
                                           initial_value=ls.law)
             regen = gui.add_button("Regenerate")
             self.message = gui.add_markdown("")
@@ -210,7 +211,7 @@ class Viewer:
         }
         if self.scene.material is None:  # a calibrated scene's k and c follow from its material
             updates.update({"links.stiffness": float(self.p_k.value), "links.damping": float(self.p_c.value)})
-        if updates["links.law"] == "configurable":
+        if links.law(updates["links.law"]).rigid_nodes:
             updates["mesh.nodes.kind"] = "rigid"
         if self.scene.bodies:
             side = updates["mesh.cells"][0] * updates["mesh.spacing"]

@@ -20,7 +20,7 @@ floats 3i..3i+2), with every branch a select:
 `near_body` marks the nodes of one scene within reach of one of its bodies, so that kernels.contacts spends
 almost nothing on the others (most of a sheet's nodes are far from the cube).
 
-The solver uses both (FLAT_KERNELS in solver.py): update_nodes for the nodes of the jacobi scheme, whose bodies
+The solver uses both (FastOptions.flat_kernels): update_nodes for the nodes of the jacobi scheme, whose bodies
 keep kernels.update, and predict in both schemes.
 """
 

@@ -238,7 +238,7 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     moving = 0 leaves out the velocity terms: the static residual. majorant = 1 counts the blocks once per
     group (the Jacobi scheme), 0 once (the exact diagonal, for the CG scheme). store = 1 keeps each link's
     blocks (direction, (s_u, s_i, s_angular), turning arm) for the CG scheme's matrix-vector products.
-    Launched over the links from `first` on, those split.py's passes leave: every link with SPLIT_PASSES off
+    Launched over the links from `first` on, those split.py's passes leave: every link with FastOptions.split_passes off
     (solver.py), none with it on. It is the reference the split passes are tested against.
     """
     e = wp.tid() + first

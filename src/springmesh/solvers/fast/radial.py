@@ -5,10 +5,8 @@ direction of their own: distance (a rest-length spring) and anchor (the SpringJo
 its dead zone). The law is kernels.links' arithmetic for these two laws, written per component with branches as
 selects.
 
-On the 50x50 SJ sheet the pass, in runs (split.py), costs about 9 ns a link against about 20 ns in
-kernels.links (`python benchmarks/vectorize_probe.py --law SJ`); the law alone 3 ns against 21 ns built
-without the raised alias-check limit. On larger sheets the gain fades: at 316x316 (10^5 nodes) the node
-arrays no longer fit in cache.
+The pass costs about half of kernels.links' per link on the paper's sheets, less as the node arrays outgrow
+the cache (docs/performance.md; `python benchmarks/vectorize_probe.py --law SJ` measures it).
 """
 
 from __future__ import annotations

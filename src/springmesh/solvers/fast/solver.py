@@ -30,6 +30,7 @@ import warnings
 
 import numpy as np
 
+from ... import links
 from ...errors import SceneError, SimulationError
 from ...links import LinkLaw
 from ...model import Model, Motion, Shape, combine
@@ -73,12 +74,17 @@ SELF_SLOTS = 16
 one without deep overlap. Further ones still push (their forces are exact) but are left out of A p."""
 
 
+def _codes(which) -> list[int]:
+    """Codes of the registered link laws for which `which(law)` holds."""
+    return [law.code for law in links.LAWS.values() if which(law)]
+
+
 def _diagonal_sums(m: Model):
     """Per node: summed stiffness and damping on its translation, and on its rotation (through the arms and
     drives), with the free translation and rotation masks: the diagonal scale of the implicit matrix."""
     n = m.node_count
     k, c = m.link_stiffness, m.link_damping
-    cj = m.link_law == LinkLaw.CONFIGURABLE
+    cj = np.isin(m.link_law, _codes(lambda law: law.angular_drive))
     a, b = m.link_ends.T
     kt = np.bincount(a, k, n) + np.bincount(b, k, n)
     if m.contact.self_collision:  # a node's neighbours push on it through one contact's stiffness at least
@@ -93,7 +99,7 @@ def _diagonal_sums(m: Model):
             g2 = np.sum(grad**2, axis=2)
             kt += np.bincount(nodes.ravel(), (getattr(m, f"{kind}_stiffness")[:, None] * g2).ravel(), n)
             ct += np.bincount(nodes.ravel(), (getattr(m, f"{kind}_damping")[:, None] * g2).ravel(), n)
-    arm2 = np.sum(m.link_rest_offset**2, axis=1) * (m.link_law != LinkLaw.DISTANCE)
+    arm2 = np.sum(m.link_rest_offset**2, axis=1) * np.isin(m.link_law, _codes(lambda law: law.anchored))
     ka = np.where(cj, m.link_angular_stiffness, 0.0)
     ca = np.where(cj, m.link_angular_damping, 0.0)
     kr = np.bincount(b, k * arm2, n) + np.bincount(a, ka, n) + np.bincount(b, ka, n)
@@ -232,6 +238,24 @@ class FastSolver(Solver):
         self.steps = 0
 
     # ------------------------------------------------------------------ set-up
+    def _registered_setup(self, models, cat, arr):
+        """Each registered law's kernel and parameters; refuses a law the fast solver cannot run."""
+        from . import registered
+
+        out = []
+        for law, first, count, members in self.registered:
+            if law.fast is None:
+                raise SceneError(f"links.law = {law.name!r} has no Warp function (Law.fast): it runs on the native "
+                                 "solver only; use --solver native, or register the law with one")
+            if law.angular_drive:
+                raise SceneError(f"links.law = {law.name!r} has an angular drive, which the fast solver runs for "
+                                 "the built-in configurable law only; use --solver native")
+            columns = [cat(lambda mm, f=p_.field: getattr(mm, f))[members] for p_ in law.parameters]
+            values = np.stack(columns, axis=1) if columns else np.zeros((count, 1))
+            p = self.wp.array(np.ascontiguousarray(values, dtype=np.float32), dtype=float, device=self.device)
+            out.append((law, first, count, p, registered.kernel(law)))
+        self.registered = out
+
     def _build_arrays(self, models):
         wp = self.wp
         B, n, nb = self.batch, self.n, self.nb
@@ -285,42 +309,54 @@ class FastSolver(Solver):
 
         # links, node indices offset scene by scene, grouped by split pass: distance and anchor links
         # (radial.py), then ConfigurableJoints (configurable.py), each group laid out in runs (split.layout)
+        # and last the links of laws registered outside the library, law by law (registered.py)
         law = cat(lambda mm: mm.link_law).astype(np.int32)
         all_ends = np.concatenate([mm.link_ends + r * n for r, mm in enumerate(models)]).astype(np.int64)
         cj = law == int(LinkLaw.CONFIGURABLE)
+        builtin = law < len(LinkLaw)
         if self.options.split_passes:
             from .split import layout
 
             on_cpu = wp.get_device(dev).is_cpu
             groups_ = []
-            for members in (np.flatnonzero(~cj), np.flatnonzero(cj)):
+            for members in (np.flatnonzero(~cj & builtin), np.flatnonzero(cj)):
                 slot_link, sa, sb, segments = layout(all_ends[members, 0], all_ends[members, 1],
                                                      self.options.min_run if on_cpu else None)
                 groups_.append((np.where(slot_link >= 0, members[np.maximum(slot_link, 0)], -1), sa, sb, segments))
             order = np.concatenate([g[0] for g in groups_])
             ends = np.stack([np.concatenate([g[1] for g in groups_]), np.concatenate([g[2] for g in groups_])], axis=1)
         else:
-            order = np.arange(law.size)
-            ends = all_ends
+            order = np.flatnonzero(builtin)
+            ends = all_ends[order]
+        self.L_builtin = order.size
+        """links from 0 to L_builtin are of the built-in laws; the rest, of registered laws (self.registered)"""
+        self.registered = []
+        """(law, first link, link count, its parameters (count, P) on the device) per registered law"""
+        for code in np.unique(law[~builtin]):
+            members = np.flatnonzero(law == code)
+            self.registered.append((links.law(int(code)), order.size, members.size, members))
+            order = np.concatenate([order, members])
+            ends = np.concatenate([ends, all_ends[members]])
         ends = ends.astype(np.int32)
         dummy = order < 0
         self.link_order = order
         """The solver's link e is the batch's link link_order[e] (the scenes' links one after another), or a dummy
         link (-1: no stiffness, no damping) that keeps a run of split.layout going across a gap."""
         real = np.maximum(order, 0)
-        links = lambda get: cat(get)[real]  # noqa: E731
+        per_link = lambda get: cat(get)[real]  # noqa: E731
         law = law[real]
-        upper = links(lambda mm: mm.link_max_distance + mm.link_tolerance)
-        lower = links(lambda mm: mm.link_min_distance - mm.link_tolerance)
+        upper = per_link(lambda mm: mm.link_max_distance + mm.link_tolerance)
+        lower = per_link(lambda mm: mm.link_min_distance - mm.link_tolerance)
         X0_nodes = cat(lambda mm: mm.node_position)
         base = X0_nodes[ends[:, 0]] - X0_nodes[ends[:, 1]]
         zero = lambda values: np.where(dummy, 0.0, values)  # noqa: E731
-        k, c = zero(links(lambda mm: mm.link_stiffness)), zero(links(lambda mm: mm.link_damping))
-        rest, offset = links(lambda mm: mm.link_rest_length), links(lambda mm: mm.link_rest_offset)
-        limit = links(lambda mm: mm.link_limit)
-        k_lim, c_lim = zero(links(lambda mm: mm.link_limit_stiffness)), zero(links(lambda mm: mm.link_limit_damping))
-        k_ang = zero(links(lambda mm: mm.link_angular_stiffness))
-        c_ang = zero(links(lambda mm: mm.link_angular_damping))
+        k, c = zero(per_link(lambda mm: mm.link_stiffness)), zero(per_link(lambda mm: mm.link_damping))
+        rest, offset = per_link(lambda mm: mm.link_rest_length), per_link(lambda mm: mm.link_rest_offset)
+        limit = per_link(lambda mm: mm.link_limit)
+        k_lim = zero(per_link(lambda mm: mm.link_limit_stiffness))
+        c_lim = zero(per_link(lambda mm: mm.link_limit_damping))
+        k_ang = zero(per_link(lambda mm: mm.link_angular_stiffness))
+        c_ang = zero(per_link(lambda mm: mm.link_angular_damping))
         self.L = ends.shape[0]
         self.l_a, self.l_b = arr(ends[:, 0], wp.int32), arr(ends[:, 1], wp.int32)
         self.l_law = arr(law, wp.int32)
@@ -359,7 +395,8 @@ class FastSolver(Solver):
                                                  self.options.cpu_block, segments=segments, ends=(sa, sb)))
                 start = end
         self.L_split = sum(p_.count for p_ in self.passes)
-        """links from 0 to L_split go through the split passes, the rest through kernels.links"""
+        """links from 0 to L_split go through the split passes, those up to L_builtin through kernels.links"""
+        self._registered_setup(models, cat, arr)
 
         # contacts: every node against every body of its own scene
         m0 = models[0]
@@ -599,8 +636,13 @@ class FastSolver(Solver):
 
             for total, part in self._merges:
                 wp.launch(merge, total.shape[0], [total, part], device=self.device)
-        if self.L > self.L_split:
-            wp.launch(K.links, self.L - self.L_split,
+        for law, first, count, p, kernel in self.registered:
+            wp.launch(kernel, count, [self.l_a, self.l_b, self.l_k, self.l_c, p, int(law.anchored), self.l_off,
+                                      self.l_base, self.a_spin, self.a_tfree, x, q, self.v, self.w, self.h, moving,
+                                      majorant, self.F, self.T, self.Dt, self.Dr, int(store), self.st_u, self.st_s,
+                                      self.st_arm, first], device=self.device)
+        if self.L_builtin > self.L_split:
+            wp.launch(K.links, self.L_builtin - self.L_split,
                       [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
                        self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
                        self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
