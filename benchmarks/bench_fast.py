@@ -103,11 +103,10 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
     kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
     kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x).
     keep_subnormals: the run and the replays keep IEEE subnormals (flush_subnormals off), to see what they cost.
-    one_kernel: every link goes through kernels.links (split_passes off), to compare with the split passes."""
+    one_kernel: every link goes through forces.links (split_passes off), to compare with the split passes."""
     import warp as wp
 
-    from springmesh.solvers.fast import FastSolver
-    from springmesh.solvers.fast import kernels as K
+    from springmesh.solvers.fast import FastSolver, common
 
     for law in laws:
         model = sm.build(bench.sheet(law, size))
@@ -128,7 +127,7 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
             wp.launch = real
         saved = wp.zeros(1, dtype=int, device="cpu")
         if not keep_subnormals:
-            wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
+            wp.launch(common.flush_subnormals, 1, [saved], device="cpu")
         cost: dict[str, float] = {}
         for kernel, dim, inputs, kw in launches:
             with wp.ScopedCapture(device="cpu") as cap:
@@ -141,10 +140,10 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
                 best = min(best, (time.perf_counter() - t0) / repeats)
             cost[kernel.key] = cost.get(kernel.key, 0.0) + best
         if not keep_subnormals:
-            wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
+            wp.launch(common.restore_subnormals, 1, [saved], device="cpu")
         total = sum(cost.values())
         kept = ((", subnormals kept" if keep_subnormals else "")
-                + (", every link in kernels.links" if one_kernel else ""))
+                + (", every link in forces.links" if one_kernel else ""))
         print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} "
               f"nodes, "
               f"after {after} steps{kept}:")
@@ -187,9 +186,9 @@ def _alternate(sizes: list[int], laws: list[str], settings: dict[str, dict], rou
 
 def split_passes(sizes: list[int], laws: list[str]) -> None:
     """A jacobi step with split.py's vectorized passes (radial.py for distance and anchor links, configurable.py
-    for ConfigurableJoints) and with every link in kernels.links (split_passes off)."""
+    for ConfigurableJoints) and with every link in forces.links (split_passes off)."""
     _alternate(sizes, laws, {"with the split passes": {"split_passes": True},
-                             "with every link in kernels.links": {"split_passes": False}})
+                             "with every link in forces.links": {"split_passes": False}})
 
 
 def fused_runs(sizes: list[int], laws: list[str]) -> None:
@@ -228,7 +227,7 @@ def main() -> None:
     ap.add_argument("--after", type=int, default=200, help="profile: steps run before the kernels are timed")
     ap.add_argument("--keep-subnormals", action="store_true", help="profile: run and time with IEEE subnormals")
     ap.add_argument("--links-in-one-kernel", action="store_true",
-                    help="profile: every link through kernels.links, not split.py's vectorized passes")
+                    help="profile: every link through forces.links, not split.py's vectorized passes")
     a = ap.parse_args()
     a.laws = a.laws or {"friction": "CJ"}.get(a.mode, "SJ,CJ")
     out = a.out / a.mode

@@ -27,8 +27,7 @@ import warp as wp
 
 import springmesh as sm
 from springmesh.benchmarks import bench
-from springmesh.solvers.fast import FastSolver
-from springmesh.solvers.fast import kernels as K
+from springmesh.solvers.fast import FastSolver, common, integration
 
 
 def _rebuilt(law: wp.Kernel, tag: str, flags: str) -> wp.Kernel:
@@ -58,8 +57,8 @@ def main() -> None:
     fs = FastSolver(sm.build(bench.sheet(a.law, a.size)), device="cpu", scheme="jacobi")
     fs.advance(a.after)
     saved = wp.zeros(1, dtype=int, device="cpu")
-    wp.launch(K.flush_subnormals, 1, [saved], device="cpu")
-    wp.launch(K.predict, fs.total, [fs.x, fs.q, fs.v, fs.w, fs.h, fs.xp, fs.qp], device="cpu")
+    wp.launch(common.flush_subnormals, 1, [saved], device="cpu")
+    wp.launch(integration.predict, fs.total, [fs.x, fs.q, fs.v, fs.w, fs.h, fs.xp, fs.qp], device="cpu")
     (ra,) = fs.passes  # the paper's sheets have links of one law
     mod = ra.module
     warp_flags = wp.config.cpu_compiler_flags or "-march=native"
@@ -80,7 +79,7 @@ def main() -> None:
         _first, n, params, _flags, _run = ra.blocks[0]
         wp.launch(kernel, n, [*ra.gathered, *params, fs.h, 1.0, 1.0, *ra.results], device="cpu")
 
-    from springmesh.solvers.fast.flat import merge, predict_rows
+    from springmesh.solvers.fast.vectorized.flat import merge, predict_rows
 
     wp.launch(predict_rows, fs.total, [*fs._predict, *fs._row_views], device="cpu")  # the state as rows
 
@@ -113,7 +112,7 @@ def main() -> None:
           "(ns per link; each line one round)")
     for _round in range(2):  # this machine's speed drifts: compare within a round
         print("  " + "   ".join(f"{name}: {_best(run) / count * 1e9:.1f}" for name, (run, count) in runs.items()))
-    wp.launch(K.restore_subnormals, 1, [saved], device="cpu")
+    wp.launch(common.restore_subnormals, 1, [saved], device="cpu")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 The cloth is the `robotiq-cloth` preset (20 cm, 10x10 cells of rest-length springs, hung by its top
 edge); the gripper is MuJoCo Menagerie's 2F-85 model, its fingers driven by the model's own actuator,
-its base moved by a scripted mount (springmesh.experiments.robotiq). Every step, each finger's normal
+its base moved by a scripted mount (springmesh.grasping.robotiq). Every step, each finger's normal
 and friction force on the cloth (mj_contactForce over its two pads' contacts) goes to grasp.csv; the
 script prints them at the script's milestones, says how long the cloth stayed grasped after the lift
 began, and draws the last state (grasp.png). --quick holds 1 s at the top instead of 5.5 s.
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import springmesh as sm
-from springmesh.experiments import robotiq
+from springmesh.grasping import robotiq
 
 
 def main() -> None:

@@ -13,6 +13,7 @@ import typer
 
 from . import __version__
 from .errors import SpringmeshError
+from .experiments.single import clean
 from .simulation import SOLVERS_TEXT
 
 # no rich markup: it read the units in brackets ([s], [m]) as tags and dropped them
@@ -23,17 +24,6 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=N
 def _fail(message: str, code: int = 2) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
-
-
-def _clean(obj):
-    """NaN and infinities become None so that the JSON is standard."""
-    if isinstance(obj, float):
-        return (obj if obj != 0 else 0.0) if math.isfinite(obj) else None  # -0.0 is round-off
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    return obj
 
 
 def _num(value, spec: str = ".4g") -> str:
@@ -96,10 +86,8 @@ def run(
                                           "the mesh [N]."),
 ) -> None:
     """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
-    import numpy as np
-
-    from . import build, load_scene, metrics, simulator
-    from .experiments.runner import git_commit
+    from . import build, load_scene, simulator
+    from .experiments.single import run_to_folder
     from .simulation import SOLVERS
 
     if solver not in SOLVERS:
@@ -115,74 +103,13 @@ def run(
     except SpringmeshError as err:
         _fail(str(err))
     out = out or Path("results") / sc.name
-    out.mkdir(parents=True, exist_ok=True)
     bar = _LazyProgress(f"{sc.name} [{solver}]", enabled=not json_out)
-    rec = None
-    if record:
-        from .viewer.recording import Recording
-
-        rec = Recording.for_model(model)
-        rec.add(model, sim.state())
-    log_rows = [] if contact_log else None
-
-    def log(st):
-        fr = st.body_friction_force
-        for b, name in enumerate(model.body_name):
-            normal = metrics.normal_force(st, b)
-            log_rows.append([st.time, name, *normal, *fr[b], float(np.linalg.norm(normal)),
-                             float(np.linalg.norm(fr[b]))])
-
     try:
-        result = sim.run(duration, progress=bar, record_every=record_every,
-                         on_record=(lambda st: rec.add(model, st)) if rec is not None else None,
-                         on_step=log if contact_log else None)
+        result, summary = run_to_folder(model, sim, out, solver=solver, duration=duration, progress=bar,
+                                        record=record, record_every=record_every, contact_log=contact_log,
+                                        picture=picture)
     finally:
         bar.close()
-        if log_rows is not None:  # what was computed is kept, even after an error or Ctrl-C
-            import csv
-
-            with open(out / "contacts.csv", "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(["t_s", "body", "normal_x_N", "normal_y_N", "normal_z_N", "friction_x_N", "friction_y_N",
-                            "friction_z_N", "normal_N", "friction_N"])
-                w.writerows([[f"{v:.10g}" if isinstance(v, float) else v for v in r] for r in log_rows])
-    state_path = result.state.save(out / "state.npz", frozen=model.node_frozen)
-    if rec is not None:
-        if rec.times[-1] < result.state.time:
-            rec.add(model, result.state)
-        rec.save(out / "recording.npz")
-    summary = {
-        "scene": sc.name,
-        "scene_hash": sc.hash(),
-        "solver": solver,
-        "springmesh": __version__,
-        "git_commit": git_commit(),
-        "status": "failed" if result.error else ("settled" if result.settled else "not settled"),
-        "settled": result.settled,
-        "settle_time_s": result.settle_time,
-        "error": result.error,
-        "steps": result.steps,
-        "dt_s": model.dt,
-        "wall_time_s": result.wall_time,
-        "max_speed_m_per_s": result.max_speed,
-        "residual_force_N": result.residual_force,
-        "settle_thresholds": {"speed_m_per_s": model.settle_speed, "force_N": model.settle_force,
-                              "hold_s": sc.simulation.settle.hold},
-        "nodes": model.node_count,
-        "links": model.link_count,
-        "metrics": metrics.summary(model, result.state),
-        "state": str(state_path),
-        **({"recording": str(out / "recording.npz")} if rec is not None else {}),
-        **({"contact_log": str(out / "contacts.csv")} if contact_log else {}),
-    }
-    if picture and not result.error:
-        summary["picture"] = str(sheet_picture_path := out / "sheet.png")
-        from .viewer import sheet_picture
-
-        sheet_picture(model, result.state, sheet_picture_path,
-                      title=f"{sc.name}: D_mean = {summary['metrics']['d_mean_m']:.3f} m")
-    summary = _clean(summary)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if json_out:
         typer.echo(json.dumps(summary))
     else:
@@ -468,7 +395,7 @@ def calibrate(
         "notes": list(cal.notes),
     }
     if json_out:
-        typer.echo(json.dumps(_clean(out)))
+        typer.echo(json.dumps(clean(out)))
         return
     p = cal.predicted
     typer.echo(f"{lattice} lattice, {law} links, spacing {spacing:g} m, from E = {youngs_modulus:g} Pa, nu = {nu:g}"
@@ -670,6 +597,70 @@ def replay(
 
 
 @app.command()
+def indent(
+    scene: str = typer.Argument(..., help="A scene TOML file, or a preset name."),
+    indenter: str = typer.Option("sphere", help="sphere, or punch (a flat square punch)."),
+    size: float = typer.Option(..., help="Sphere radius, or the punch's half-width [m]."),
+    depths: str = typer.Option(..., help="Increasing depths from first touch, comma-separated [m]."),
+    centre: Optional[str] = typer.Option(None, help="x,z of the indenter's axis [m]; default the mesh's middle."),
+    unload: bool = typer.Option(True, help="Unload back through the same depths after the deepest."),
+    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}."),
+    out: Optional[Path] = typer.Option(None, help="Output folder; default results/indent-<scene name>."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
+) -> None:
+    """Press a rigid sphere or flat punch into a sheet or pad, depth by depth, each held until at rest.
+
+    Writes indent.csv (phase, depth, force, contact radius, settled), indent.png (F against d; with Hertz's
+    F = 4/3 E* R^(1/2) d^(3/2) beside it for a sphere on a [material] scene) and summary.json.
+    """
+    from . import load_scene
+    from .experiments import indent as ind
+    from .simulation import SOLVERS
+
+    if solver not in SOLVERS:
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
+    try:
+        values = [float(v) for v in depths.split(",") if v.strip()]
+        axis = tuple(float(v) for v in centre.split(",")) if centre else None
+    except ValueError:
+        _fail(f"--depths {depths!r} / --centre {centre!r}: give comma-separated numbers in metres")
+    if axis is not None and len(axis) != 2:
+        _fail(f"--centre {centre!r}: give x,z [m]")
+    try:
+        sc = load_scene(scene)
+        shape = ind.Indenter(indenter, size, axis)
+        bar = _LazyProgress(f"{sc.name}: indenting", enabled=not json_out)
+        try:
+            points = ind.indent(sc, shape, values, solver=solver, unload=unload,
+                                progress=lambda k, n: bar(float(k), float(n)))
+        finally:
+            bar.close()
+    except SpringmeshError as err:
+        _fail(str(err))
+    out = out or Path("results") / f"indent-{sc.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    ind.write_csv(points, out / "indent.csv")
+    reference = None
+    if sc.material is not None and indenter == "sphere":
+        d = [p.depth_m for p in points if p.phase == "load"]
+        reference = ("Hertz", d, ind.hertz_force(d, size, sc.material.youngs_modulus, sc.material.poisson_ratio))
+    ind.plot(points, out / "indent.png", title=f"{sc.name}: {indenter} {size:g} m on {solver}", reference=reference)
+    summary = clean({"scene": sc.name, "indenter": indenter, "size_m": size, "solver": solver,
+                     "points": [p.__dict__ for p in points], "csv": str(out / "indent.csv"),
+                     "plot": str(out / "indent.png")})
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if json_out:
+        typer.echo(json.dumps(summary))
+        return
+    typer.echo(f"{sc.name}: {indenter} of {size:g} m on {solver}")
+    for p in points:
+        mark = "" if p.settled else "  (not settled)"
+        typer.echo(f"  {p.phase:6s} d = {_num(p.depth_m)} m   F = {_num(p.force_N)} N   "
+                   f"contact radius {_num(p.contact_radius_m)} m{mark}")
+    typer.echo(f"wrote {out}/")
+
+
+@app.command()
 def bench(
     peers: bool = typer.Option(False, "--peers",
                                help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) "
@@ -760,7 +751,7 @@ def grasp(
     import numpy as np
 
     from . import build, load_scene
-    from .experiments import robotiq
+    from .grasping import robotiq
 
     try:
         model = build(load_scene(scene))
@@ -797,7 +788,7 @@ def grasp(
     }
     robotiq.picture(model, res, out / "grasp.png",
                     title=f"{model.provenance.name}: Robotiq 2F-85 on MuJoCo, t = {plan.duration:.1f} s")
-    (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    (out / "summary.json").write_text(json.dumps(clean(summary), indent=2) + "\n")
     typer.echo(f"{model.provenance.name}: {model.node_count} nodes on MuJoCo with a Robotiq 2F-85")
     typer.echo(("held" if held else "NOT held") + f" for {res.held_for:.2f} s after the lift started "
                f"(lift {lift:g} m in {plan.lift_time:g} s, then {hold:g} s at the top); the grasped nodes rose "

@@ -99,8 +99,11 @@ class Model:
     node_angular_drag: np.ndarray
     """Angular drag [1/s], (node_count,)."""
     node_friction_static: np.ndarray
+    """Static friction coefficient of the node sphere [-], (node_count,)."""
     node_friction_dynamic: np.ndarray
+    """Dynamic friction coefficient [-], (node_count,)."""
     node_restitution: np.ndarray
+    """Bounciness, 0 to 1 [-], (node_count,)."""
     node_force: np.ndarray
     """Constant external force [N], (node_count, 3)."""
     # --- links ---
@@ -109,7 +112,8 @@ class Model:
     link_kind: np.ndarray
     """`LinkKind`, (link_count,)."""
     link_law: np.ndarray
-    """`LinkLaw`, (link_count,)."""
+    """The law's code in the registry (springmesh.links.law(code)); the built-in ones are `LinkLaw`'s,
+    (link_count,)."""
     link_stiffness: np.ndarray
     """Spring constant k, per-kind factors applied [N/m], (link_count,)."""
     link_damping: np.ndarray
@@ -121,7 +125,9 @@ class Model:
     link_tolerance: np.ndarray
     """anchor: dead zone [m], (link_count,)."""
     link_min_distance: np.ndarray
+    """anchor: lower end of the dead zone [m], (link_count,)."""
     link_max_distance: np.ndarray
+    """anchor: upper end of the dead zone [m], (link_count,)."""
     link_limit: np.ndarray
     """configurable: soft spherical limit radius [m], (link_count,)."""
     link_limit_stiffness: np.ndarray
@@ -134,6 +140,7 @@ class Model:
     """[N m s/rad], (link_count,)."""
     # --- rigid bodies (loads, planes, jaws) ---
     body_name: tuple[str, ...]
+    """Unique names: the scene's bodies, then each gripper's two jaws, (body_count,)."""
     body_shape: np.ndarray
     """`Shape`, (body_count,)."""
     body_motion: np.ndarray
@@ -155,12 +162,19 @@ class Model:
     body_lock: np.ndarray
     """Locked DOFs as for nodes, (body_count, 6) bool."""
     body_gravity: np.ndarray
+    """Whether gravity acts on the body, (body_count,) bool."""
     body_friction_static: np.ndarray
+    """[-], (body_count,)."""
     body_friction_dynamic: np.ndarray
+    """[-], (body_count,)."""
     body_restitution: np.ndarray
+    """Bounciness [-], (body_count,)."""
     body_drag: np.ndarray
+    """Linear drag [1/s], (body_count,)."""
     body_angular_drag: np.ndarray
+    """Angular drag [1/s], (body_count,)."""
     body_path: tuple[BodyPath | None, ...]
+    """Scripted pose of each kinematic body, None for the others, (body_count,)."""
     # --- settings ---
     dt: float
     """Time step [s]."""
@@ -200,6 +214,7 @@ class Model:
     area_stiffness: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """[N/m^3], (area_count,)."""
     area_damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """[N s/m^3], (area_count,)."""
     area_rest: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Rest area [m^2], (area_count,)."""
     volume_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int64))
@@ -207,6 +222,7 @@ class Model:
     volume_stiffness: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """[N/m^5], (volume_count,)."""
     volume_damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """[N s/m^5], (volume_count,)."""
     volume_rest: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Signed rest volume [m^3], (volume_count,)."""
     calibration: object = None

@@ -25,8 +25,10 @@ SOLVERS = tuple(SOLVER_HELP)
 SOLVERS_TEXT = "; ".join(f"{name} ({text})" for name, text in SOLVER_HELP.items())
 
 
-SOLVER_MODULES = {"fast": "warp", "physx": "sapien", "mujoco": "mujoco"}
-"""The package each optional solver needs (its extra installs it)."""
+SOLVER_PACKAGES = {"fast": ("warp", "warp-lang"), "physx": ("sapien", "sapien"), "mujoco": ("mujoco", "mujoco")}
+"""Each optional solver's package (its extra installs it): (import name, distribution name)."""
+SOLVER_MODULES = {solver: module for solver, (module, _) in SOLVER_PACKAGES.items()}
+"""The module each optional solver imports."""
 
 
 def installed_solvers() -> list[str]:

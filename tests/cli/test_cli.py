@@ -132,3 +132,22 @@ def test_contact_log_splits_normal_and_friction_every_step(tmp_path):
     assert last["body"] == "cube" and float(last["t_s"]) == pytest.approx(summary["metrics"]["time_s"])
     assert float(last["normal_y_N"]) + float(last["friction_y_N"]) == pytest.approx(98.1, rel=1e-3)
     assert float(last["normal_y_N"]) > 0.5 * 98.1 and float(last["friction_N"]) > 0
+
+
+def test_indent_writes_its_curve_and_json_parses(tmp_path):
+    """`springmesh indent`: one JSON document on stdout, indent.csv with a row per depth (loading and unloading),
+    the plot, and the forces of the library's indent() (tests/physics/test_indent.py checks those against a
+    linear solve)."""
+    path = tmp_path / "sheet.toml"
+    path.write_bytes(tomli_w.dumps(sheet(name="indent-me", contact={"stiffness": 200.0})).encode())
+    done = run("indent", str(path), "--size", "0.2", "--depths", "0.05,0.1", "--out", str(tmp_path / "out"), "--json")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert [p["phase"] for p in summary["points"]] == ["load", "load", "unload"]
+    rows = (tmp_path / "out" / "indent.csv").read_text().splitlines()
+    assert rows[0].startswith("phase,depth_m,force_N") and len(rows) == 4
+    forces = [p["force_N"] for p in summary["points"]]
+    assert forces[1] > forces[0] > 0 and forces[2] == pytest.approx(forces[0], rel=1e-3)
+    assert (tmp_path / "out" / "indent.png").stat().st_size > 0
+    bad = run("indent", str(path), "--size", "0.2", "--depths", "0.1,0.05")
+    assert bad.returncode == 2 and "increasing" in bad.stderr and "Traceback" not in bad.stderr

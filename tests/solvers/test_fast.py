@@ -64,7 +64,7 @@ def _fast_forces(model, s, moving):
     fs.load(s)
     fs._links(fs.x, fs.q, moving)
     fs._contacts(fs.x, fs.x, fs.q, moving, 2)
-    F = fs.F.numpy().T.astype(float) + fs.a_weight.numpy()  # kernels.VS: component by component
+    F = fs.F.numpy().T.astype(float) + fs.a_weight.numpy()  # common.VS: component by component
     T = fs.T.numpy().T.astype(float)
     out = np.concatenate([F, T], axis=1)
     return np.where(~np.concatenate([model.node_lock, model.body_lock]), out, 0.0)
@@ -107,7 +107,7 @@ def _mixed_laws(moving_nodes=True):
 @pytest.mark.parametrize("moving", [False, True])
 def test_mixed_link_laws_match_native(moving):
     """Links of all three laws in one model: the solver orders them (distance and anchor ones to radial.py's
-    pass, configurable ones to kernels.links), and the forces on each node are still the native solver's."""
+    pass, configurable ones to forces.links), and the forces on each node are still the native solver's."""
     model = _mixed_laws()
     s = _random_state(model, np.random.default_rng(5))
     ref = _native_forces(model, s, static=not moving)
@@ -121,7 +121,7 @@ def test_mixed_link_laws_match_native(moving):
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_run, fused):
     """split.py's passes (radial.py for distance and anchor links, configurable.py for ConfigurableJoints)
-    against kernels.links, on the same links: forces, torques, the diagonal blocks (Jacobi's majorant with
+    against forces.links, on the same links: forces, torques, the diagonal blocks (Jacobi's majorant with
     it, CG's exact ones without) and the blocks the CG scheme keeps for A p. The native comparison above
     checks forces only; the blocks decide the update. float32: 1e-5 of the largest. block = 7: the passes in
     blocks of 7 links (the last one short), as large sheets run them on the CPU. min_run = 4: runs of 4 links
@@ -130,7 +130,7 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
     ranges of configurable.py's arctangent, and links beyond and inside the soft limit, are met. fused =
     False: above FastOptions.fused_max_nodes, where the jacobi scheme's runs take two launches too (law_run,
     scatter_run_b), as the CG scheme's do."""
-    from springmesh.solvers.fast import configurable, radial
+    from springmesh.solvers.fast.vectorized import configurable, radial
 
     model = _mixed_laws()
     layout = {"cpu_block": block, "min_run": min_run, "fused_max_nodes": None if fused else 0}
@@ -178,7 +178,7 @@ def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
     a dummy link at each row end (148), and every link is in exactly one slot with its own ends. On a lattice
     with 45% of its links taken away at random the runs break where gaps exceed MAX_GAP, and the same
     holds: each real link once, dummies only inside runs, and every run affine (slot k joins a0 + k, b0 + k)."""
-    from springmesh.solvers.fast import split
+    from springmesh.solvers.fast.vectorized import split
 
     model = sm.build(sheet_scene("SJ", 50))
     ends, min_run = model.link_ends, model.options.fast.min_run
@@ -209,7 +209,7 @@ def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
 
 def test_flat_kernels_do_what_the_general_ones_do():
     """flat.py's update_nodes and predict (flat float views, selects, the turn's sine and cosine by doubling)
-    against kernels.update and kernels.predict on the same state, forces and blocks: the predicted positions and
+    against integration.update and integration.predict on the same state, forces and blocks: the predicted positions and
     rotations (predict_rows' too, and its rows: exact copies of the predicted state), then velocities, positions, spins
     and rotations after one jacobi update of the nodes. The sheet has nodes locked in position (the perimeter), in
     rotation (three nodes), in
@@ -252,7 +252,7 @@ def test_flat_kernels_do_what_the_general_ones_do():
         fs._links(fs.x, fs.q, 1.0)
         fs._contacts(fs.x, fs.x, fs.q, 1.0, 0)
         if vectorized:  # what _substep launches for the nodes
-            from springmesh.solvers.fast.flat import update_nodes
+            from springmesh.solvers.fast.vectorized.flat import update_nodes
 
             fs.wp.launch(update_nodes, fs.N, fs._node_update, device=fs.device)
         else:
@@ -305,7 +305,7 @@ def test_free_fall_is_the_semi_implicit_sequence():
 @pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="subnormal flushing is x86-64 only")
 def test_subnormals_are_flushed_while_stepping_and_the_caller_mode_is_restored():
     """Subnormal float32 values (below 1.2e-38) cost x86 CPUs about a hundred cycles an operation
-    (kernels.flush_subnormals): the solver flushes them to zero while it steps, and leaves the
+    (common.flush_subnormals): the solver flushes them to zero while it steps, and leaves the
     caller's floating-point mode as it found it. A node at rest, 1e-39 m from its start and moving at
     1e-39 m/s, with no force on it: flushed, both are exactly 0 after a step; kept, x would stay 1e-39."""
     tiny = np.float32(1e-39)
@@ -323,17 +323,17 @@ def test_subnormals_are_flushed_while_stepping_and_the_caller_mode_is_restored()
 def _rotation_kernels():
     import warp as wp
 
-    from springmesh.solvers.fast import kernels as K
+    from springmesh.solvers.fast import common
 
     @wp.kernel
     def log_maps(q: wp.array(dtype=wp.quat), out: wp.array(dtype=wp.vec3)):
         i = wp.tid()
-        out[i] = K.log_map(q[i])
+        out[i] = common.log_map(q[i])
 
     @wp.kernel
     def turns(q: wp.array(dtype=wp.quat), w: wp.array(dtype=wp.vec3), h: float, out: wp.array(dtype=wp.quat)):
         i = wp.tid()
-        out[i] = K.turn(q[i], w[i], h)
+        out[i] = common.turn(q[i], w[i], h)
 
     return wp, log_maps, turns
 
@@ -347,7 +347,7 @@ def _turns_and_axes(rng, count):
 
 
 def test_rotation_vector_of_a_quaternion_is_exact_to_float32():
-    """kernels.log_map (used by the angular drives) against scipy's float64 rotation vector: within
+    """common.log_map (used by the angular drives) against scipy's float64 rotation vector: within
     4e-7 rad + 4e-7 of the angle, a few float32 round-offs (6e-8 each), on both of its branches."""
     from scipy.spatial.transform import Rotation
 
@@ -364,7 +364,7 @@ def test_rotation_vector_of_a_quaternion_is_exact_to_float32():
 
 
 def test_turning_a_quaternion_is_exact_to_float32():
-    """kernels.turn (every spinning node, every substep) against scipy's composition exp(h w) q in float64:
+    """common.turn (every spinning node, every substep) against scipy's composition exp(h w) q in float64:
     within 3e-7 in each component (five float32 round-offs of 6e-8), on both sides of its series branch."""
     from scipy.spatial.transform import Rotation
 
@@ -451,11 +451,13 @@ def test_every_kernel_compiles_for_an_h100(tmp_path):
     left unguarded, an intrinsic the GPU lacks) fails here instead of on the first GPU run."""
     import warp as wp
 
-    from springmesh.solvers.fast import configurable, flat, kernels, radial
+    from springmesh.solvers.fast import cg, common, contacts, forces, integration, metrics
+    from springmesh.solvers.fast.vectorized import configurable, flat, radial
 
     if 90 not in wp.get_cuda_supported_archs():
         pytest.skip("this Warp build has no NVRTC for sm_90")
-    for module, least in ((kernels, 20), (radial, 6), (configurable, 6), (flat, 3)):
+    stages = ((common, 2), (forces, 2), (contacts, 4), (integration, 3), (cg, 10), (metrics, 3))
+    for module, least in (*stages, (radial, 6), (configurable, 6), (flat, 3)):
         (ptx,) = wp.compile_aot_module(module, arch=90, module_dir=tmp_path, use_ptx=True)
         entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines()
                    if line.startswith(".visible .entry")}

@@ -12,7 +12,7 @@ import springmesh as sm
 mujoco = pytest.importorskip("mujoco")
 
 from springmesh.errors import SceneError  # noqa: E402
-from springmesh.experiments import robotiq  # noqa: E402
+from springmesh.grasping import robotiq  # noqa: E402
 
 try:
     robotiq.robotiq_2f85_xml()

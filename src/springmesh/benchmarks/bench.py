@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import build, load_scene, simulator
+from .. import build, simulator
 from ..errors import SpringmeshError
+from ..experiments.paper import paper_scene
 from ..experiments.report import write_csv
 from ..experiments.runner import cpu_model, git_commit, versions
 from ..scene import Scene
@@ -27,29 +28,23 @@ PEERS = ("physx", "mujoco", "newton-semi", "newton-vbd")
 LAWS = ("SJ", "CJ")
 
 
+def sheet(law: str, cells: int, *, dt: float = 0.01) -> Scene:
+    """law 'SJ' or 'CJ' -> the paper's protocol sheet of that law (experiments.paper.paper_scene) with the 10 kg,
+    1 m cube, at `cells` x `cells` and dt (the original's 0.01 s), named paper-cube-<law>-<cells>x<cells>."""
+    if law not in LAWS:
+        raise SpringmeshError(f"link law {law!r}: choose SJ or CJ")
+    scene = paper_scene(law, cells, 10.0, 1.0, dt=dt)
+    return scene.with_updates({"name": f"paper-cube-{law.lower()}-{cells}x{cells}"})
+
+
 def sj_sheet(cells: int, *, dt: float = 0.01) -> Scene:
-    """The paper's SJ sheet with `cells` x `cells` cells over 20 m, at dt (the original's 0.01 s)."""
-    s = 20.0 / cells
-    return load_scene("paper-cube-sj").with_updates(
-        {"name": f"paper-cube-sj-{cells}x{cells}", "mesh.cells": [cells, cells], "mesh.spacing": s,
-         "mesh.nodes.radius": s, "bodies.0.position": [10.0, 0.0, 10.0], "simulation.dt": dt}
-    )
+    """The paper's SJ sheet (Table 2) at `cells` x `cells`."""
+    return sheet("SJ", cells, dt=dt)
 
 
 def cj_sheet(cells: int, *, dt: float = 0.01) -> Scene:
     """The paper's CJ sheet (Table 4: perimeter frozen, interior free to turn, angular drives) at `cells` x `cells`."""
-    s = 20.0 / cells
-    return load_scene("paper-cube-cj").with_updates(
-        {"name": f"paper-cube-cj-{cells}x{cells}", "mesh.cells": [cells, cells], "mesh.spacing": s,
-         "mesh.nodes.radius": s, "links.limit": s, "bodies.0.position": [10.0, 0.0, 10.0], "simulation.dt": dt}
-    )
-
-
-def sheet(law: str, cells: int, *, dt: float = 0.01) -> Scene:
-    """law 'SJ' or 'CJ' -> the paper's sheet of that law at `cells` x `cells`."""
-    if law not in LAWS:
-        raise SpringmeshError(f"link law {law!r}: choose SJ or CJ")
-    return sj_sheet(cells, dt=dt) if law == "SJ" else cj_sheet(cells, dt=dt)
+    return sheet("CJ", cells, dt=dt)
 
 
 CHUNKS = 10

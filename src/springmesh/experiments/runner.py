@@ -21,6 +21,7 @@ from typing import Any, Callable, Iterable, Literal
 import numpy as np
 
 from ..grippers import all_bodies
+from ..simulation import SOLVER_PACKAGES
 from .store import ResultStore
 from .sweep import Case
 
@@ -37,9 +38,9 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-ENGINE_PACKAGES = {"physx": "sapien", "mujoco": "mujoco", "fast": "warp-lang", "fast-jacobi": "warp-lang",
+ENGINE_PACKAGES = {**{solver: dist for solver, (_, dist) in SOLVER_PACKAGES.items()}, "fast-jacobi": "warp-lang",
                    "newton-semi": "newton", "newton-vbd": "newton"}
-"""The package whose version stands behind each solver's results."""
+"""The package whose version stands behind each solver's (and benchmark peer's) results."""
 VERSION_KEYS = ("springmesh", "numpy", "scipy", "python", *dict.fromkeys(ENGINE_PACKAGES.values()))
 """Every version a result row's info can carry, in the order results.csv lists them."""
 

@@ -1,6 +1,7 @@
-"""The fast solver on NVIDIA Warp (CPU or CUDA): solver.py has the scheme and its limits, kernels.py the kernels,
-split.py the link passes written for the CPU's vector units: radial.py for distance and anchor links,
-configurable.py for ConfigurableJoints."""
+"""The fast solver on NVIDIA Warp (CPU or CUDA). solver.py holds the scheme and its limits; the kernels are
+split by pipeline stage: common.py (shared constants and helpers), forces.py (links and material elements),
+contacts.py, integration.py (node update, prediction), cg.py (the CG scheme's solve), metrics.py; registered.py
+runs laws registered outside the library; vectorized/ holds the CPU-vectorized layout of the hot loops."""
 
 from .solver import FastSolver, auto_substeps, pick_device
 

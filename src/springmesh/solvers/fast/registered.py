@@ -1,9 +1,9 @@
 """Links of laws registered outside the library (springmesh.links.register): one kernel per law, made from the
 law's own Warp function.
 
-The kernel does for one law what kernels.links does for the built-in ones: Delta from the link's ends (and the
+The kernel does for one law what forces.links does for the built-in ones: Delta from the link's ends (and the
 arm on b, for an anchored law), the law's force and blocks, the forces and torques on both ends, the diagonal
-blocks and, for the CG scheme, the stored blocks that kernels.cg_matvec_links multiplies. The law's function
+blocks and, for the CG scheme, the stored blocks that cg.cg_matvec_links multiplies. The law's function
 has the signature springmesh.links.Law documents:
 
     @wp.func
@@ -15,7 +15,8 @@ with p[e, i] the link's i-th parameter (Law.parameters, in order).
 
 from __future__ import annotations
 
-from .kernels import EPS_LENGTH, SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
+from .common import EPS_LENGTH, SS, VS, add_sym, add_vec, sub_vec
+from .forces import rotation_block, translation_block
 from .runtime import wp
 
 _KERNELS: dict[int, object] = {}

@@ -315,7 +315,7 @@ class FastSolver(Solver):
         cj = law == int(LinkLaw.CONFIGURABLE)
         builtin = law < len(LinkLaw)
         if self.options.split_passes:
-            from .split import layout
+            from .vectorized.split import layout
 
             on_cpu = wp.get_device(dev).is_cpu
             groups_ = []
@@ -369,23 +369,23 @@ class FastSolver(Solver):
         self.l_klim, self.l_clim = arr(k_lim, f32), arr(c_lim, f32)
         self.l_kang, self.l_cang = arr(k_ang, f32), arr(c_ang, f32)
         self.passes = []
-        """split.SplitPass per group of links (radial.py's, configurable.py's), or none: all in kernels.links"""
+        """split.SplitPass per group of links (radial.py's, configurable.py's), or none: all in forces.links"""
         if self.options.split_passes and self.L:
-            from . import configurable, radial
-            from .split import SplitPass
+            from .vectorized import configurable, radial
+            from .vectorized.split import SplitPass
 
             a_, b_ = ends[:, 0], ends[:, 1]
             distance = law == int(LinkLaw.DISTANCE)
             turning = ~distance & (spin[b_] != 0) & ~dummy
             groups = np.maximum(tfree[a_] + tfree[b_] + turning, 1).astype(np.float32)
-            arm0 = np.where(distance[:, None], 0.0, offset)  # kernels.links: a distance link has no arm
-            common = {"ox": arm0[:, 0], "oy": arm0[:, 1], "oz": arm0[:, 2], "bx": base[:, 0], "by": base[:, 1],
+            arm0 = np.where(distance[:, None], 0.0, offset)  # forces.links: a distance link has no arm
+            every_pass = {"ox": arm0[:, 0], "oy": arm0[:, 1], "oz": arm0[:, 2], "bx": base[:, 0], "by": base[:, 1],
                       "bz": base[:, 2], "k": k, "c": c, "groups": groups, "turning": turning}
             angular = (spin[a_] + spin[b_] > 0) & ((k_ang > 0) | (c_ang > 0))
             extra = {"upper": upper, "lower": lower, "rest": rest, "distance": distance, "limit": limit,
                      "k_lim": k_lim, "c_lim": c_lim, "k_ang": k_ang, "c_ang": c_ang, "angular": angular,
                      "spin_groups": np.maximum(spin[a_] + spin[b_], 1)}
-            params = {**common, **extra}
+            params = {**every_pass, **extra}
             start = 0
             for module, (_, sa, sb, segments) in zip((radial, configurable), groups_):
                 end = start + sa.size
@@ -395,7 +395,7 @@ class FastSolver(Solver):
                                                  self.options.cpu_block, segments=segments, ends=(sa, sb)))
                 start = end
         self.L_split = sum(p_.count for p_ in self.passes)
-        """links from 0 to L_split go through the split passes, those up to L_builtin through kernels.links"""
+        """links from 0 to L_split go through the split passes, those up to L_builtin through forces.links"""
         self._registered_setup(models, cat, arr)
 
         # contacts: every node against every body of its own scene
@@ -459,7 +459,7 @@ class FastSolver(Solver):
         for name, dtype in (("x", wp.vec3), ("q", wp.quat), ("v", wp.vec3), ("w", wp.vec3), ("xp", wp.vec3),
                             ("qp", wp.quat), ("contact", wp.vec3), ("friction", wp.vec3)):
             setattr(self, name, wp.zeros(tot, dtype=dtype, device=dev))
-        # the accumulators, component by component (kernels.VS, kernels.SS): forces and torques, and the
+        # the accumulators, component by component (common.VS, common.SS): forces and torques, and the
         # diagonal blocks' six upper entries
         self.F, self.T = (wp.zeros((3, tot), dtype=float, device=dev) for _ in range(2))
         self.Dt, self.Dr = (wp.zeros((6, tot), dtype=float, device=dev) for _ in range(2))
@@ -470,7 +470,7 @@ class FastSolver(Solver):
         """(flat view of an accumulator, flat view of its part) for each accumulator a run's link_run writes"""
         o = self.options
         if o.fused_runs and self.N <= o.fused_max_nodes and any(p_.has_runs for p_ in self.passes):
-            from .split import view
+            from .vectorized.split import view
 
             accs = {"F": self.F, "T": self.T, "Dt": self.Dt, "Dr": self.Dr}
             parts = {name: wp.zeros(acc.shape, dtype=float, device=dev) for name, acc in accs.items()}
@@ -487,7 +487,7 @@ class FastSolver(Solver):
         self._node_update = None
         self._predict = None
         if self.options.flat_kernels:
-            from .split import view
+            from .vectorized.split import view
 
             N = self.N  # the nodes come first in every per-body array; their inertia is a sphere's
             self._predict = [view(self.x, tot, 3), view(self.q, tot, 4), view(self.v, tot, 3), view(self.w, tot, 3),
@@ -539,7 +539,7 @@ class FastSolver(Solver):
     def _build_self_contacts(self, models):
         """Node-node contact: a hash grid of the node spheres (grouped by scene) and the pair store for CG."""
         wp = self.wp
-        from . import kernels as K
+        from . import contacts
 
         m0 = models[0]
         radius = np.concatenate([mm.node_radius for mm in models])
@@ -557,7 +557,7 @@ class FastSolver(Solver):
                                    device=dev)  # noqa: E731
         self.s_mu_static = f32(lambda mm: mm.node_friction_static)
         self.s_mu_dynamic = f32(lambda mm: mm.node_friction_dynamic)
-        self.s_rule = K.COMBINE_RULES.index(m0.contact.friction_combine)
+        self.s_rule = contacts.COMBINE_RULES.index(m0.contact.friction_combine)
         slots = SELF_SLOTS if self.scheme == "cg" else 1
         self.s_pair_j = wp.zeros((N, slots), dtype=wp.int32, device=dev)
         self.s_pair_S = wp.zeros((N, slots), dtype=wp.mat33, device=dev)
@@ -612,15 +612,15 @@ class FastSolver(Solver):
         (exact diagonal blocks, each element's blocks kept for A p). rows_made: self.rows hold x, q, v, w
         already (flat.predict_rows made them for x = xp, q = qp)."""
         wp = self.wp
-        from . import kernels as K
+        from . import forces
 
         majorant = 0.0 if store else 1.0
         for acc in (self.F, self.T, self.Dt, self.Dr):
             acc.zero_()  # a memset, in the captured graph as well
         parts = None if store else self.parts
         if parts is not None and not rows_made:
-            from .flat import rows
-            from .split import view
+            from .vectorized.flat import rows
+            from .vectorized.split import view
 
             key = (x.ptr, q.ptr)
             if key not in self._state_views:  # flat views of the state the pass reads, made once
@@ -632,7 +632,7 @@ class FastSolver(Solver):
                               self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device, parts=parts,
                               rows=self.rows)
         if parts is not None:
-            from .flat import merge
+            from .vectorized.flat import merge
 
             for total, part in self._merges:
                 wp.launch(merge, total.shape[0], [total, part], device=self.device)
@@ -642,21 +642,22 @@ class FastSolver(Solver):
                                       majorant, self.F, self.T, self.Dt, self.Dr, int(store), self.st_u, self.st_s,
                                       self.st_arm, first], device=self.device)
         if self.L_builtin > self.L_split:
-            wp.launch(K.links, self.L_builtin - self.L_split,
-                      [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
-                       self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
-                       self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
-                       self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
-                       self.st_u, self.st_s, self.st_arm, self.L_split], device=self.device)
+            wp.launch(forces.links, self.L_builtin - self.L_split,
+                           [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
+                            self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
+                            self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
+                            self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
+                            self.st_u, self.st_s, self.st_arm, self.L_split], device=self.device)
         for kind_id, nodes, c, d, rest, st_g, st_c in self.elements:
-            wp.launch(K.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
-                                                   self.h, moving, majorant, self.F, self.Dt, int(store), st_g, st_c],
-                      device=self.device)
+            wp.launch(forces.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
+                                                        self.h, moving, majorant, self.F, self.Dt, int(store), st_g,
+                                                        st_c],
+                           device=self.device)
 
     def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False, report: float | None = None):
-        """Node-body contacts (side: see kernels.contacts), and node-node ones where side is not 1; `report` of their
+        """Node-body contacts (side: see contacts.contacts), and node-node ones where side is not 1; `report` of their
         forces goes into the step's reported contact forces (default: 1 / substeps)."""
-        from . import kernels as K
+        from . import contacts
 
         report = 1.0 / self.substeps if report is None else report
         if self.self_collide and side != 1:
@@ -666,19 +667,19 @@ class FastSolver(Solver):
         use_near = int(self.options.flat_kernels and self.wp.get_device(self.device).is_cpu)
         if use_near:
             self._mark_near(xn, xb)
-        self.wp.launch(K.contacts, self.N * self.nb,
-                       [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin, self.c_shape,
-                        self.c_half,
-                        self.c_normal, self.c_mu_hold, self.c_mu_slide, self.k_contact, self.damping_ratio, self.skin,
-                        self.slip_speed, self.x0, xn, xb, qb, self.v, self.w, self.h, moving, side,
-                        0.0 if store else 1.0, int(store), self.p_S, self.p_spring,
-                        self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T, self.Dt, self.Dr,
-                        self.contact, self.friction, report, self.c_near, use_near], device=self.device)
+        self.wp.launch(contacts.contacts, self.N * self.nb,
+                              [self.N, self.nb, self.a_scene, self.c_radius, self.c_node_mass, self.a_spin,
+                               self.c_shape, self.c_half, self.c_normal, self.c_mu_hold, self.c_mu_slide,
+                               self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, xb, qb,
+                               self.v, self.w, self.h, moving, side, 0.0 if store else 1.0, int(store), self.p_S,
+                               self.p_spring, self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T,
+                               self.Dt, self.Dr, self.contact, self.friction, report, self.c_near, use_near],
+                       device=self.device)
 
     def _mark_near(self, xn, xb):
-        """flat.near_body for every body of every scene: which nodes kernels.contacts needs to look at."""
-        from .flat import near_body
-        from .split import view
+        """flat.near_body for every body of every scene: which nodes contacts.contacts needs to look at."""
+        from .vectorized.flat import near_body
+        from .vectorized.split import view
 
         key = (xn.ptr, xb.ptr)
         if key not in self._near_views:
@@ -694,119 +695,119 @@ class FastSolver(Solver):
             self.wp.launch(near_body, self.n, args, device=self.device)
 
     def _self_contacts(self, xn, moving: float, store: bool, report: float):
-        from . import kernels as K
+        from . import contacts
 
         wp, dev, N = self.wp, self.device, self.N
-        wp.launch(K.absolute, N, [self.x0, xn, self.s_points], device=dev)
+        wp.launch(contacts.absolute, N, [self.x0, xn, self.s_points], device=dev)
         self.s_grid.build(self.s_points, self.s_reach, groups=self.s_groups)
-        wp.launch(K.self_contacts, N,
-                  [self.s_grid.id, self.s_points, self.s_groups, self.s_reach, self.n, self.c_radius,
-                   self.c_node_mass, self.a_spin, self.a_tfree, self.s_mu_static, self.s_mu_dynamic, self.s_rule,
-                   self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, self.v, self.w,
-                   self.h, moving, 0.0 if store else 1.0, int(store), self.s_pair_j, self.s_pair_S, self.s_arm_i,
-                   self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T, self.Dt, self.Dr, self.contact,
-                   report],
-                  device=dev)
+        wp.launch(contacts.self_contacts, N,
+                         [self.s_grid.id, self.s_points, self.s_groups, self.s_reach, self.n, self.c_radius,
+                          self.c_node_mass, self.a_spin, self.a_tfree, self.s_mu_static, self.s_mu_dynamic, self.s_rule,
+                          self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, self.v, self.w,
+                          self.h, moving, 0.0 if store else 1.0, int(store), self.s_pair_j, self.s_pair_S, self.s_arm_i,
+                          self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T, self.Dt, self.Dr, self.contact,
+                          report],
+                         device=dev)
 
     def _cg_substep(self):
-        """One backward Euler step by preconditioned CG (kernels.py, 'The CG scheme'), then the friction springs."""
+        """One backward Euler step by preconditioned CG (cg.py), then the friction springs."""
         wp = self.wp
-        from . import kernels as K
+        from . import cg
 
         dev, tot = self.device, self.total
         c = self.cg
         self._predict_all()
         self._links(self.xp, self.qp, 1.0, store=True)
         self._contacts(self.xp, self.xp, self.qp, 1.0, 2, store=True)
-        wp.launch(K.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
-                                    self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
-                                    self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
-                                    c.rt, c.rr, c.xt, c.xr], device=dev)
+        wp.launch(cg.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
+                                     self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
+                                     self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
+                                     c.rt, c.rr, c.xt, c.xr], device=dev)
         c.s.zero_()
         masks = [self.a_free_t, self.a_free_r, self.a_motion, self.a_spin]
-        wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0],
-                  device=dev)
+        wp.launch(cg.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0],
+                   device=dev)
         wp.copy(c.pt, c.zt)
         wp.copy(c.pr, c.zr)
         for _ in range(self.cg_iterations):
-            wp.launch(K.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
+            wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.L:
-                wp.launch(K.cg_matvec_links, self.L, [self.l_a, self.l_b, self.st_u, self.st_s, self.st_arm,
-                                                      c.pt, c.pr, c.yt, c.yr], device=dev)
+                wp.launch(cg.cg_matvec_links, self.L, [self.l_a, self.l_b, self.st_u, self.st_s, self.st_arm,
+                                                       c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.collide:
-                wp.launch(K.cg_matvec_contacts, self.N * self.nb,
-                          [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
-                           self.p_depth, self.p_S,
-                           c.pt, c.pr, c.yt, c.yr], device=dev)
+                wp.launch(cg.cg_matvec_contacts, self.N * self.nb,
+                           [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
+                            self.p_depth, self.p_S,
+                            c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.self_collide:
-                wp.launch(K.cg_matvec_self, self.N, [self.s_pair_j, self.s_pair_S, self.s_arm_i, self.s_arm_j,
-                                                     self.s_count, c.pt, c.pr, c.yt, c.yr], device=dev)
+                wp.launch(cg.cg_matvec_self, self.N, [self.s_pair_j, self.s_pair_S, self.s_arm_i, self.s_arm_j,
+                                                      self.s_count, c.pt, c.pr, c.yt, c.yr], device=dev)
             for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
-                wp.launch(K.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
-            wp.launch(K.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, self.a_scene, c.s, 1], device=dev)
-            wp.launch(K.cg_advance, tot, [self.a_scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr],
-                      device=dev)
-            wp.launch(K.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2],
-                      device=dev)
-            wp.launch(K.cg_direction, tot, [self.a_scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
-            wp.launch(K.cg_roll, self.batch, [c.s], device=dev)
+                wp.launch(cg.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
+            wp.launch(cg.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, self.a_scene, c.s, 1], device=dev)
+            wp.launch(cg.cg_advance, tot, [self.a_scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr],
+                       device=dev)
+            wp.launch(cg.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2],
+                       device=dev)
+            wp.launch(cg.cg_direction, tot, [self.a_scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
+            wp.launch(cg.cg_roll, self.batch, [c.s], device=dev)
         if self.collide:
-            wp.launch(K.cg_contact_applied, self.N * self.nb,
-                      [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
-                       self.p_depth, self.p_S, self.h, c.xt, c.xr, self.contact, self.friction,
-                       1.0 / self.substeps], device=dev)
-        wp.launch(K.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
-                  device=dev)
+            wp.launch(cg.cg_contact_applied, self.N * self.nb,
+                       [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
+                        self.p_depth, self.p_S, self.h, c.xt, c.xr, self.contact, self.friction,
+                        1.0 / self.substeps], device=dev)
+        wp.launch(cg.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
+                   device=dev)
         self._friction_update()
 
     def _friction_update(self):
-        from . import kernels as K
+        from . import contacts
 
         if self.collide:
-            self.wp.launch(K.friction_update, self.N * self.nb,
-                           [self.N, self.nb, self.a_scene, self.c_radius, self.c_mu_hold, self.c_mu_slide,
-                            self.k_contact,
-                            self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point,
-                            self.p_depth, self.p_spring],
-                           device=self.device)
+            self.wp.launch(contacts.friction_update, self.N * self.nb,
+                                  [self.N, self.nb, self.a_scene, self.c_radius, self.c_mu_hold, self.c_mu_slide,
+                                   self.k_contact,
+                                   self.skin, self.v, self.w, self.h, self.p_normal, self.p_force, self.p_point,
+                                   self.p_depth, self.p_spring],
+                                  device=self.device)
 
     def _update(self, start: int, count: int):
-        from . import kernels as K
+        from . import integration
 
         if count:
-            self.wp.launch(K.update, count, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
-                                             self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
-                                             self.Dt, self.Dr, self.h, start, self.x, self.q, self.v, self.w],
-                           device=self.device)
+            self.wp.launch(integration.update, count,
+                           [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight, self.a_drag,
+                            self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T, self.Dt, self.Dr, self.h,
+                            start, self.x, self.q, self.v, self.w], device=self.device)
 
     def _predict_all(self, rows: bool = False) -> bool:
         """xp, qp: where every node and body would be after h at its current velocity; rows = True: and the
         predicted state into self.rows where link_run reads them (flat.predict_rows). -> whether it did."""
-        from . import kernels as K
+        from . import integration
 
         if rows and self.rows is not None and self._predict is not None:
-            from .flat import predict_rows
+            from .vectorized.flat import predict_rows
 
             self.wp.launch(predict_rows, self.total, [*self._predict, *self._row_views], device=self.device)
             return True
         if self._predict is not None:
-            from .flat import predict
+            from .vectorized.flat import predict
 
             self.wp.launch(predict, self.total, self._predict, device=self.device)
         else:
-            self.wp.launch(K.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp],
-                           device=self.device)
+            self.wp.launch(integration.predict, self.total, [self.x, self.q, self.v, self.w, self.h, self.xp, self.qp],
+                                     device=self.device)
         return False
 
     def _substep(self):
-        """Nodes, then bodies (kernels.contacts explains the order), then the friction springs."""
+        """Nodes, then bodies (contacts.contacts explains the order), then the friction springs."""
         wp = self.wp
         dev = self.device
         made = self._predict_all(rows=True)
         self._links(self.xp, self.qp, 1.0, rows_made=made)
         self._contacts(self.xp, self.xp, self.qp, 1.0, 0)
         if self._node_update is not None:
-            from .flat import update_nodes
+            from .vectorized.flat import update_nodes
 
             wp.launch(update_nodes, self.N, self._node_update, device=dev)
         else:
@@ -829,7 +830,7 @@ class FastSolver(Solver):
         if not self._kinematic:
             return
         from ... import rotations as rot
-        from . import kernels as K
+        from . import integration
 
         t0, dt = self.time, self.model.dt
         X, Q, V, W = [], [], [], []
@@ -849,21 +850,22 @@ class FastSolver(Solver):
             W.append(rot.to_rotation_vector(rot.multiply(q1[None], rot.conjugate(q0[None])))[0] / dt)
         for device_array, values in ((self.k_x, X), (self.k_q, Q), (self.k_v, V), (self.k_w, W)):
             device_array.assign(np.asarray(values, dtype=np.float32))
-        self.wp.launch(K.set_poses, len(self._kinematic), [self.k_index, self.k_x, self.k_q, self.k_v, self.k_w,
-                                                          self.x, self.q, self.v, self.w], device=self.device)
+        self.wp.launch(integration.set_poses, len(self._kinematic),
+                       [self.k_index, self.k_x, self.k_q, self.k_v, self.k_w, self.x, self.q, self.v, self.w],
+                       device=self.device)
 
     def advance(self, steps: int = 1) -> None:
         """Run `steps` steps of dt on the device without copying the state back (benchmarks, batches).
 
         On the CPU, subnormal floats are flushed to zero while the steps run, and the caller's
-        floating-point mode is put back afterwards, whatever happens (kernels.flush_subnormals).
+        floating-point mode is put back afterwards, whatever happens (common.flush_subnormals).
         """
         wp = self.wp
-        from . import kernels as K
+        from . import common
 
         cpu = self.device == "cpu" and self.options.flush_subnormals
         if cpu:
-            wp.launch(K.flush_subnormals, 1, [self._fp_saved], device=self.device)
+            wp.launch(common.flush_subnormals, 1, [self._fp_saved], device=self.device)
         try:
             for _ in range(steps):
                 self._set_kinematic()
@@ -876,15 +878,16 @@ class FastSolver(Solver):
                 self._finish_step()
         finally:
             if cpu:
-                wp.launch(K.restore_subnormals, 1, [self._fp_saved], device=self.device)
+                wp.launch(common.restore_subnormals, 1, [self._fp_saved], device=self.device)
             self._host_state = None
 
     def _capture(self):
         """Record one step's launches as a graph; the state is restored afterwards (CPU capture runs them)."""
-        from . import kernels as K
+        from . import cg, common, contacts, forces, integration, metrics
 
         wp = self.wp
-        wp.load_module(K, device=self.device)  # compile before capture
+        for stage in (common, integration, forces, contacts, cg, metrics):
+            wp.load_module(stage, device=self.device)  # compile before capture
         keep = [(a, wp.clone(a)) for a in (self.x, self.q, self.v, self.w, self.p_spring, self.p_force)]
         with wp.ScopedCapture(device=self.device) as cap:
             self._one_step()
@@ -936,14 +939,14 @@ class FastSolver(Solver):
     def scene_residuals(self) -> np.ndarray:
         """Per scene of the batch, at the state on the device: the static residual force and torque / lever [N],
         (batch, 2). The last step's reported contact forces are kept (this pass adds nothing to them)."""
-        from . import kernels as K
+        from . import metrics
 
         self._links(self.x, self.q, 0.0)
         self._contacts(self.x, self.x, self.q, 0.0, 2, report=0.0)
         self.norms.zero_()
-        self.wp.launch(K.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
-                                                    self.a_lever, self.F, self.T, self.a_scene, self.norms],
-                       device=self.device)
+        self.wp.launch(metrics.static_norms, self.total, [self.a_free_t, self.a_free_r, self.a_weight, self.a_motion,
+                                                          self.a_lever, self.F, self.T, self.a_scene, self.norms],
+                             device=self.device)
         return self.norms.numpy().astype(float)
 
     def max_speed(self, s: State) -> float:
@@ -955,22 +958,22 @@ class FastSolver(Solver):
 
     def metrics(self, threshold: float | None = None) -> np.ndarray:
         """On the device, per scene of the batch: (D_mean [m], D_max |dy| [m]) as an array (batch, 2)."""
-        from . import kernels as K
+        from . import metrics
 
         thr = self.model.d_mean_threshold if threshold is None else threshold
         self.metric_out.zero_()
-        self.wp.launch(K.node_metrics, self.N, [self.x, self.a_measured, self.n, float(thr), self.metric_out],
-                       device=self.device)
+        self.wp.launch(metrics.node_metrics, self.N, [self.x, self.a_measured, self.n, float(thr), self.metric_out],
+                             device=self.device)
         o = self.metric_out.numpy()
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.stack([o[:, 0] / o[:, 1], o[:, 2]], axis=1)
 
     def device_max_speed(self) -> float:
         """Largest speed of anything that moves, reduced on the device [m/s]."""
-        from . import kernels as K
+        from . import metrics
 
         self.speed.zero_()
-        self.wp.launch(K.speeds, self.total, [self.v, self.a_moves, self.speed], device=self.device)
+        self.wp.launch(metrics.speeds, self.total, [self.v, self.a_moves, self.speed], device=self.device)
         return float(self.speed.numpy()[0])
 
 

@@ -1,33 +1,33 @@
 r"""Per-node kernels on flat float views, written so that the CPU runs them 8 nodes at a time: the jacobi
 scheme's update of the nodes, and every substep's prediction.
 
-kernels.update solves each node's and body's 3x3 blocks and advances its position and rotation, one thread a
+integration.update solves each node's and body's 3x3 blocks and advances its position and rotation, one thread a
 node, reading Warp vec3, quat and mat33 values, which LLVM does not load as vectors ("instruction return type
 cannot be vectorized"), and branching on the node's locks, its spin and the size of its turn. For the nodes
 (not the bodies) this kernel does the same arithmetic on flat float views of the same arrays (node i's x is
 floats 3i..3i+2), with every branch a select:
 
 * a node's inertia is a sphere's (isotropic), so the box's world-frame inertia and gyroscopic torque drop out;
-* locked axes are masked as kernels.masked does; a node with no free axis keeps its position, one that does
+* locked axes are masked as common.masked does; a node with no free axis keeps its position, one that does
   not spin keeps its rotation and spin;
-* the substep's turn is kernels.turn: the same Taylor series below a half-angle of 0.1 rad; beyond it the
+* the substep's turn is common.turn: the same Taylor series below a half-angle of 0.1 rad; beyond it the
   sine and cosine of the half-angle come from the same series at a sixteenth of it, doubled four times
   (sin 2a = 2 sin a cos a, cos 2a = cos^2 a - sin^2 a), in place of sin and cos calls. Up to a half-angle of
   8 rad a substep the first terms left out are below 3e-10, 4e-9 after the doublings: float32 round-off
-  (kernels.update keeps the library's sine and cosine).
+  (integration.update keeps the library's sine and cosine).
 
-`predict` is kernels.predict (x + h v and the turn of q by h w, for nodes and bodies alike) written the same way.
-`near_body` marks the nodes of one scene within reach of one of its bodies, so that kernels.contacts spends
+`predict` is integration.predict (x + h v and the turn of q by h w, for nodes and bodies alike) written the same way.
+`near_body` marks the nodes of one scene within reach of one of its bodies, so that contacts.contacts spends
 almost nothing on the others (most of a sheet's nodes are far from the cube).
 
 The solver uses both (FastOptions.flat_kernels): update_nodes for the nodes of the jacobi scheme, whose bodies
-keep kernels.update, and predict in both schemes.
+keep integration.update, and predict in both schemes.
 """
 
 from __future__ import annotations
 
+from ..runtime import wp
 from . import split
-from .runtime import wp
 
 wp.set_module_options(split.module_options())
 
@@ -38,7 +38,7 @@ I1 = wp.array(dtype=int)
 @wp.func
 def solve(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float, a20: float, a21: float,
           a22: float, f0: float, f1: float, f2: float, b0: float, b1: float, b2: float):
-    """x with A' x = b, A' the block A restricted to the free axes f (kernels.masked: the locked rows and
+    """x with A' x = b, A' the block A restricted to the free axes f (common.masked: the locked rows and
     columns replaced by the identity's), by the adjugate."""
     m00 = a00 * f0 * f0 + (1.0 - f0)
     m01 = a01 * f0 * f1
@@ -62,7 +62,7 @@ def solve(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float
 @wp.func
 def half_turn(t2: float):
     """(sin(t) / t, cos(t)) for t = sqrt(t2) >= 0 without sin or cos (the module docstring)."""
-    # below t = 0.1: kernels.turn's series
+    # below t = 0.1: common.turn's series
     sinc_s = 1.0 - t2 * (1.0 / 6.0 - t2 * (1.0 / 120.0))
     cos_s = 1.0 - t2 * (0.5 - t2 * (1.0 / 24.0 - t2 * (1.0 / 720.0)))
     # beyond: the series at t / 16, to its t^9 term, doubled four times
@@ -85,8 +85,8 @@ def update_nodes(mass: F1, inertia: F1, ft0: F1, ft1: F1, ft2: F1, fr0: F1, fr1:
                  drag: F1, angular_drag: F1, spin: I1,
                  Fx: F1, Fy: F1, Fz: F1, Tx: F1, Ty: F1, Tz: F1, D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1,
                  R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1, h: float, x: F1, q: F1, v: F1, w: F1):
-    """kernels.update for node i (every node is dynamic), on flat float views of the state's vec3 arrays (3 floats
-    a node) and quat arrays (4), and rows: the accumulators' (kernels.VS, kernels.SS: F, T, Dt, Dr) and the fixed
+    """integration.update for node i (every node is dynamic), on flat float views of the state's vec3 arrays (3 floats
+    a node) and quat arrays (4), and rows: the accumulators' (common.VS, common.SS: F, T, Dt, Dr) and the fixed
     parameters' (the sphere's moment of inertia, the free axes ft and fr, the weight g), which the CPU loads 8
     nodes at a time where the interleaved arrays need a shuffle."""
     i = wp.tid()
@@ -137,13 +137,13 @@ def update_nodes(mass: F1, inertia: F1, ft0: F1, ft1: F1, ft2: F1, fr0: F1, fr1:
     w[i3] = wp.where(spins, u0, w0)
     w[i3 + 1] = wp.where(spins, u1, w1)
     w[i3 + 2] = wp.where(spins, u2, w2)
-    # q advanced by the rotation h w (kernels.turn), renormalised
+    # q advanced by the rotation h w (common.turn), renormalised
     turn(q, i4, u0, u1, u2, h, spins, q)
 
 
 @wp.func
 def turn(q: F1, i4: int, w0: float, w1: float, w2: float, h: float, on: bool, out: F1):
-    """kernels.turn of the quaternion at q[i4:i4 + 4] by h w, written to out[i4:i4 + 4] (unchanged where not on)."""
+    """common.turn of the quaternion at q[i4:i4 + 4] by h w, written to out[i4:i4 + 4] (unchanged where not on)."""
     e0 = w0 * (0.5 * h)
     e1 = w1 * (0.5 * h)
     e2 = w2 * (0.5 * h)
@@ -170,7 +170,7 @@ def turn(q: F1, i4: int, w0: float, w1: float, w2: float, h: float, on: bool, ou
 
 @wp.kernel
 def predict(x: F1, q: F1, v: F1, w: F1, h: float, xp: F1, qp: F1):
-    """kernels.predict on flat float views: where each node or body would be after h at its current velocity."""
+    """integration.predict on flat float views: where each node or body would be after h at its current velocity."""
     i = wp.tid()
     i3 = 3 * i
     xp[i3] = x[i3] + v[i3] * h
@@ -182,7 +182,7 @@ def predict(x: F1, q: F1, v: F1, w: F1, h: float, xp: F1, qp: F1):
 @wp.kernel
 def near_body(x0: F1, xn: F1, x0_all: F1, xb_all: F1, j: int, reach2: F1, near: F1):
     """near[i] = 1 where node i of a scene (flat views from the scene's first node) is within reach of body j:
-    |d|^2 <= reach2[i], d the node's centre relative to the body's as kernels.contacts takes it."""
+    |d|^2 <= reach2[i], d the node's centre relative to the body's as contacts.contacts takes it."""
     i = wp.tid()
     i3 = 3 * i
     j3 = 3 * j

@@ -1,7 +1,7 @@
 r"""A link pass split in three launches over plain float arrays, so that the CPU runs a law's arithmetic 8 links at
 once.
 
-kernels.links computes a link's forces and diagonal blocks in one thread, reading its two nodes through the
+forces.links computes a link's forces and diagonal blocks in one thread, reading its two nodes through the
 link's ends and adding into them. LLVM vectorizes no loop that does either: it cannot bound an access through
 an index ("cannot identify array bounds"), nor load Warp's vec3 and mat33 values as vectors ("instruction
 return type cannot be vectorized"). A split pass therefore runs a group of links in three launches:
@@ -23,7 +23,7 @@ them; on CUDA each is one launch over the pass's links, plain coalesced kernels.
 families of one offset between their ends, and `layout` orders each family into runs where link k joins
 nodes a0 + k and b0 + k, with dummy links (no stiffness, no damping) across small gaps such as a grid's row
 ends. On the CPU a run's block reads flat float views of the node arrays starting at a0 and b0 and adds
-into the accumulators' rows (kernels.VS, kernels.SS) at a0 and b0: all of it consecutive floats, which the
+into the accumulators' rows (common.VS, common.SS) at a0 and b0: all of it consecutive floats, which the
 CPU vectorizes too. Within one launch the accumulators' views at a and at b would overlap (a run's nodes are
 both ends of its links), and LLVM's run-time alias check would send the loop to scalar code. A run is
 therefore one launch, `link_run` (the gather, the law, as a wp.func shared with `law`, node b's side into
@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .runtime import wp
+from ..runtime import wp
 
 VECTORIZE_FLAGS = "-mllvm=-runtime-memory-check-threshold=2000 -mllvm=-vectorize-memory-check-threshold=2000"
 """Compiler flags of a split pass's module, beside Warp's own: LLVM's limits on the run-time alias checks it
@@ -143,7 +143,7 @@ class SplitPass:
 
     def _run_views(self, x, q, v, w, F, T, Dt, Dr, st_u, st_s, st_arm, parts, state) -> list:
         """Per block of a run: flat float views of x, q, v, w starting at its a and b nodes, row views of the
-        accumulators F, T (kernels.VS) and Dt, Dr (kernels.SS) at the same nodes, flat views of the CG scheme's
+        accumulators F, T (common.VS) and Dt, Dr (common.SS) at the same nodes, flat views of the CG scheme's
         per-link arrays at its first link, and for link_run (or None): the rows of `parts` (a second set of the
         four, for node a's side) at its a nodes, and the state's rows (x, q, v, w) at its a and b nodes; made
         once for each set of arrays."""

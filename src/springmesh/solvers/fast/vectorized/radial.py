@@ -2,30 +2,30 @@ r"""The distance and anchor links' pass (the SpringJoint's), split in three laun
 
 split.py says why a pass is split and how it is launched. Here are the three kernels for the laws without a
 direction of their own: distance (a rest-length spring) and anchor (the SpringJoint's zero-length spring with
-its dead zone). The law is kernels.links' arithmetic for these two laws, written per component with branches as
+its dead zone). The law is forces.links' arithmetic for these two laws, written per component with branches as
 selects.
 
-The pass costs about half of kernels.links' per link on the paper's sheets, less as the node arrays outgrow
+The pass costs about half of forces.links' per link on the paper's sheets, less as the node arrays outgrow
 the cache (docs/performance.md; `python benchmarks/vectorize_probe.py --law SJ` measures it).
 """
 
 from __future__ import annotations
 
+from ..common import EPS_LENGTH, SS, VS, add_sym, add_vec, sub_vec
+from ..forces import anchor_stretch, distance_stretch, rotation_block, tension_across, translation_block
+from ..runtime import wp
 from . import split
-from .kernels import SS, VS, add_sym, add_vec, rotation_block, sub_vec, translation_block
-from .runtime import wp
 
 wp.set_module_options(split.module_options())
 
 F1 = wp.array(dtype=float)
 V3 = wp.array(dtype=wp.vec3)
-EPS_LENGTH = wp.constant(1.0e-9)  # kernels.EPS_LENGTH
 
 GATHERED = ("dx", "dy", "dz", "vx", "vy", "vz", "qx", "qy", "qz", "qw", "wx", "wy", "wz")
 """Per link: x_a - x_b and v_a - v_b (displacements and velocities), the rotation and spin of node b."""
 PARAMETERS = ("ox", "oy", "oz", "bx", "by", "bz", "upper", "lower", "rest", "k", "c", "groups", "turning", "distance")
 """Per link, fixed: the rest offset on b (zero for distance links), X0_a - X0_b, the dead zone's bounds, the
-rest length, stiffness, damping, the free groups it couples (kernels.links' majorant), 1 where the
+rest length, stiffness, damping, the free groups it couples (forces.links' majorant), 1 where the
 attachment point turns with b, 1 for a distance link."""
 RESULTS = ("fx", "fy", "fz", "tx", "ty", "tz", "ux", "uy", "uz", "s_u", "s_i", "geo", "ax", "ay", "az")
 """Per link: the force on b, its torque about b, the direction u, the blocks' scalars (s_u u u^T + s_i I and
@@ -73,7 +73,7 @@ def arm_and_delta(qx: float, qy: float, qz: float, qw: float, ox: float, oy: flo
                   by: float, bz: float, dx: float, dy: float, dz: float, vx: float, vy: float, vz: float, wx: float,
                   wy: float, wz: float, moving: float):
     """A link's arm, the rest offset o turned by q_b (wp.quat_rotate) where it turns with b (tn = 1), then
-    Delta = (X0_a - X0_b - arm) + (x_a - x_b) in kernels.links' order, and its rate (v_a - v_b - w_b x arm)."""
+    Delta = (X0_a - X0_b - arm) + (x_a - x_b) in forces.links' order, and its rate (v_a - v_b - w_b x arm)."""
     c2 = 2.0 * qw * qw - 1.0
     dd = 2.0 * (qx * ox + qy * oy + qz * oz)
     armx = ox + tn * (ox * c2 + qx * dd + 2.0 * qw * (qy * oz - qz * oy) - ox)
@@ -94,7 +94,7 @@ def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float,
         ox: float, oy: float, oz: float, bx: float, by: float, bz: float, upper: float, lower: float, rest: float,
         k: float, c: float, groups: float, turning: float, distance: float,
         h: float, moving: float, majorant: float):
-    """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
+    """forces.links for the distance and anchor laws, written per component (see the module docstring)."""
     armx, army, armz, ex, ey, ez, gx, gy, gz = arm_and_delta(qx, qy, qz, qw, ox, oy, oz, turning, bx, by, bz, dx, dy,
                                                              dz, vx, vy, vz, wx, wy, wz, moving)
     length = wp.sqrt(ex * ex + ey * ey + ez * ez)
@@ -104,13 +104,12 @@ def radial_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: float,
     ny = ey * inv
     nz = ez * inv
     dist = distance != 0.0
-    dead = wp.max(length - upper, 0.0) + wp.min(length - lower, 0.0)
-    ext = wp.where(real, wp.where(dist, length - rest, dead), 0.0)
+    ext = wp.where(real, wp.where(dist, distance_stretch(length, rest), anchor_stretch(length, lower, upper)), 0.0)
     kr = k
     cu = c
     stretched = ext != 0.0
     # the radial spring k e along u: k u u^T, plus the tension part k e / L across (dropped in compression)
-    trans = wp.where(stretched, wp.max(kr * ext / wp.max(length, EPS_LENGTH), 0.0), 0.0)
+    trans = wp.where(stretched, tension_across(kr, ext, length), 0.0)
     kh_u = wp.where(stretched, kr - trans, wp.where(dist and real, kr, 0.0))
     ke = kr * ext
     cd = cu * (nx * gx + ny * gy + nz * gz)
@@ -165,7 +164,7 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
         turning: F1, distance: F1, h: float, moving: float, majorant: float,
         fx: F1, fy: F1, fz: F1, tx: F1, ty: F1, tz: F1, ux: F1, uy: F1, uz: F1, s_u: F1, s_i: F1, geo: F1,
         ax: F1, ay: F1, az: F1):
-    """kernels.links for the distance and anchor laws, written per component (see the module docstring)."""
+    """forces.links for the distance and anchor laws, written per component (see the module docstring)."""
     e = wp.tid()  # the block's slot (the parameters are the block's views)
     o_fx, o_fy, o_fz, o_tx, o_ty, o_tz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_geo, o_ax, o_ay, o_az = radial_law(
         dx[e], dy[e], dz[e], vx[e], vy[e], vz[e], qx[e], qy[e], qz[e], qw[e], wx[e], wy[e], wz[e], ox[e], oy[e], oz[e],
@@ -186,7 +185,7 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
             D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
     """`gather`, `law` and `scatter`'s a side in one launch over a run of links (split.layout): link e joins node e
     of the flat views xa, qa, va, wa (node a's first) and of xb, qb, vb, wb (node b's first), and adds into node e
-    of the accumulators' rows from node a (F, T, Dt, Dr: kernels.VS, kernels.SS). The b side is scatter_run_b's."""
+    of the accumulators' rows from node a (F, T, Dt, Dr: common.VS, common.SS). The b side is scatter_run_b's."""
     e = wp.tid()
     e3 = 3 * e
     e4 = 4 * e
@@ -239,7 +238,7 @@ def scatter(a: wp.array(dtype=int), b: wp.array(dtype=int), first: int, turning:
 def add_link_block(e: int, s: float, f0: float, f1: float, f2: float, a: float, b: float, c: float, su: float,
                    si: float, F0: F1, F1_: F1, F2: F1, D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1):
     """Into node e of the row views: s times the link's force f (s = -1 on node a, +1 on node b) and its
-    translation block s_u u u^T + s_i I (kernels.translation_block's six upper entries)."""
+    translation block s_u u u^T + s_i I (forces.translation_block's six upper entries)."""
     F0[e] = F0[e] + s * f0
     F1_[e] = F1_[e] + s * f1
     F2[e] = F2[e] + s * f2
@@ -253,7 +252,7 @@ def add_link_block(e: int, s: float, f0: float, f1: float, f2: float, a: float, 
 
 @wp.func
 def rotation_sym(ux: float, uy: float, uz: float, ax: float, ay: float, az: float, su: float, si: float, geo: float):
-    """kernels.rotation_block's six upper entries, s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T) + geo I."""
+    """forces.rotation_block's six upper entries, s_u (u x arm)(u x arm)^T + s_i (|arm|^2 I - arm arm^T) + geo I."""
     c0 = uy * az - uz * ay
     c1 = uz * ax - ux * az
     c2 = ux * ay - uy * ax

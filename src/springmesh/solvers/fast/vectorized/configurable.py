@@ -1,6 +1,6 @@
 r"""The ConfigurableJoint links' pass, split in three launches that the CPU vectorizes (split.py says why and how).
 
-The law is kernels.links' for the configurable law (springmesh.links.configurable_law and the angular drive),
+The law is forces.links' for the configurable law (springmesh.links.configurable_law and the angular drive),
 written per component with branches as selects:
 
 * the 3-axis linear drive g = k Delta, c Delta', isotropic, and the soft spherical limit beyond |Delta| >
@@ -8,7 +8,7 @@ written per component with branches as selects:
   limit;
 * the angular drive tau = k_ang phi + c_ang (w_a - w_b), phi the rotation vector of q_a q_b^-1.
 
-kernels.log_map takes the rotation vector with an exact arctangent beyond 45 degrees, a branch that does not
+common.log_map takes the rotation vector with an exact arctangent beyond 45 degrees, a branch that does not
 vectorize. Here it is taken through the quarter angle instead: for a rotation q = (v, c) with c >= 0,
 tan(angle / 4) = |v| / (|q| + c) lies in [0, 1], where Cephes' atanf is a polynomial on two ranges (below
 tan(pi / 8), and pi / 4 + atan((t - 1) / (t + 1)) above), both computed and one selected, with no square
@@ -17,17 +17,16 @@ root of a small number and no division by |v|.
 
 from __future__ import annotations
 
+from ..common import EPS_LENGTH, SS, VS, add_sym, add_vec
+from ..forces import limit_damper, rotation_block, tension_across
+from ..runtime import wp
 from . import split
-from .kernels import SS, VS, add_sym, add_vec, rotation_block
 from .radial import add_link_block, add_link_pair, arm_and_delta, gather_link, rotation_sym
-from .runtime import wp
 
 wp.set_module_options(split.module_options())
 
 F1 = wp.array(dtype=float)
 V3 = wp.array(dtype=wp.vec3)
-EPS_LENGTH = wp.constant(1.0e-9)  # kernels.EPS_LENGTH
-LIMIT_RAMP = wp.constant(0.01)  # kernels.LIMIT_RAMP, springmesh.links.LIMIT_DAMPER_RAMP
 TAN_PI_8 = wp.constant(0.414213562373095)
 PI_4 = wp.constant(0.785398163397448)
 
@@ -37,7 +36,7 @@ GATHERED = ("dx", "dy", "dz", "vx", "vy", "vz", "qx", "qy", "qz", "qw", "wx", "w
 PARAMETERS = ("ox", "oy", "oz", "bx", "by", "bz", "limit", "k", "c", "k_lim", "c_lim", "k_ang", "c_ang",
               "groups", "turning", "angular", "spin_groups")
 """Per link, fixed: the rest offset on b, X0_a - X0_b, the limit's radius, the drive's k and c, the limit's,
-the angular drive's, the free groups it couples (kernels.links' majorant), 1 where the attachment point
+the angular drive's, the free groups it couples (forces.links' majorant), 1 where the attachment point
 turns with b, 1 where the angular drive acts (a node turns and the drive has a k or a c), and the turning
 nodes it couples (at least 1)."""
 RESULTS = ("fx", "fy", "fz", "tax", "tay", "taz", "tbx", "tby", "tbz", "ux", "uy", "uz", "s_u", "s_i", "s_ang",
@@ -80,7 +79,7 @@ def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: 
         k_lim: float, c_lim: float, k_ang: float, c_ang: float, groups: float, turning: float, angular: float,
         spin_groups: float,
         h: float, moving: float, majorant: float):
-    """kernels.links for the configurable law, written per component (see the module docstring)."""
+    """forces.links for the configurable law, written per component (see the module docstring)."""
     tn = turning
     armx, army, armz, ex, ey, ez, gx, gy, gz = arm_and_delta(qx, qy, qz, qw, ox, oy, oz, tn, bx, by, bz, dx, dy, dz,
                                                              vx, vy, vz, wx, wy, wz, moving)
@@ -95,10 +94,10 @@ def configurable_law(dx: float, dy: float, dz: float, vx: float, vy: float, vz: 
     ny = ey * inv
     nz = ez * inv
     ext = wp.where(beyond, length - lim, 0.0)
-    cu = wp.where(beyond, c_lim * wp.min(ext / (LIMIT_RAMP * lim), 1.0), 0.0)
+    cu = wp.where(beyond, limit_damper(c_lim, ext, lim), 0.0)
     kl = k_lim
     radial = real and ext != 0.0
-    trans = wp.where(radial, wp.max(kl * ext / wp.max(length, EPS_LENGTH), 0.0), 0.0)
+    trans = wp.where(radial, tension_across(kl, ext, length), 0.0)
     kh_u = wp.where(radial, kl - trans, 0.0)
     kd = k
     cd = c
@@ -203,7 +202,7 @@ def law(dx: F1, dy: F1, dz: F1, vx: F1, vy: F1, vz: F1, qx: F1, qy: F1, qz: F1, 
         h: float, moving: float, majorant: float,
         fx: F1, fy: F1, fz: F1, tax: F1, tay: F1, taz: F1, tbx: F1, tby: F1, tbz: F1, ux: F1, uy: F1, uz: F1,
         s_u: F1, s_i: F1, s_ang: F1, r_ang: F1, geo: F1, ax: F1, ay: F1, az: F1):
-    """kernels.links for the configurable law, written per component (see the module docstring)."""
+    """forces.links for the configurable law, written per component (see the module docstring)."""
     e = wp.tid()  # the block's slot (the parameters are the block's views)
     (o_fx, o_fy, o_fz, o_tax, o_tay, o_taz, o_tbx, o_tby, o_tbz, o_ux, o_uy, o_uz, o_s_u, o_s_i, o_s_ang, o_r_ang,
      o_geo, o_ax, o_ay, o_az) = configurable_law(
@@ -226,7 +225,7 @@ def law_run(xa: F1, xb: F1, qa: F1, qb: F1, va: F1, vb: F1, wa: F1, wb: F1,
             D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1):
     """`gather`, `law` and `scatter`'s a side in one launch over a run of links (split.layout): link e joins node e
     of the flat views xa, qa, va, wa (node a's first) and of xb, qb, vb, wb (node b's first), and adds into node e
-    of the accumulators' rows from node a (F, T, Dt, Dr: kernels.VS, kernels.SS). The b side is scatter_run_b's."""
+    of the accumulators' rows from node a (F, T, Dt, Dr: common.VS, common.SS). The b side is scatter_run_b's."""
     e = wp.tid()
     e3 = 3 * e
     e4 = 4 * e

@@ -1,0 +1,4 @@
+"""The CPU-vectorized layout of the fast solver's hot loops: the link pass split in gather, law and scatter
+launches over flat float arrays (split.py, with radial.py for distance and anchor links and configurable.py for
+ConfigurableJoints), and the node update and prediction on flat views (flat.py). The general kernels
+(forces.links, integration.update and .predict) compute the same and are what these are tested against."""
