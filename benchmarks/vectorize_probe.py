@@ -85,13 +85,13 @@ def main() -> None:
 
     def whole():  # the pass as the jacobi scheme runs it: runs through link_run, node a's side merged in
         ra.launch(fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, fs.h, 1.0, 1.0, fs.F, fs.T, fs.Dt, fs.Dr, False,
-                  fs.st_u, fs.st_s, fs.st_arm, "cpu", parts=fs.parts, rows=fs.rows)
+                  fs.cg_direction, fs.cg_scales, fs.cg_arm, "cpu", parts=fs.fused_a_side, rows=fs.rows)
         for total, part in fs._merges:
             wp.launch(merge, total.shape[0], [total, part], device="cpu")
 
     def two_launches():  # runs through law_run and scatter_run_b, with the law's results between them
         ra.launch(fs.l_a, fs.l_b, fs.xp, fs.qp, fs.v, fs.w, fs.h, 1.0, 1.0, fs.F, fs.T, fs.Dt, fs.Dr, False,
-                  fs.st_u, fs.st_s, fs.st_arm, "cpu")
+                  fs.cg_direction, fs.cg_scales, fs.cg_arm, "cpu")
 
     gather_block(0)
     results = {}

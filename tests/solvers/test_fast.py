@@ -154,14 +154,14 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
         else:
             assert not runs and dummies == 0
         # outside the CG scheme's store a run is one link_run launch, node a's side in a second set (flat.merge)
-        assert (fs.parts is not None) == (bool(runs) and fused)
+        assert (fs.fused_a_side is not None) == (bool(runs) and fused)
         fs.load(s)
         fs._links(fs.x, fs.q, 1.0, store=scheme == "cg")
         real = fs.link_order >= 0
         back = np.argsort(fs.link_order[real])  # to the model's link order
         assert np.array_equal(fs.link_order[real][back], np.arange(model.link_count))
         out[split_on] = [a.numpy()[real][back] if a.shape[0] == fs.L else a.numpy()
-                         for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.st_u, fs.st_s, fs.st_arm)]
+                         for a in (fs.F, fs.T, fs.Dt, fs.Dr, fs.cg_direction, fs.cg_scales, fs.cg_arm)]
         assert fs.F.shape == fs.T.shape == (3, fs.total) and fs.Dt.shape == fs.Dr.shape == (6, fs.total)
     if scheme == "cg":  # the stored direction is zero inside the soft limit: links on both sides of it
         u = np.linalg.norm(out[False][4][model.link_law == sm.LinkLaw.CONFIGURABLE], axis=1)

@@ -184,7 +184,14 @@ solver's dynamics; jacobi: one block-Jacobi sweep per substep, cheaper, exact re
 
 
 class FastSolver(Solver):
-    """Warp solver for one model or a batch of models of the same shape; see the module docstring."""
+    """Warp solver for one model or a batch of models of the same shape; see the module docstring.
+
+    Its device arrays are named by what they index: a_ per body (the batch's nodes, then its rigid bodies),
+    l_ per link (in the solver's link order, link_order), c_ per node for its contacts with bodies, p_ per
+    node-body pair, s_ for node-node self-contact, k_ per kinematic body; cg_ are the links' blocks that the
+    CG scheme's matrix-vector products read (direction, scales, turning arm); F, T, Dt, Dr the force, torque and
+    diagonal-block accumulators (common.VS, common.SS).
+    """
 
     name = "fast"
     has_residual = True
@@ -302,7 +309,7 @@ class FastSolver(Solver):
         self.a_free_t, self.a_free_r = arr(free_t, wp.vec3), arr(free_r, wp.vec3)
         self.a_spin, self.a_motion = arr(spin, wp.int32), arr(motion, wp.int32)
         tfree = ((free_t.sum(axis=1) > 0) & (motion == int(Motion.DYNAMIC))).astype(np.int32)
-        self.a_tfree = arr(tfree, wp.int32)
+        self.a_translates = arr(tfree, wp.int32)
         self.a_weight = arr(weight, wp.vec3)
         self.a_drag, self.a_ang_drag = arr(drag, f32), arr(ang_drag, f32)
         self.a_lever = arr(lever, f32)
@@ -366,8 +373,8 @@ class FastSolver(Solver):
         self.l_base = arr(base, wp.vec3)
         self.l_lower, self.l_upper = arr(lower, f32), arr(upper, f32)
         self.l_limit = arr(limit, f32)
-        self.l_klim, self.l_clim = arr(k_lim, f32), arr(c_lim, f32)
-        self.l_kang, self.l_cang = arr(k_ang, f32), arr(c_ang, f32)
+        self.l_limit_k, self.l_limit_c = arr(k_lim, f32), arr(c_lim, f32)
+        self.l_angular_k, self.l_angular_c = arr(k_ang, f32), arr(c_ang, f32)
         self.passes = []
         """split.SplitPass per group of links (radial.py's, configurable.py's), or none: all in forces.links"""
         if self.options.split_passes and self.L:
@@ -446,9 +453,9 @@ class FastSolver(Solver):
         self.p_spring, self.p_normal, self.p_point = zeros2(wp.vec3), zeros2(wp.vec3), zeros2(wp.vec3)
         self.p_force, self.p_depth = zeros2(float), zeros2(float)
         self.p_S = zeros2(wp.mat33)
-        self.st_u = wp.zeros(self.L, dtype=wp.vec3, device=dev)
-        self.st_s = wp.zeros(self.L, dtype=wp.vec3, device=dev)
-        self.st_arm = wp.zeros(self.L, dtype=wp.vec3, device=dev)
+        self.cg_direction = wp.zeros(self.L, dtype=wp.vec3, device=dev)
+        self.cg_scales = wp.zeros(self.L, dtype=wp.vec3, device=dev)
+        self.cg_arm = wp.zeros(self.L, dtype=wp.vec3, device=dev)
         # the scene of the batch each node or body belongs to
         self.a_scene = arr(np.concatenate([np.repeat(np.arange(B), n), np.repeat(np.arange(B), nb)]), wp.int32)
         self.cg = _CGArrays(wp, B * (n + nb), dev, B) if self.scheme == "cg" else None
@@ -463,7 +470,7 @@ class FastSolver(Solver):
         # diagonal blocks' six upper entries
         self.F, self.T = (wp.zeros((3, tot), dtype=float, device=dev) for _ in range(2))
         self.Dt, self.Dr = (wp.zeros((6, tot), dtype=float, device=dev) for _ in range(2))
-        self.parts = self.rows = None
+        self.fused_a_side = self.rows = None
         """a second set of the four for split.py's runs, or None: link_run adds node a's side here, and _links
         adds the set into F, T, Dt, Dr (flat.merge, which clears it again)"""
         self._merges = []
@@ -474,7 +481,7 @@ class FastSolver(Solver):
 
             accs = {"F": self.F, "T": self.T, "Dt": self.Dt, "Dr": self.Dr}
             parts = {name: wp.zeros(acc.shape, dtype=float, device=dev) for name, acc in accs.items()}
-            self.parts = tuple(parts.values())
+            self.fused_a_side = tuple(parts.values())
             written = {name for p_ in self.passes if p_.has_runs for name in p_.module.A_SIDE}
             self._merges = [(view(accs[name], *accs[name].shape), view(parts[name], *accs[name].shape))
                             for name in accs if name in written]
@@ -617,7 +624,7 @@ class FastSolver(Solver):
         majorant = 0.0 if store else 1.0
         for acc in (self.F, self.T, self.Dt, self.Dr):
             acc.zero_()  # a memset, in the captured graph as well
-        parts = None if store else self.parts
+        parts = None if store else self.fused_a_side
         if parts is not None and not rows_made:
             from .vectorized.flat import rows
             from .vectorized.split import view
@@ -629,8 +636,8 @@ class FastSolver(Solver):
             wp.launch(rows, self.total, [*self._state_views[key], *self._row_views], device=self.device)
         for split_pass in self.passes:
             split_pass.launch(self.l_a, self.l_b, x, q, self.v, self.w, self.h, moving, majorant, self.F, self.T,
-                              self.Dt, self.Dr, store, self.st_u, self.st_s, self.st_arm, self.device, parts=parts,
-                              rows=self.rows)
+                              self.Dt, self.Dr, store, self.cg_direction, self.cg_scales, self.cg_arm, self.device,
+                              parts=parts, rows=self.rows)
         if parts is not None:
             from .vectorized.flat import merge
 
@@ -638,20 +645,20 @@ class FastSolver(Solver):
                 wp.launch(merge, total.shape[0], [total, part], device=self.device)
         for law, first, count, p, kernel in self.registered:
             wp.launch(kernel, count, [self.l_a, self.l_b, self.l_k, self.l_c, p, int(law.anchored), self.l_off,
-                                      self.l_base, self.a_spin, self.a_tfree, x, q, self.v, self.w, self.h, moving,
-                                      majorant, self.F, self.T, self.Dt, self.Dr, int(store), self.st_u, self.st_s,
-                                      self.st_arm, first], device=self.device)
+                                      self.l_base, self.a_spin, self.a_translates, x, q, self.v, self.w, self.h, moving,
+                                      majorant, self.F, self.T, self.Dt, self.Dr, int(store), self.cg_direction,
+                                      self.cg_scales, self.cg_arm, first], device=self.device)
         if self.L_builtin > self.L_split:
             wp.launch(forces.links, self.L_builtin - self.L_split,
                            [self.l_a, self.l_b, self.l_law, self.l_k, self.l_c, self.l_rest, self.l_off, self.l_base,
-                            self.l_lower, self.l_upper, self.l_limit, self.l_klim, self.l_clim,
-                            self.l_kang, self.l_cang, self.a_spin, self.a_tfree, x, q, self.v, self.w,
+                            self.l_lower, self.l_upper, self.l_limit, self.l_limit_k, self.l_limit_c,
+                            self.l_angular_k, self.l_angular_c, self.a_spin, self.a_translates, x, q, self.v, self.w,
                             self.h, moving, majorant, self.F, self.T, self.Dt, self.Dr, int(store),
-                            self.st_u, self.st_s, self.st_arm, self.L_split], device=self.device)
+                            self.cg_direction, self.cg_scales, self.cg_arm, self.L_split], device=self.device)
         for kind_id, nodes, c, d, rest, st_g, st_c in self.elements:
-            wp.launch(forces.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_tfree, self.x0, x, self.v,
-                                                        self.h, moving, majorant, self.F, self.Dt, int(store), st_g,
-                                                        st_c],
+            wp.launch(forces.elements, nodes.shape[0], [kind_id, nodes, c, d, rest, self.a_translates, self.x0, x,
+                                                        self.v, self.h, moving, majorant, self.F, self.Dt, int(store),
+                                                        st_g, st_c],
                            device=self.device)
 
     def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False, report: float | None = None):
@@ -702,11 +709,11 @@ class FastSolver(Solver):
         self.s_grid.build(self.s_points, self.s_reach, groups=self.s_groups)
         wp.launch(contacts.self_contacts, N,
                          [self.s_grid.id, self.s_points, self.s_groups, self.s_reach, self.n, self.c_radius,
-                          self.c_node_mass, self.a_spin, self.a_tfree, self.s_mu_static, self.s_mu_dynamic, self.s_rule,
-                          self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, self.v, self.w,
-                          self.h, moving, 0.0 if store else 1.0, int(store), self.s_pair_j, self.s_pair_S, self.s_arm_i,
-                          self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T, self.Dt, self.Dr, self.contact,
-                          report],
+                          self.c_node_mass, self.a_spin, self.a_translates, self.s_mu_static, self.s_mu_dynamic,
+                          self.s_rule, self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn,
+                          self.v, self.w, self.h, moving, 0.0 if store else 1.0, int(store), self.s_pair_j,
+                          self.s_pair_S, self.s_arm_i, self.s_arm_j, self.s_count, self.s_overflow, self.F, self.T,
+                          self.Dt, self.Dr, self.contact, report],
                          device=dev)
 
     def _cg_substep(self):
@@ -732,8 +739,8 @@ class FastSolver(Solver):
         for _ in range(self.cg_iterations):
             wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.L:
-                wp.launch(cg.cg_matvec_links, self.L, [self.l_a, self.l_b, self.st_u, self.st_s, self.st_arm,
-                                                       c.pt, c.pr, c.yt, c.yr], device=dev)
+                wp.launch(cg.cg_matvec_links, self.L, [self.l_a, self.l_b, self.cg_direction, self.cg_scales,
+                                                       self.cg_arm, c.pt, c.pr, c.yt, c.yr], device=dev)
             if self.collide:
                 wp.launch(cg.cg_matvec_contacts, self.N * self.nb,
                            [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
