@@ -9,6 +9,7 @@
 from . import metrics, topology
 from .build import build
 from .errors import SceneError, SimulationError, SpringmeshError
+from .experiments.fit import fit
 from .links import LinkLaw
 from .model import Model
 from .scene import Scene, list_presets, load_scene, scene_from_dict
@@ -19,5 +20,5 @@ __version__ = "0.1.0"
 
 __all__ = [
     "LinkLaw", "Model", "RunResult", "Scene", "SceneError", "SimulationError", "Simulator", "SpringmeshError",
-    "State", "build", "list_presets", "load_scene", "metrics", "scene_from_dict", "simulator", "topology",
+    "State", "build", "fit", "list_presets", "load_scene", "metrics", "scene_from_dict", "simulator", "topology",
 ]

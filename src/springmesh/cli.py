@@ -660,6 +660,60 @@ def indent(
     typer.echo(f"wrote {out}/")
 
 
+@app.command("fit")
+def fit_command(
+    scene: str = typer.Argument(..., help="A scene TOML file, or a preset name."),
+    data: Path = typer.Option(..., help="CSV of x, y[, sigma] after a `# key = value` header naming the protocol "
+                                        "(docs/fitting.md)."),
+    fit: str = typer.Option(..., "--fit", help="Scene fields to fit, comma-separated, each key or key:lower:upper "
+                                               "(default bounds 0.1x to 10x the scene's value)."),
+    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}."),
+    out: Optional[Path] = typer.Option(None, help="Output folder; default results/fit-<scene name>."),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
+) -> None:
+    """Fit scene fields to a measured curve by least squares; report values, uncertainties and correlations.
+
+    Every evaluation is stored in fit.sqlite as it finishes, so the same command resumes a killed fit; writes
+    fit.json and fit.png (data against the fitted curve).
+    """
+    from . import load_scene
+    from .experiments import fit as fitting
+    from .simulation import SOLVERS
+
+    if solver not in SOLVERS:
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
+    try:
+        sc = load_scene(scene)
+        measured = fitting.read_data(data)
+        out = out or Path("results") / f"fit-{sc.name}"
+        bar = _LazyProgress(f"{sc.name}: fitting", enabled=not json_out)
+        try:
+            result = fitting.fit(sc, measured, [p.strip() for p in fit.split(",") if p.strip()], solver=solver,
+                                 out=out, progress=lambda runs: bar(float(runs), float(runs)))
+        finally:
+            bar.close()
+    except SpringmeshError as err:
+        _fail(str(err))
+    labels = ("depth [m]", "force [N]") if measured.protocol == "indentation" else \
+        (measured.options["x_field"], measured.options["y_metric"])
+    fitting.plot(result, out / "fit.png", xlabel=labels[0], ylabel=labels[1], title=f"{sc.name}: {data.name}")
+    summary = clean({"scene": sc.name, "data": str(data), "solver": solver, **result.summary(),
+                     "plot": str(out / "fit.png")})
+    (out / "fit.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if json_out:
+        typer.echo(json.dumps(summary))
+        return
+    typer.echo(f"{sc.name}: {len(result.x)} points of {data.name}, {result.runs} runs on {solver}")
+    for p, v, u in zip(result.parameters, result.values, result.uncertainty):
+        typer.echo(f"  {p} = {_num(v)} +/- {_num(u, '.2g')}")
+    typer.echo(f"  reduced chi-square {_num(result.chi2_reduced, '.3g')}")
+    for a, b, r in result.inseparable():
+        typer.echo(f"  warning: {a} and {b} cannot be told apart by this data (correlation {r:+.3f})")
+    for p in result.undetermined():
+        typer.echo(f"  warning: this data does not determine {p} (its standard error reaches its value)")
+    typer.echo(f"wrote {out}/")
+
+
 @app.command()
 def bench(
     peers: bool = typer.Option(False, "--peers",

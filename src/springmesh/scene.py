@@ -582,6 +582,18 @@ class Scene(_Spec):
                 node[last] = value
         return scene_from_dict(data, source=f"{self.name} with {sorted(updates)}")
 
+    def get(self, key: str):
+        """The value at a dotted key, as with_updates names it ("links.stiffness", "bodies.cube.mass")."""
+        node = self.model_dump(mode="json")
+        for part in key.split("."):
+            if isinstance(node, list):
+                node = node[_list_index(node, part, key)]
+            elif isinstance(node, dict) and part in node:
+                node = node[part]
+            else:
+                raise SceneError(f"`{key}`: the scene has no field '{part}' there (see docs/scene-format.md)")
+        return node
+
 
 def _list_index(items: list, part: str, key: str) -> int:
     if part.isdigit() and int(part) < len(items):

@@ -151,3 +151,30 @@ def test_indent_writes_its_curve_and_json_parses(tmp_path):
     assert (tmp_path / "out" / "indent.png").stat().st_size > 0
     bad = run("indent", str(path), "--size", "0.2", "--depths", "0.1,0.05")
     assert bad.returncode == 2 and "increasing" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_fit_from_the_command_line(tmp_path):
+    """`springmesh fit`: the stiffness behind an exact sag curve comes back, the JSON parses, and bad data exits 2."""
+    scene = sheet(name="fit-me", forces=[{"select": "indices", "indices": [24], "force": [0.0, -1.0, 0.0]}],
+                  links={"law": "anchor", "stiffness": 10.0, "damping": 1.0, "tolerance": 0.0})
+    path = tmp_path / "sheet.toml"
+    path.write_bytes(tomli_w.dumps(scene).encode())
+    import springmesh as sm
+
+    base = sm.scene_from_dict(scene)
+    rows = []
+    for f in (-1.0, -2.0, -3.0):
+        model = sm.build(base.with_updates({"forces.0.force.1": f}))
+        rows.append(f"{f},{sm.metrics.d_mean(model, sm.simulator(model).run().state)!r}")
+    data = tmp_path / "sag.csv"
+    data.write_text('# protocol = "response"\n# x_field = "forces.0.force.1"\n# y_metric = "d_mean_m"\n'
+                    + "\n".join(rows) + "\n")
+    done = run("fit", str(path), "--data", str(data), "--fit", "links.stiffness:2:50", "--out",
+               str(tmp_path / "out"), "--json")
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["parameters"]["links.stiffness"]["value"] == pytest.approx(10.0, rel=1e-3)
+    assert (tmp_path / "out" / "fit.png").exists() and (tmp_path / "out" / "fit.sqlite").exists()
+    data.write_text('# protocol = "response"\n# x_field = "forces.0.force.1"\n# y_metric = "d_mean_m"\n-1,nan\n-2,1\n')
+    bad = run("fit", str(path), "--data", str(data), "--fit", "links.stiffness")
+    assert bad.returncode == 2 and "row 1" in bad.stderr and "Traceback" not in bad.stderr

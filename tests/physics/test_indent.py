@@ -33,7 +33,7 @@ def _series_stiffness(model) -> float:
     e = np.zeros(free.sum())
     e[index[CENTRE]] = 1.0
     k_eff = 1.0 / np.linalg.solve(L, e)[index[CENTRE]]
-    return 1.0 / (1.0 / k_eff + 1.0 / model.contact_stiffness)
+    return 1.0 / (1.0 / k_eff + 1.0 / model.contact_stiffness), k_eff
 
 
 def test_indentation_force_is_the_linear_series_stiffness_times_the_depth():
@@ -43,13 +43,16 @@ def test_indentation_force_is_the_linear_series_stiffness_times_the_depth():
     ind = Indenter("sphere", 0.2)
     points = indent(scene, ind, [0.05, 0.1, 0.2])
     model = sm.build(indenter_scene(scene, ind))
-    k = _series_stiffness(model)
-    skin = SKIN * float(model.node_radius[CENTRE])
+    k, k_eff = _series_stiffness(model)
+    radius = float(model.node_radius[CENTRE])
+    skin = SKIN * radius
     assert [p.phase for p in points] == ["load"] * 3 + ["unload"] * 2
     for p in points:
         assert p.settled, p
         assert p.force_N == pytest.approx(k * (p.depth_m - 0.5 * skin), rel=1e-3), p
         assert p.contact_radius_m == pytest.approx(0.0, abs=1e-6)  # the centre node alone, on the axis
+        # the sphere reaches d - r below the node's first centre height, the node has moved u = F / k_eff down
+        assert p.past_layers_m == pytest.approx((p.depth_m - p.force_N / k_eff - radius,), abs=1e-4)
 
 
 def test_bad_indentation_input_is_refused():

@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import build, simulator
+from ..build import build
 from ..errors import SpringmeshError
 from ..experiments.paper import paper_scene
 from ..experiments.report import write_csv
 from ..experiments.runner import cpu_model, git_commit, versions
 from ..scene import Scene
+from ..simulation import simulator
 from .prepared import Prepared
 
 PEERS = ("physx", "mujoco", "newton-semi", "newton-vbd")

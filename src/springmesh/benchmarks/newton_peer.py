@@ -92,7 +92,7 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
     """(scene, 'newton-semi' | 'newton-vbd') -> a springmesh.benchmarks.bench.Prepared run, timed as the others."""
     import warp as wp
 
-    from .. import build
+    from ..build import build
     from .prepared import Prepared
 
     t0 = time.perf_counter()

@@ -52,6 +52,9 @@ class IndentPoint:
     settled: bool
     time_s: float
     """Simulated time at the end of the hold [s]."""
+    past_layers_m: tuple[float, ...] = ()
+    """Per layer, top first: how far the indenter's lowest point is below that layer's lowest node centre within
+    its footprint [m]; positive: it has gone past the layer's nodes there (NaN: no node of it under the indenter)."""
 
 
 def _axis(scene: Scene, model, indenter: Indenter) -> tuple[float, float]:
@@ -102,6 +105,18 @@ def contact_radius(model, state, body: int, axis: tuple[float, float]) -> float:
     return float(np.max(np.hypot(p[:, 0] - axis[0], p[:, 2] - axis[1])))
 
 
+def layers_past(model, state, body: int, footprint: float) -> tuple[float, ...]:
+    """IndentPoint.past_layers_m for `body` on `state`, with nodes within `footprint` of its axis counted."""
+    x, y, z = state.body_positions[body]
+    bottom = float(y - (model.body_half_extents[body, 1] if model.body_shape[body] == 0 else
+                        model.body_half_extents[body, 0]))
+    p = state.positions
+    under = np.hypot(p[:, 0] - x, p[:, 2] - z) <= footprint
+    topo = model.topology
+    return tuple(float(p[under & (topo.layer == k), 1].min() - bottom) if np.any(under & (topo.layer == k))
+                 else float("nan") for k in range(topo.layer_count))
+
+
 def indent(scene: Scene, indenter: Indenter, depths: list[float], *, solver: str = "native", unload: bool = True,
            move_time: float | None = None, hold: float | None = None, progress=None) -> list[IndentPoint]:
     """(scene, indenter, increasing depths [m]) -> F(d) at each depth, loading, then unloading back to the first.
@@ -138,7 +153,8 @@ def indent(scene: Scene, indenter: Indenter, depths: list[float], *, solver: str
         state, y_prev = result.state, y_new
         body = model.body_index(BODY)
         out.append(IndentPoint(phase, depth, float(metrics.normal_force(state, body)[1]),
-                               contact_radius(model, state, body, (x, z)), result.settled, state.time))
+                               contact_radius(model, state, body, (x, z)), result.settled, state.time,
+                               layers_past(model, state, body, indenter.size)))
         if progress is not None:
             progress(k + 1, len(path))
     return out
@@ -186,4 +202,4 @@ def plot(points: list[IndentPoint], path: Path, *, title: str = "", reference=No
 
 
 __all__ = ["BODY", "SHAPES", "IndentPoint", "Indenter", "contact_radius", "hertz_force", "indent", "indenter_scene",
-           "plot", "write_csv"]
+           "layers_past", "plot", "write_csv"]

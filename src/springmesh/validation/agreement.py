@@ -13,9 +13,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import build, links, simulator
+from .. import links
+from ..build import build
 from ..metrics import d_mean
 from ..scene import Scene, scene_from_dict
+from ..simulation import simulator
 
 LAWS = tuple(name for name, law in links.LAWS.items() if not law.engines)
 """The laws every engine expresses (springmesh.links: those whose Law.engines names no engine)."""

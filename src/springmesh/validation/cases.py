@@ -18,9 +18,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .. import build, simulator
+from ..build import build
 from ..metrics import d_mean
 from ..scene import Scene, scene_from_dict
+from ..simulation import simulator
 
 E_REF = 1.0e6  # [Pa]
 THICKNESS = 0.01  # [m]

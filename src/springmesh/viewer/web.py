@@ -95,7 +95,7 @@ class Viewer:
     # ------------------------------------------------------------------ construction
     @classmethod
     def for_scene(cls, scene, *, host: str = "127.0.0.1", port: int = 8080, solver: str = "native") -> "Viewer":
-        from .. import load_scene
+        from ..scene import load_scene
 
         v = cls(host=host, port=port, solver=solver)
         v.scene = load_scene(scene) if isinstance(scene, str) else scene
@@ -228,7 +228,8 @@ class Viewer:
 
     def regenerate(self, scene):
         """Build the material anew from `scene` and show it at rest, paused."""
-        from .. import build, simulator
+        from ..build import build
+        from ..simulation import simulator
 
         with self.lock:
             self.scene = scene

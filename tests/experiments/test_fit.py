@@ -1,0 +1,104 @@
+"""Fitting scene fields to measured curves (springmesh.experiments.fit).
+
+Recovery: a sag curve D_mean(F) made by springmesh itself at a known link stiffness, with 2% Gaussian noise,
+fitted from a start 2x off; the fitted k must come back within three of its reported standard errors for each
+of three fixed noise seeds (fixed, so the test is deterministic; at 3 sigma a fair estimate misses about 0.3% of
+the time). The sheet is linear (zero-length anchors without a dead zone on point nodes), so each evaluation is a
+short native run.
+"""
+
+import numpy as np
+import pytest
+import tomli_w
+
+import springmesh as sm
+from springmesh.errors import SceneError
+from springmesh.experiments.fit import Data, fit, read_data
+
+from ..conftest import CENTRE, force_sheet
+
+K_TRUE = 10.0
+FORCES = [-1.0, -2.0, -3.0, -4.0]
+RESPONSE = {"x_field": "forces.0.force.1", "y_metric": "d_mean_m"}
+
+
+def _curve(scene, k):
+    out = []
+    for f in FORCES:
+        model = sm.build(scene.with_updates({"links.stiffness": k, "forces.0.force.1": f}))
+        out.append(sm.metrics.d_mean(model, sm.simulator(model).run().state))
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def sheet_scene():
+    return sm.scene_from_dict(force_sheet())
+
+
+def test_fit_recovers_the_stiffness_it_was_made_with(sheet_scene, tmp_path):
+    truth = _curve(sheet_scene, K_TRUE)
+    start = sheet_scene.with_updates({"links.stiffness": 2 * K_TRUE})
+    for seed in (1, 2, 3):
+        noisy = truth * (1.0 + 0.02 * np.random.default_rng(seed).standard_normal(truth.size))
+        result = fit(start, Data("response", np.array(FORCES), noisy, None, RESPONSE), ["links.stiffness"],
+                     out=tmp_path / f"seed{seed}")
+        (k,), (err,) = result.values, result.uncertainty
+        assert result.success, result.message
+        assert 0 < err < 0.1 * K_TRUE, err
+        assert abs(k - K_TRUE) < 3 * err, (seed, k, err)
+
+
+def test_a_killed_fit_resumes_from_its_stored_evaluations(sheet_scene, tmp_path):
+    data = Data("response", np.array(FORCES), _curve(sheet_scene, K_TRUE), None, RESPONSE)
+    first = fit(sheet_scene, data, ["links.stiffness"], out=tmp_path)
+    again = fit(sheet_scene, data, ["links.stiffness"], out=tmp_path)
+    assert first.runs > 0 and again.runs == 0  # every evaluation read back from fit.sqlite
+    np.testing.assert_allclose(again.values, first.values, rtol=1e-12)
+
+
+def test_a_parameter_the_data_does_not_depend_on_is_named(sheet_scene, tmp_path):
+    """Link damping does not change a rest state beyond where the settle test stops the run, which moves with k as
+    well: the fit finds k, names damping as not determined by the static curve, and names the pair as one it
+    cannot tell apart (fitted together, neither is determined; fit k alone)."""
+    data = Data("response", np.array(FORCES), _curve(sheet_scene, K_TRUE), None, RESPONSE)
+    result = fit(sheet_scene, data, ["links.stiffness", "links.damping"], out=tmp_path)
+    assert "links.damping" in result.undetermined()
+    assert [pair[:2] for pair in result.inseparable()] == [("links.stiffness", "links.damping")]
+    assert result.values[0] == pytest.approx(K_TRUE, rel=1e-3)
+    alone = fit(sheet_scene, data, ["links.stiffness"], out=tmp_path)
+    assert alone.undetermined() == [] and alone.uncertainty[0] < 0.05 * K_TRUE
+
+
+def test_bad_data_is_refused_with_what_to_fix(sheet_scene, tmp_path):
+    def data(x, y, protocol="response", **options):
+        return Data(protocol, np.array(x, float), np.array(y, float), None, {**RESPONSE, **options})
+
+    cases = [
+        (data([-1.0, float("nan"), -3.0], [0.1, 0.2, 0.3]), "row 2"),
+        (data([-1.0], [0.1]), "at least two"),
+        (data([-1000.0, -2000.0, -3000.0], [0.1, 0.2, 0.3]), "units"),
+        (Data("indentation", np.array([0.1, 0.2, 0.3]), np.array([3.0, 2.0, 4.0]), None,
+              {"indenter": "sphere", "size": 0.2}), "grow with depth"),
+        (Data("indentation", np.array([0.1, 0.2]), np.array([1.0, 2.0]), None, {}), "indenter"),
+        (data([-1.0, -2.0], [0.1, 0.2], protocol="creep"), "protocol"),
+    ]
+    for d, message in cases:
+        with pytest.raises(SceneError, match=message):
+            fit(sheet_scene, d, ["links.stiffness"])
+    with pytest.raises(SceneError, match="more points than parameters"):
+        fit(sheet_scene, data([-1.0, -2.0], [0.1, 0.2]), ["links.stiffness", "links.damping"])
+    with pytest.raises(SceneError, match="positive number"):
+        fit(sheet_scene, data([-1.0, -2.0, -3.0], [0.1, 0.2, 0.3]), ["links.min_distance"])
+
+
+def test_data_files_state_their_protocol(tmp_path):
+    good = tmp_path / "sag.csv"
+    good.write_text('# protocol = "response"\n# x_field = "forces.0.force.1"\n# y_metric = "d_mean_m"\n'
+                    "force_N,d_mean_m\n-1,-0.05\n-2,-0.10\n")
+    d = read_data(good)
+    assert d.protocol == "response" and d.options == RESPONSE and list(d.x) == [-1.0, -2.0]
+    bare = tmp_path / "bare.csv"
+    bare.write_text("-1,-0.05\n-2,-0.10\n")
+    with pytest.raises(SceneError, match="protocol"):
+        read_data(bare)
+    assert CENTRE >= 0 and tomli_w  # the fixtures' sheet and writer, shared with the CLI test
