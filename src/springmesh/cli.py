@@ -14,6 +14,7 @@ import typer
 from . import __version__
 from .errors import SpringmeshError
 from .experiments.single import clean
+from .links import law_names
 from .simulation import SOLVERS_TEXT
 
 # no rich markup: it read the units in brackets ([s], [m]) as tags and dropped them
@@ -339,7 +340,7 @@ def calibrate(
     thickness: Optional[float] = typer.Option(None, help="Sheet thickness t [m] (required for grid and beehive)."),
     density: float = typer.Option(..., help="Density rho [kg/m^3]."),
     spacing: float = typer.Option(..., help="Node spacing [m] (layers: also the layer gap)."),
-    law: str = typer.Option("distance", help="Link law: distance, anchor or configurable."),
+    law: str = typer.Option("distance", help=f"Link law: {', '.join(law_names())}."),
     layers: int = typer.Option(3, min=2, help="layers: how many layers the pad has."),
     damping_ratio: float = typer.Option(0.05, help="Damping ratio zeta at --damping-frequency."),
     damping_frequency: Optional[float] = typer.Option(None, help="[Hz]; default: the lattice's highest frequency."),

@@ -187,6 +187,9 @@ class Law:
     zero_length: bool = True
     """For calibration from a material: a zero-length spring (True) or a rest-length one (False)."""
     fast: Callable[[], object] | None = None
+    fast_functions: tuple[str, ...] = ()
+    """Built-in laws: the Warp functions in springmesh/solvers/fast/forces.py that hold the law's arithmetic, which
+    every launch shape of the fast solver's link pass calls (the counterparts of `numpy`)."""
     engines: dict[str, str] = field(default_factory=dict)
     code: int = -1
     """Stored in Model.link_law; set by register()."""
@@ -247,11 +250,14 @@ _LIMIT = (Parameter("link_limit", "m", "soft spherical limit radius"),
 
 register(Law(
     "distance", "rest-length spring-damper between node centres (textbook springs; Newton's, MuJoCo's tendons)",
-    distance_law, (Parameter("link_rest_length", "m", "rest length"),), anchored=False, zero_length=False))
+    distance_law, (Parameter("link_rest_length", "m", "rest length"),), anchored=False, zero_length=False,
+    fast_functions=("distance_stretch", "tension_across")))
 register(Law(
     "anchor", "Unity SpringJoint: zero-length spring to a point fixed to b, with a dead zone (PhysX distance joint)",
     anchor_law, (Parameter("link_tolerance", "m", "dead zone"), Parameter("link_min_distance", "m", "min distance"),
-                 Parameter("link_max_distance", "m", "max distance"))))
+                 Parameter("link_max_distance", "m", "max distance")),
+    fast_functions=("anchor_stretch", "tension_across")))
 register(Law(
     "configurable", "Unity ConfigurableJoint: 3-axis linear drive, soft spherical limit, angular drives (PhysX D6)",
-    configurable_law, _LIMIT, rigid_nodes=True, angular_drive=True))
+    configurable_law, _LIMIT, rigid_nodes=True, angular_drive=True,
+    fast_functions=("limit_damper", "tension_across")))

@@ -114,3 +114,17 @@ def test_a_scene_names_only_registered_laws():
     with pytest.raises(SceneError, match="hookean-test"):
         build(_hang("hookean-test"))  # not registered outside the fixture
     assert "hookean-test" not in links.law_names()
+
+
+@pytest.mark.skipif(not HAS_WARP, reason="needs the fast extra")
+def test_each_built_in_law_names_its_warp_functions():
+    """The registry's fast_functions are the Warp side of each built-in law, in solvers/fast/forces.py."""
+    import warp as wp
+
+    from springmesh.solvers.fast import forces
+
+    for law in links.LAWS.values():
+        if law.code < len(links.LinkLaw):
+            assert law.fast_functions, law.name
+            for name in law.fast_functions:
+                assert isinstance(getattr(forces, name), wp.Function), (law.name, name)
