@@ -85,6 +85,8 @@ def run(
     contact_log: bool = typer.Option(False,
                                      help="Write contacts.csv: every step, each body's normal and friction force from "
                                           "the mesh [N]."),
+    tactile: bool = typer.Option(False, help="Write tactile.npz and tactile.png: the top layer's contact forces "
+                                             "node by node every --record-every steps (a pressure image)."),
 ) -> None:
     """Run a scene until it settles (or for its duration); write summary.json and state.npz."""
     from . import build, load_scene, simulator
@@ -108,7 +110,7 @@ def run(
     try:
         result, summary = run_to_folder(model, sim, out, solver=solver, duration=duration, progress=bar,
                                         record=record, record_every=record_every, contact_log=contact_log,
-                                        picture=picture)
+                                        picture=picture, tactile=tactile)
     finally:
         bar.close()
     if json_out:

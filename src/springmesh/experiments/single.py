@@ -57,11 +57,12 @@ class ContactLog:
 
 def run_to_folder(model: Model, sim: Simulator, out: Path, *, solver: str, duration: float | None = None,
                   progress=None, record: bool = False, record_every: int = 5, contact_log: bool = False,
-                  picture: bool = True) -> tuple[RunResult, dict]:
+                  picture: bool = True, tactile: bool = False) -> tuple[RunResult, dict]:
     """(model, its simulator, folder) -> (the run's result, the summary written to summary.json).
 
-    Writes state.npz and summary.json, and where asked contacts.csv, recording.npz and sheet.png. The contact
-    log is written even when the run raises (Ctrl-C included); the summary's status says how the run ended.
+    Writes state.npz and summary.json, and where asked contacts.csv, recording.npz, sheet.png and the top layer's
+    tactile images (tactile.npz, tactile.png, every `record_every` steps). The contact log and the tactile frames
+    are written even when the run raises (Ctrl-C included); the summary's status says how the run ended.
     """
     from .runner import git_commit
 
@@ -73,12 +74,25 @@ def run_to_folder(model: Model, sim: Simulator, out: Path, *, solver: str, durat
         rec = Recording.for_model(model)
         rec.add(model, sim.state())
     log = ContactLog(model) if contact_log else None
+    touch = None
+    if tactile:
+        from ..viewer.tactile import TactileLog
+
+        touch = TactileLog(model)
+    recorders = [r for r in ((lambda st: rec.add(model, st)) if rec is not None else None, touch) if r is not None]
+
+    def on_record(st):
+        for r in recorders:
+            r(st)
+
     try:
         result = sim.run(duration, progress=progress, record_every=record_every,
-                         on_record=(lambda st: rec.add(model, st)) if rec is not None else None, on_step=log)
+                         on_record=on_record if recorders else None, on_step=log)
     finally:
         if log is not None:
             log.write(out / "contacts.csv")
+        if touch is not None and touch.times:
+            touch.save(out / "tactile.npz")
     state_path = result.state.save(out / "state.npz", frozen=model.node_frozen)
     if rec is not None:
         if rec.times[-1] < result.state.time:
@@ -108,6 +122,14 @@ def run_to_folder(model: Model, sim: Simulator, out: Path, *, solver: str, durat
         **({"recording": str(out / "recording.npz")} if rec is not None else {}),
         **({"contact_log": str(out / "contacts.csv")} if contact_log else {}),
     }
+    if touch is not None:
+        if touch.times[-1] < result.state.time:
+            touch(result.state)
+            touch.save(out / "tactile.npz")
+        from ..viewer.tactile import picture as tactile_picture
+
+        summary["tactile"] = str(out / "tactile.npz")
+        summary["tactile_picture"] = str(tactile_picture(touch, out / "tactile.png"))
     if picture and not result.error:
         from ..viewer import sheet_picture
 
