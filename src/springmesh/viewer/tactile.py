@@ -75,7 +75,11 @@ def picture(log: TactileLog, path: str | Path, *, frame: int | None = None, titl
     fig, ax = plt.subplots(figsize=(5.0, 4.2))
     image = ax.imshow(normal, origin="lower", cmap="magma", interpolation="nearest")
     rows, cols = np.mgrid[0:normal.shape[0], 0:normal.shape[1]]
-    ax.quiver(cols, rows, shear[..., 0], shear[..., 1], color="cyan", angles="xy", width=0.004)
+    largest = float(np.nanmax(np.hypot(shear[..., 0], shear[..., 1]))) if np.any(np.isfinite(shear)) else 0.0
+    if largest > 0:  # the largest shear one and a half slots long; none drawn where there is none
+        some = np.hypot(shear[..., 0], shear[..., 1]) > 1e-3 * largest
+        ax.quiver(cols[some], rows[some], shear[..., 0][some], shear[..., 1][some], color="cyan", angles="xy",
+                  scale_units="xy", scale=largest / 1.5, width=0.004)
     fig.colorbar(image, ax=ax, label="normal force on the node [N]")
     ax.set(xlabel="x slot", ylabel="z slot",
            title=title or f"t = {log.times[k]:.2f} s, total normal force {np.nansum(normal):.3g} N")
