@@ -59,6 +59,33 @@ def rotation_block(u: wp.vec3, arm: wp.vec3, s_u: float, s_i: float, geo: float)
     return R
 
 
+@wp.func
+def add_link(i: int, j: int, turning: bool, arm: wp.vec3, u: wp.vec3, g: wp.vec3, f: wp.vec3, c_u: float,
+             c_i: float, kh_u: float, kh_i: float, h: float, majorant: float, tfree: wp.array(dtype=int), F: VS,
+             T: VS, Dt: SS, Dr: SS):
+    """A link's force f (spring part g) and blocks (H = kh_u u u^T + kh_i I, D = c_u u u^T + c_i I) into the
+    accumulators of its ends, a and the arm on b -> the block's scales (s_u, s_i), which the CG scheme stores."""
+    sub_vec(F, i, f)
+    add_vec(F, j, f)
+    # the element's blocks count once per free group it couples (the majorant of the jacobi scheme)
+    groups = tfree[i] + tfree[j]
+    if turning:
+        groups = groups + 1
+    gm = 1.0 + majorant * (float(wp.max(groups, 1)) - 1.0)
+    s_u = gm * (h * c_u + h * h * kh_u)
+    s_i = gm * (h * c_i + h * h * kh_i)
+    S = translation_block(u, s_u, s_i)
+    add_sym(Dt, i, S)
+    add_sym(Dt, j, S)
+    if turning:
+        add_vec(T, j, wp.cross(arm, f))
+        # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
+        # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
+        geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * wp.dot(arm, arm))
+        add_sym(Dr, j, rotation_block(u, arm, s_u, s_i, geo))
+    return s_u, s_i
+
+
 @wp.kernel
 def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=int),
           k: wp.array(dtype=float), c: wp.array(dtype=float), rest_length: wp.array(dtype=float),
@@ -134,24 +161,7 @@ def links(a: wp.array(dtype=int), b: wp.array(dtype=int), law: wp.array(dtype=in
     elif lw == DISTANCE and length > EPS_LENGTH:
         kh_u = kr  # a rest-length spring exactly at rest keeps its stiffness
     f = g + c_u * wp.dot(u, ddot) * u + c_i * ddot
-    sub_vec(F, i, f)
-    add_vec(F, j, f)
-    # the element's blocks count once per free group it couples (the majorant of kernels' docstring)
-    groups = tfree[i] + tfree[j]
-    if turning:
-        groups = groups + 1
-    gm = 1.0 + majorant * (float(wp.max(groups, 1)) - 1.0)
-    s_u = gm * (h * c_u + h * h * kh_u)
-    s_i = gm * (h * c_i + h * h * kh_i)
-    S = translation_block(u, s_u, s_i)
-    add_sym(Dt, i, S)
-    add_sym(Dt, j, S)
-    if turning:
-        add_vec(T, j, wp.cross(arm, f))
-        # the arm turning under the spring force adds (g.arm) I - arm g^T to the rotational stiffness
-        # (the native solver's geometric term); it is not definite, so its bound |g| |arm| I goes in
-        geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * wp.dot(arm, arm))
-        add_sym(Dr, j, rotation_block(u, arm, s_u, s_i, geo))
+    s_u, s_i = add_link(i, j, turning, arm, u, g, f, c_u, c_i, kh_u, kh_i, h, majorant, tfree, F, T, Dt, Dr)
     s_ang = float(0.0)
     if lw == CONFIGURABLE and (spin[i] != 0 or spin[j] != 0) and (k_ang[e] > 0.0 or c_ang[e] > 0.0):
         phi = log_map(q[i] * wp.quat_inverse(q[j]))

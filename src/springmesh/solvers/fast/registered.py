@@ -15,8 +15,8 @@ with p[e, i] the link's i-th parameter (Law.parameters, in order).
 
 from __future__ import annotations
 
-from .common import EPS_LENGTH, SS, VS, add_sym, add_vec, sub_vec
-from .forces import rotation_block, translation_block
+from .common import EPS_LENGTH, SS, VS
+from .forces import add_link
 from .runtime import wp
 
 _KERNELS: dict[int, object] = {}
@@ -55,21 +55,7 @@ def kernel(law):
             u = delta * (1.0 / length)
         g, kh_u, kh_i, c_u, c_i = func(delta, length, u, k[e], c[e], p, t)
         f = g + c_u * wp.dot(u, ddot) * u + c_i * ddot
-        sub_vec(F, i, f)
-        add_vec(F, j, f)
-        groups = tfree[i] + tfree[j]
-        if turning:
-            groups = groups + 1
-        gm = 1.0 + majorant * (float(wp.max(groups, 1)) - 1.0)
-        s_u = gm * (h * c_u + h * h * kh_u)
-        s_i = gm * (h * c_i + h * h * kh_i)
-        S = translation_block(u, s_u, s_i)
-        add_sym(Dt, i, S)
-        add_sym(Dt, j, S)
-        if turning:
-            add_vec(T, j, wp.cross(arm, f))
-            geo = majorant * gm * h * h * wp.sqrt(wp.dot(g, g) * wp.dot(arm, arm))
-            add_sym(Dr, j, rotation_block(u, arm, s_u, s_i, geo))
+        s_u, s_i = add_link(i, j, turning, arm, u, g, f, c_u, c_i, kh_u, kh_i, h, majorant, tfree, F, T, Dt, Dr)
         if store != 0:
             st_u[e] = u
             st_s[e] = wp.vec3(s_u, s_i, 0.0)
