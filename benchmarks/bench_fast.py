@@ -4,8 +4,9 @@
     python benchmarks/bench_fast.py accuracy [--size 20] [--laws SJ,CJ]       # D_mean at rest vs the converged native
     solve
     python benchmarks/bench_fast.py scaling  [--sizes 10,32,100,316,1000]     # cost against node count, 1e2..1e6 nodes
-    python benchmarks/bench_fast.py gpu                                       # 1e6 nodes and 1000 batched sheets on
-    CUDA
+    python benchmarks/bench_fast.py gpu                                       # 1e6 nodes, 1000 batched sheets and the
+    work-precision cases on CUDA
+    python benchmarks/bench_fast.py precision [--sizes 20]                    # error against cost, every solver swept
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
     python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]
                                              [--links-in-one-kernel]      # kernel by kernel
@@ -216,9 +217,8 @@ def friction(size: int, laws: list[str]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "subnormals", "profile", "friction",
-                                     "split",
-                                     "fused"])
+    ap.add_argument("mode", choices=["speed", "accuracy", "scaling", "gpu", "precision", "subnormals", "profile",
+                                     "friction", "split", "fused"])
     ap.add_argument("--sizes", default=None)
     ap.add_argument("--size", type=int, default=None,
                     help="grid cells per side (accuracy and friction: 20, subnormals and profile: 50)")
@@ -237,11 +237,17 @@ def main() -> None:
     if a.mode == "scaling":
         sys.exit(_bench(["--solvers", "fast,fast-jacobi", "--sizes", a.sizes or "10,32,100,316,1000", "--steps", "20",
                          "--warmup", "20", "--out", str(out)]))
+    if a.mode == "precision":
+        sys.exit(_bench(["--precision", "--sizes", a.sizes or "20", "--out", str(out)]))
     if a.mode == "gpu":
         code = _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "1000", "--steps", "100", "--warmup", "20",
                        "--out", str(out / "1M")])
-        sys.exit(code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
-                                 "--steps", "100", "--warmup", "20", "--out", str(out / "batch")]))
+        code = code or _bench(["--solvers", "fast", "--device", "cuda", "--sizes", "50", "--batch", "1000",
+                               "--steps", "100", "--warmup", "20", "--out", str(out / "batch")])
+        # the fast solver's and Newton's work-precision fronts on the GPU, against a reference run there too
+        sys.exit(code or _bench(["--precision", "--device", "cuda", "--sizes", a.sizes or "50", "--solvers",
+                                 "fast,fast-jacobi,newton-semi,newton-xpbd,newton-vbd", "--out",
+                                 str(out / "precision")]))
     laws = [v.strip().upper() for v in a.laws.split(",")]
     if a.mode == "split":
         split_passes([int(v) for v in (a.sizes or "20,50,100,316").split(",")], laws)

@@ -239,6 +239,53 @@ def experiment_paper(
                         retry_failed=retry_failed, paper_tables=True, report_only=report_only)
 
 
+@experiment_app.command("pads")
+def experiment_pads(
+    cells: int = typer.Option(10, min=2, help="Cells per side of each layer (the original's scenes: 20)."),
+    solver: str = typer.Option("fast", help="Solver: native or fast (both rest where the other does)."),
+    variants: str = typer.Option(",".join(("V1", "V2", "V3-SJ", "V3-CJ")), help="Pad structures, comma-separated."),
+    tests: str = typer.Option("press-sphere,press-punch,shear", help="Tests, comma-separated."),
+    hold: float = typer.Option(10.0, min=0.1, help="Longest simulated hold of each depth or offset [s]."),
+    out: Path = typer.Option(Path("results/pads"), help="Output folder (the database in it makes reruns resume)."),
+    report_only: bool = typer.Option(False, help="Run nothing: rewrite the report from the database."),
+) -> None:
+    """The paper's two pad claims on one pad built as V1, V2 and V3: pressed by a sphere and a punch, and sheared;
+    a report whose verdicts are computed from the numbers (docs/experiments.md)."""
+    from .experiments import pads
+    from .experiments.store import ResultStore
+
+    if solver not in ("native", "fast"):
+        _fail(f"--solver {solver!r}: the pads experiment runs on native or fast")
+    try:
+        todo = pads.cases(cells, solver, [v.strip() for v in variants.split(",") if v.strip()],
+                          [t.strip() for t in tests.split(",") if t.strip()], hold=hold)
+    except SpringmeshError as err:
+        _fail(str(err))
+    command = f"springmesh experiment pads --cells {cells}" + (f" --solver {solver}" if solver != "fast" else "")
+    out.mkdir(parents=True, exist_ok=True)
+    interrupted = False
+    with ResultStore(out / "pads.sqlite") as store:
+        keys = {c.key for c in todo}
+        typer.echo(f"pads: {len(todo)} cases; results go to {out}/pads.sqlite as each finishes", err=True)
+        if not report_only:
+            try:
+                counts = pads.run(todo, store, progress=lambda label: typer.echo(f"  {label} ...", err=True))
+                typer.echo(f"ran {counts['ran']} cases ({counts['failed']} failed), skipped {counts['skipped']} "
+                           "already in the database", err=True)
+            except KeyboardInterrupt:
+                interrupted = True
+        rows = store.rows(keys)
+    (out / "report.md").write_text(pads.markdown(rows, command=command))
+    pads.write_csv(rows, out / "pads.csv")
+    pads.plot(rows, out / "pads.png")
+    typer.echo("\n".join(f"- {s_}" for s_ in pads.findings(rows)))
+    typer.echo(f"wrote {out / 'report.md'}, {out / 'pads.csv'}, {out / 'pads.png'}")
+    if interrupted:
+        typer.echo(f"interrupted: {len(rows)} of {len(keys)} cases are saved; rerun the same command to run the rest",
+                   err=True)
+        raise typer.Exit(130)
+
+
 @app.command()
 def sweep(
     file: Path = typer.Argument(..., help="A sweep TOML file: base scene, overrides, axes (see docs/experiments.md, "
@@ -723,16 +770,29 @@ def bench(
                                help="Also PhysX (rigid bodies + joints, the original's way), MuJoCo (bodies + tendons) "
                                     "and Newton (particles + springs: semi-implicit and VBD), where installed, timed "
                                     "chunk by chunk in turn with the others."),
-    sizes: str = typer.Option("10,20,50", help="Grid sizes in cells per side, comma-separated."),
+    sizes: str = typer.Option("", help="Grid sizes in cells per side, comma-separated; default 10,20,50 (--precision: "
+                                       "20)."),
     device: str = typer.Option("cpu",
                                help="Device of the fast solver: cpu, cuda or auto (cuda falls back to the CPU with a "
                                     "warning)."),
     laws: str = typer.Option("SJ",
                              help="Link laws, comma-separated: SJ (anchor, the paper's Table 2 sheet), CJ "
                                   "(configurable, Table 4)."),
-    solvers: str = typer.Option("native,fast,fast-jacobi",
+    solvers: str = typer.Option("",
                                 help="Solvers, comma-separated: native, fast (its cg scheme), fast-jacobi, physx, "
-                                     "mujoco (--peers adds the installed engines and Newton)."),
+                                     "mujoco, newton-semi, newton-xpbd, newton-vbd. Default: native,fast,fast-jacobi "
+                                     "(--peers adds the installed engines and Newton); with --precision every "
+                                     "installed one."),
+    precision: bool = typer.Option(False, "--precision",
+                                   help="Work-precision instead: each solver swept over its accuracy knob, error of "
+                                        "the cube's landing against a converged reference beside the wall time; "
+                                        "writes precision.csv, precision.md and precision.png (docs/performance.md)."),
+    cases: str = typer.Option("distance,SJ,CJ",
+                              help="With --precision: cases, comma-separated: distance (rest-length springs, point "
+                                   "nodes), SJ, CJ."),
+    duration: float = typer.Option(2.0, min=0.02, help="With --precision: simulated seconds per run [s]."),
+    quick: bool = typer.Option(False, "--quick", help="With --precision: only each solver's default and the next "
+                                                      "finer setting."),
     batch: int = typer.Option(0, min=0,
                               help="Also run this many copies of each scene in one fast-solver launch (--device)."),
     steps: int = typer.Option(50, min=1, help="Timed steps per run."),
@@ -744,16 +804,19 @@ def bench(
     from .benchmarks import bench as b
 
     try:
-        n = [int(v) for v in sizes.split(",")]
+        n = [int(v) for v in (sizes or ("20" if precision else "10,20,50")).split(",")]
     except ValueError:
         _fail(f"--sizes {sizes!r}: write cell counts separated by commas, e.g. 10,20,50")
     if any(v < 1 for v in n):
         _fail(f"--sizes {sizes!r}: every size must be at least 1")
+    if precision:
+        _bench_precision(n, solvers, cases, duration, quick, device, out)
+        return
     try:
         law_list = [v.strip().upper() for v in laws.split(",") if v.strip()]
         from .simulation import SOLVERS
 
-        chosen = [v.strip() for v in solvers.split(",") if v.strip()]
+        chosen = [v.strip() for v in (solvers or "native,fast,fast-jacobi").split(",") if v.strip()]
         bad = [v for v in chosen if v not in SOLVERS and v not in b.PEERS and v != "fast-jacobi"]
         if bad:
             _fail(f"--solvers {solvers!r}: {', '.join(bad)} unknown; choose from {', '.join(SOLVERS)}")
@@ -770,6 +833,41 @@ def bench(
     (out / "bench.md").write_text(head + "\n\n" + table)
     typer.echo(table, nl=False)
     typer.echo(f"wrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.md'}")
+
+
+def _bench_precision(sizes: list[int], solvers: str, cases: str, duration: float, quick: bool, device: str,
+                     out: Path) -> None:
+    from .benchmarks import precision as wp_
+
+    case_list = [v.strip() for v in cases.split(",") if v.strip()]
+    bad = [c for c in case_list if c not in wp_.CASES]
+    if bad or not case_list:
+        _fail(f"--cases {cases!r}: choose from {', '.join(wp_.CASES)}")
+    chosen = [v.strip() for v in solvers.split(",") if v.strip()] or wp_.available_solvers()
+    bad = [v for v in chosen if v not in wp_.SOLVERS]
+    if bad:
+        _fail(f"--solvers {solvers!r}: {', '.join(bad)} unknown for --precision; choose from {', '.join(wp_.SOLVERS)}")
+    missing = [v for v in chosen if v not in wp_.available_solvers()]
+    if missing:
+        _fail(f"--solvers: {', '.join(missing)} not installed (pip install 'springmesh[engines]')")
+    rows: list[dict] = []
+    try:
+        for n in sizes:
+            rows += wp_.run(case_list, n, solvers=chosen, duration=duration, quick=quick, device=device, out=None,
+                            progress=lambda label: typer.echo(f"  {label} ...", err=True))
+            out.mkdir(parents=True, exist_ok=True)
+            from .experiments.report import write_csv
+
+            write_csv(rows, out / "precision.csv")
+    except SpringmeshError as err:
+        _fail(str(err))
+    wp_.plot(rows, out / "precision.png")
+    table = wp_.markdown(rows)
+    head = (f"`springmesh bench --precision` on {rows[0]['machine']} (git {rows[0]['git_commit']}), "
+            f"{duration:g} s per run")
+    (out / "precision.md").write_text(head + "\n\n" + table)
+    typer.echo(table, nl=False)
+    typer.echo(f"wrote {out / 'precision.csv'}, {out / 'precision.png'}, {out / 'precision.md'}")
 
 
 @app.command("export-mjcf")

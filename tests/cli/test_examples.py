@@ -25,6 +25,12 @@ def test_example_quick(path, tmp_path):
         assert "the grasp held up to t = 17.0 s" in p.stdout and (tmp_path / "contacts.csv").exists()
     if path.name.startswith("06_"):
         assert "held for" in p.stdout and (tmp_path / "grasp.csv").exists()
+    if path.name.startswith("08_"):
+        # the fitted k must bring the 5x5 sheet's K_eq for the 1-4 m cubes to the published values within 3 of the
+        # fit's 2% sigmas (the 8 m cube spans two of its 4 m cells, and misses by more)
+        assert "fitted links.stiffness" in p.stdout and (tmp_path / "fit.png").exists()
+        misses = [float(line.split("(")[-1].rstrip("%)")) for line in p.stdout.splitlines() if "published K_eq" in line]
+        assert len(misses) == 4 and max(abs(m) for m in misses[:3]) < 6.0, p.stdout
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 

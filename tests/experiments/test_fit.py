@@ -102,3 +102,24 @@ def test_data_files_state_their_protocol(tmp_path):
     with pytest.raises(SceneError, match="protocol"):
         read_data(bare)
     assert CENTRE >= 0 and tomli_w  # the fixtures' sheet and writer, shared with the CLI test
+
+
+def test_x_may_set_several_fields_at_once(sheet_scene):
+    """x_field as a list (a cube's three edges, say): every field takes x. Two equal point forces on one node of a
+    linear sheet must give twice the sag of one (the sheet is exactly linear, force_sheet), and a key that is not a
+    field is refused by name before any run."""
+    from springmesh.experiments.fit import Evaluator, Parameter
+
+    two = sheet_scene.with_updates({"forces": [sheet_scene.forces[0].model_dump(mode="json")] * 2})
+    params = [Parameter("links.stiffness", 1.0, 100.0)]
+    both = Data("response", np.array([-1.0, -2.0]), np.zeros(2), None,
+                {"x_field": ["forces.0.force.1", "forces.1.force.1"], "y_metric": "d_mean_m"})
+    one = Data("response", both.x, both.y, None, {"x_field": "forces.0.force.1", "y_metric": "d_mean_m"})
+    assert both.x_fields == ["forces.0.force.1", "forces.1.force.1"] and one.x_fields == ["forces.0.force.1"]
+    y_both = Evaluator(two, both, params).curve([K_TRUE])
+    y_one = Evaluator(sheet_scene, one, params).curve([K_TRUE])
+    np.testing.assert_allclose(y_both, 2.0 * y_one, rtol=1e-3)  # 1e-3: the settle test's residual force
+    bad = Data("response", both.x, np.array([0.1, 0.2]), None,
+               {"x_field": ["forces.0.force.1", "forces.0.nothing"], "y_metric": "d_mean_m"})
+    with pytest.raises(SceneError, match="nothing"):
+        fit(two, bad, ["links.stiffness"])

@@ -30,9 +30,15 @@ import time
 
 import numpy as np
 
-VARIANTS = ("newton-semi", "newton-vbd")
+VARIANTS = ("newton-semi", "newton-vbd", "newton-xpbd")
 SEMI_SUBSTEPS = 10
 VBD_ITERATIONS = 10
+XPBD_SUBSTEPS = 10
+XPBD_ITERATIONS = 2
+"""SolverXPBD's own default iteration count, at the substeps its examples use for cloth (10)."""
+KNOBS = {"newton-semi": "substeps", "newton-vbd": "iterations", "newton-xpbd": "substeps"}
+"""The accuracy knob of each variant (benchmarks.precision sweeps it)."""
+DEFAULT_KNOB = {"newton-semi": SEMI_SUBSTEPS, "newton-vbd": VBD_ITERATIONS, "newton-xpbd": XPBD_SUBSTEPS}
 
 
 def installed() -> bool:
@@ -46,7 +52,7 @@ def contact_damping(model) -> float:
     return float(2.0 * np.sqrt(model.contact_stiffness * float(model.node_mass.mean())))
 
 
-def _build(model, variant: str, device: str):
+def _build(model, variant: str, device: str, knob: int | None = None):
     import newton
     import warp as wp
 
@@ -79,17 +85,26 @@ def _build(model, variant: str, device: str):
     nm.soft_contact_kf = 0.0
     nm.soft_contact_mu = float(model.node_friction_dynamic.mean())
     nm.particle_grid = None  # no particle-particle contact (springmesh's default)
+    if variant == "newton-xpbd":
+        # XPBD collides particles with each other whenever their largest radius is positive; the body contacts
+        # read the per-particle radii, so this turns off node-node contact alone
+        nm.particle_max_radius = 0.0
+    knob = DEFAULT_KNOB[variant] if knob is None else int(knob)
     if variant == "newton-vbd":
-        solver = newton.solvers.SolverVBD(nm, iterations=VBD_ITERATIONS)
+        solver = newton.solvers.SolverVBD(nm, iterations=knob)
         substeps = 1
+    elif variant == "newton-xpbd":
+        solver = newton.solvers.SolverXPBD(nm, iterations=XPBD_ITERATIONS)
+        substeps = knob
     else:
         solver = newton.solvers.SolverSemiImplicit(nm)
-        substeps = SEMI_SUBSTEPS
+        substeps = knob
     return nm, solver, substeps
 
 
-def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
-    """(scene, 'newton-semi' | 'newton-vbd') -> a springmesh.benchmarks.bench.Prepared run, timed as the others."""
+def prepare(scene, variant: str, *, warmup: int, device: str = "cpu", knob: int | None = None):
+    """(scene, a VARIANTS name) -> a springmesh.benchmarks.bench.Prepared run, timed as the others; `knob` replaces
+    the variant's accuracy setting (KNOBS)."""
     import warp as wp
 
     from ..build import build
@@ -100,12 +115,12 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
     from ..links import LinkLaw
 
     if np.any(model.link_law == LinkLaw.CONFIGURABLE):
-        from ..errors import SpringmeshError
+        from ..errors import SceneError
 
-        raise SpringmeshError("Newton has springs between particles only: no ConfigurableJoint (3-axis drive, angular "
+        raise SceneError("Newton has springs between particles only: no ConfigurableJoint (3-axis drive, angular "
                               "drive) law to compare; the CJ sheets are left out")
     dev = "cuda:0" if device == "cuda" and wp.get_cuda_device_count() > 0 else "cpu"
-    nm, solver, substeps = _build(model, variant, dev)
+    nm, solver, substeps = _build(model, variant, dev, knob)
     import newton
 
     pipe = newton.CollisionPipeline(nm)
@@ -156,9 +171,17 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
 
     advance(warmup)
 
+    def latest():
+        return s1 if done[0] % parities else s0  # graph 0 reads s0 and writes s1, graph 1 the other way
+
+    def sample():
+        """(node heights [m], the load's height [m] or NaN) now."""
+        st = latest()
+        load_y = float(st.body_q.numpy()[0][1]) if model.load_index >= 0 else float("nan")  # the one body
+        return st.particle_q.numpy()[:, 1].astype(float), load_y
+
     def finish():
-        latest = s1 if done[0] % parities else s0  # graph 0 reads s0 and writes s1, graph 1 the other way
-        y = latest.particle_q.numpy()[:, 1]
+        y = latest().particle_q.numpy()[:, 1]
         finite = bool(np.all(np.isfinite(y)))
         return {"finite": finite,
                 "d_mean_m": float(np.mean((y - model.node_position[:, 1])[~model.node_frozen]))
@@ -167,7 +190,7 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu"):
     row = {"scene": scene.name, "solver": variant, "device": dev, "substeps": substeps, "scheme": "",
            "nodes": model.node_count, "links": model.link_count, "dt_s": model.dt, "build_s": t_build,
            "first_step_s": t_first, "warmup": warmup}
-    return Prepared(row, advance, finish)
+    return Prepared(row, advance, finish, sample)
 
 
 __all__ = ["VARIANTS", "installed", "prepare"]

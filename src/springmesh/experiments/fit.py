@@ -58,7 +58,14 @@ class Data:
     y: np.ndarray
     sigma: np.ndarray | None = None
     options: dict = field(default_factory=dict)
-    """response: x_field, y_metric; indentation: indenter, size (and centre)."""
+    """response: x_field (a dotted key, or a list of keys that all take x: a cube's three edges), y_metric;
+    indentation: indenter, size (and centre)."""
+
+    @property
+    def x_fields(self) -> list[str]:
+        """The scene fields each point sets to its x (response protocol)."""
+        keys = self.options.get("x_field", [])
+        return [keys] if isinstance(keys, str) else list(keys)
 
     def check(self, scene: Scene) -> None:
         """SceneError naming what is wrong with the data and how to fix it."""
@@ -91,12 +98,13 @@ class Data:
                 if key not in self.options:
                     raise SceneError(f"response data needs `{key}` in its header (for example "
                                      "`# x_field = \"bodies.cube.mass\"` and `# y_metric = \"k_eq_N_per_m\"`)")
-            current = scene.get(self.options["x_field"])
-            if isinstance(current, (int, float)) and current:
-                ratio = float(np.median(np.abs(x)) / abs(current))
-                if ratio > UNIT_RATIO or ratio < 1.0 / UNIT_RATIO:
-                    raise SceneError(f"data x: its values are {ratio:.3g}x the scene's {self.options['x_field']} = "
-                                     f"{current:g}; check their units (springmesh uses SI: m, kg, N)")
+            for key in self.x_fields:
+                current = scene.get(key)
+                if isinstance(current, (int, float)) and current:
+                    ratio = float(np.median(np.abs(x)) / abs(current))
+                    if ratio > UNIT_RATIO or ratio < 1.0 / UNIT_RATIO:
+                        raise SceneError(f"data x: its values are {ratio:.3g}x the scene's {key} = {current:g}; "
+                                         "check their units (springmesh uses SI: m, kg, N)")
         if self.sigma is not None and np.any(~(np.asarray(self.sigma) > 0)):
             raise SceneError("data sigma: every standard deviation must be positive")
 
@@ -211,7 +219,7 @@ class Evaluator:
             return y
         out = []
         for x in d.x:
-            model = build(scene.with_updates({d.options["x_field"]: float(x)}))
+            model = build(scene.with_updates({key: float(x) for key in d.x_fields}))
             run = Simulator(model, self.solver).run()
             if run.error:
                 raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "

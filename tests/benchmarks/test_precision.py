@@ -1,0 +1,80 @@
+"""The work-precision benchmark (springmesh.benchmarks.precision): its reference, its fronts and its report."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from springmesh.benchmarks import precision as P
+
+
+def _row(case, solver, setting, error, cost, default=False):
+    return {"case": case, "cells": 4, "solver": solver, "setting": setting, "default": default, "error": error,
+            "d_mean_error": error, "load_height_error": error, "wall_s_per_sim_s": cost, "first_step_s": 0.0,
+            "reference_substeps": 64, "reference_halving_change": 1e-5, "stopped": ""}
+
+
+def test_the_front_keeps_only_runs_nothing_beats():
+    rows = [_row("SJ", "fast", "a", 0.05, 1.0), _row("SJ", "fast", "b", 0.02, 2.0),
+            _row("SJ", "fast", "c", 0.03, 3.0),  # dearer and less accurate than b
+            _row("SJ", "fast", "d", 0.01, 4.0), _row("SJ", "fast", "e", math.inf, 0.1)]  # e stopped early
+    assert [r["setting"] for r in P.pareto(rows)] == ["a", "b", "d"]
+    assert P.cheapest(rows, 0.025)["setting"] == "b"
+    assert P.cheapest(rows, 0.001) is None
+
+
+@pytest.mark.parametrize("peer_cost, verdict", [(5.0, "at least 3x less wall time than the cheapest peer at 10%"),
+                                                (1.5, "short of 3x at 10%")])
+def test_the_findings_follow_the_numbers(peer_cost, verdict):
+    """The same report fed a peer 5x and 1.5x dearer at 10% error says opposite things; the default's verdict
+    follows its own error."""
+    rows = [_row("SJ", "fast", "substeps=2", 0.08, 1.0, default=True), _row("SJ", "physx", "PGS 6/1", 0.09, peer_cost),
+            _row("CJ", "fast", "substeps=3", 0.015, 1.0, default=True)]
+    md = P.markdown(rows)
+    assert f"- SJ: {verdict}" in md
+    assert "fast's default (substeps=2): 8% dynamics error, outside the 2% target" in md
+    assert "fast's default (substeps=3): 1.5% dynamics error, within the 2% target" in md
+    assert "no peer's sweep reaches" in md.split("- CJ:")[1]
+
+
+def test_native_converges_on_the_reference_at_first_order():
+    """The reference is the fast solver's backward Euler refined; the native solver's backward Euler (float64, an
+    independent implementation) must converge on it as dt: halving native's dt halves its error (ratio 2 for a
+    first-order scheme; 1.6-2.6 allows the contact's and friction's non-smooth moments). The reference's own
+    halving change must be far below native's smallest error, or that error would be the reference's."""
+    scene = P.case_scene("SJ", 4, duration=0.5)
+    ref = P.reference(scene, duration=0.5, target=1e-4)
+    errors = [max(P.difference(P.trace(scene, P.Setting("native", "", dt), duration=0.5), ref.trace))
+              for dt in (0.01, 0.005)]
+    assert 1.6 <= errors[0] / errors[1] <= 2.6, errors
+    assert ref.halving_change < 0.1 * errors[1], (ref.halving_change, errors)
+
+
+def test_bench_precision_writes_a_csv_a_table_and_a_plot(tmp_path):
+    """The CLI end to end at a small size: every row parses, each solver's default is there, an engine that cannot
+    express a case is listed as such, and the table names the reference."""
+    out = tmp_path / "p"
+    r = subprocess.run([sys.executable, "-m", "springmesh", "bench", "--precision", "--sizes", "4", "--duration", "0.2",
+                        "--quick", "--solvers", "native,fast,mujoco", "--cases", "SJ,CJ", "--out", str(out)],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = list(csv.DictReader(open(out / "precision.csv")))
+    measured = [x for x in rows if x["setting"]]
+    assert {(x["case"], x["solver"]) for x in measured} == {("SJ", "native"), ("SJ", "fast"), ("SJ", "mujoco"),
+                                                            ("CJ", "native"), ("CJ", "fast")}
+    assert all(float(x["error"]) >= 0 and float(x["wall_s_per_sim_s"]) > 0 for x in measured)
+    assert sum(x["default"] == "True" for x in measured) == 5
+    refused = [x for x in rows if not x["setting"]]
+    assert [(x["case"], x["solver"]) for x in refused] == [("CJ", "mujoco")]
+    assert "cannot express" in refused[0]["stopped"]
+    md = (out / "precision.md").read_text()
+    assert "Reference: fast cg at" in md and "| mujoco | - | cannot express" in md
+    assert (out / "precision.png").stat().st_size > 10_000
+    again = P.read_csv(out / "precision.csv")
+    assert P.markdown(again) == md.split("\n\n", 1)[1]  # the report is rebuilt from the CSV alone
+    json.dumps(again, default=str)
