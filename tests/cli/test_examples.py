@@ -31,6 +31,11 @@ def test_example_quick(path, tmp_path):
         assert "fitted links.stiffness" in p.stdout and (tmp_path / "fit.png").exists()
         misses = [float(line.split("(")[-1].rstrip("%)")) for line in p.stdout.splitlines() if "published K_eq" in line]
         assert len(misses) == 4 and max(abs(m) for m in misses[:3]) < 6.0, p.stdout
+    if path.name.startswith("09_"):
+        # the tactile image's total normal force is the sphere's reaction (only top-layer nodes touch it), to 1%
+        lines = [line for line in p.stdout.splitlines() if "tactile normal" in line]
+        assert len(lines) == 2 and (tmp_path / "tactile.gif").stat().st_size > 10_000, p.stdout
+        assert all(abs(float(line.split("(")[1].split("%")[0])) < 1.0 for line in lines), p.stdout
     if path.name.startswith("02_"):
         assert "no-dead-zone" in p.stdout and (tmp_path / "results.sqlite").exists()
 

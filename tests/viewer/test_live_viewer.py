@@ -84,3 +84,32 @@ def test_a_layered_pad_picture_is_coloured_by_displacement(tmp_path):
 
     assert sheet_picture(model, st, tmp_path / "pad.png").stat().st_size > 0
     plt.close("all")
+
+
+def test_the_tactile_panel_shows_the_top_layers_contact_forces():
+    """A cube resting on the sheet: the panel's image is lit where nodes carry it and its legend's total is the sum
+    of the solver's node contact forces (the cube's weight at rest, 1 kg x 9.81, within the settle test's 1%)."""
+    v = Viewer.for_scene(small_scene(), port=free_port(), solver="native")
+    try:
+        v.sim.run(10.0)
+        v.draw(force=True)
+        st = v.sim._state
+        total = float(-np.asarray(st.node_contact_force)[:, 1].sum())
+        assert total == pytest.approx(9.81, rel=0.01)
+        assert f"total normal force {total:.4g} N" in v.tactile_legend.content
+        img = np.asarray(v.tactile.image)
+        assert img.ndim == 3 and img.shape[2] == 3 and img.max() > 200  # the most loaded node at the top of the scale
+    finally:
+        v.server.stop()
+
+
+def test_the_tactile_image_maps_force_to_colour_and_empty_slots_to_grey():
+    from springmesh.viewer.tactile import image
+
+    normal = np.array([[0.0, 2.0], [np.nan, 4.0]])
+    img = image(normal, 4.0, pixels=4)
+    assert img.shape == (4, 4, 3)
+    # rows are flipped so that z points up: the bottom-left block is slot (0, 0), black (no force)
+    assert tuple(img[3, 0]) == tuple(img[2, 1]) and img[3, 0].max() < 10
+    assert tuple(img[0, 0]) == (128, 128, 128)  # the NaN slot (1, 0), drawn at the top left
+    assert img[0, 2, 0] > 240 and img[0, 2, 0] > img[2, 2, 0]  # 4 N of 4 N: the top of the scale, above 2 N

@@ -61,6 +61,19 @@ class TactileLog:
         return path
 
 
+def image(normal: np.ndarray, top: float, *, pixels: int = 192) -> np.ndarray:
+    """One frame's normal forces (rows, cols) as an RGB image (uint8), z up as in `picture`: magma from 0 to `top`
+    [N] (larger forces saturate), empty slots grey, each slot a square block about pixels / max(rows, cols) wide."""
+    from matplotlib import colormaps
+
+    rows, cols = normal.shape
+    block = max(1, pixels // max(rows, cols))
+    scaled = np.clip(np.nan_to_num(normal, nan=0.0) / top, 0.0, 1.0) if top > 0 else np.zeros(normal.shape)
+    rgb = (255 * colormaps["magma"](scaled)[..., :3]).astype(np.uint8)
+    rgb[np.isnan(normal)] = 128
+    return np.repeat(np.repeat(rgb[::-1], block, axis=0), block, axis=1)
+
+
 def picture(log: TactileLog, path: str | Path, *, frame: int | None = None, title: str = "") -> Path:
     """A PNG of one frame (default: the last): normal force as colour, shear as arrows."""
     import matplotlib
@@ -89,4 +102,33 @@ def picture(log: TactileLog, path: str | Path, *, frame: int | None = None, titl
     return Path(path)
 
 
-__all__ = ["TactileLog", "picture", "top_layer_grid"]
+def animation(log: TactileLog, path: str | Path, *, fps: int = 10, every: int = 1) -> Path:
+    """A GIF of the frames (every `every`-th), on one colour scale, the largest normal force of any frame, so that
+    colours compare across frames."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    if not log.times:
+        raise ValueError("the tactile log has no frames")
+    frames = list(range(0, len(log.times), max(1, every)))
+    top = max(float(np.nanmax(log.normal[k])) if np.any(np.isfinite(log.normal[k])) else 0.0 for k in frames)
+    fig, ax = plt.subplots(figsize=(5.0, 4.2))
+    image = ax.imshow(log.normal[frames[0]], origin="lower", cmap="magma", interpolation="nearest", vmin=0.0,
+                      vmax=top if top > 0 else 1.0)
+    fig.colorbar(image, ax=ax, label="normal force on the node [N]")
+    ax.set(xlabel="x slot", ylabel="z slot")
+
+    def draw(k):
+        image.set_data(log.normal[k])
+        ax.set_title(f"t = {log.times[k]:.2f} s, total normal force {np.nansum(log.normal[k]):.3g} N", fontsize=9)
+        return (image,)
+
+    FuncAnimation(fig, draw, frames=frames, blit=False).save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return Path(path)
+
+
+__all__ = ["TactileLog", "animation", "image", "picture", "top_layer_grid"]

@@ -103,6 +103,7 @@ class Viewer:
         v._build_gui_material()
         v._build_gui_push()
         v._build_chart()
+        v._build_tactile()
         v.regenerate(v.scene)
         return v
 
@@ -201,6 +202,28 @@ class Viewer:
             title="D_mean and contact force", aspect=1.6,
         )
 
+    def _build_tactile(self):
+        """The top layer's contact forces as a pressure image beside the 3D view (viewer.tactile)."""
+        gui = self.server.gui
+        with gui.add_folder("Tactile (top layer)"):
+            self.tactile_legend = gui.add_markdown("")
+            self.tactile = gui.add_image(np.zeros((8, 8, 3), dtype=np.uint8), label="normal force")
+        self._tactile_top = 0.0  # its colour scale's largest node force so far [N]: it grows, never flickers
+
+    def _draw_tactile(self, state):
+        from .tactile import TactileLog, image
+
+        frame = TactileLog(self.model)
+        frame(state)
+        normal = frame.normal[-1]
+        if not np.any(np.isfinite(normal)):
+            self.tactile_legend.content = f"the {self.sim.solver.name} solver does not measure node contact forces"
+            return
+        self._tactile_top = max(self._tactile_top, float(np.nanmax(normal)))
+        self.tactile.image = image(normal, self._tactile_top)
+        self.tactile_legend.content = (f"total normal force {np.nansum(normal):.4g} N; black 0 to white "
+                                       f"{self._tactile_top:.3g} N per node")
+
     # ------------------------------------------------------------------ actions
     def _regenerate_from_panel(self):
         updates = {
@@ -236,6 +259,7 @@ class Viewer:
             self.model = build(scene)
             self.sim = simulator(self.model, self.solver)
             self._scale = 0.0
+            self._tactile_top = 0.0
             self._triangles = self.model.topology.triangles
             self._history = {"t": [], "d_mean": [], "force": []}
             self.server.scene.reset()
@@ -364,6 +388,8 @@ class Viewer:
             self.status.content = (f"t = {st.time:.2f} s, step {st.step}, D_mean = {metrics.d_mean(m, st):.4g} m"
                                    + (", playing" if self.playing else ", paused"))
             self._update_chart()
+            if hasattr(self, "tactile"):
+                self._draw_tactile(st)
 
     def _node_spheres(self, pos):
         """Every node's collider sphere (or a small marker where it has none), as one instanced mesh."""
