@@ -123,3 +123,28 @@ def test_x_may_set_several_fields_at_once(sheet_scene):
                {"x_field": ["forces.0.force.1", "forces.0.nothing"], "y_metric": "d_mean_m"})
     with pytest.raises(SceneError, match="nothing"):
         fit(two, bad, ["links.stiffness"])
+
+
+def test_on_the_fast_solver_a_steps_runs_share_one_launch(sheet_scene, tmp_path):
+    """The Jacobian's columns and every point of the curve go in one batched fast launch (experiments.batch): the fit
+    recovers k within three of its standard errors as on native, in fewer launches than runs x points."""
+    y = _curve(sheet_scene, K_TRUE) * (1.0 + 0.02 * np.random.default_rng(3).standard_normal(len(FORCES)))
+    data = Data("response", np.array(FORCES), y, None, RESPONSE)
+    calls = []
+    from springmesh.experiments import fit as fit_module
+
+    original = fit_module.Evaluator._run_batch
+
+    def counted(self, sets):
+        calls.append(len(sets))
+        return original(self, sets)
+
+    fit_module.Evaluator._run_batch = counted
+    try:
+        result = fit(sheet_scene.with_updates({"links.stiffness": 20.0}), data, ["links.stiffness"], solver="fast")
+    finally:
+        fit_module.Evaluator._run_batch = original
+    (k,), (err,) = result.values, result.uncertainty
+    assert abs(k - K_TRUE) <= 3 * err, (k, err)
+    assert calls and sum(calls) == result.runs  # every curve came through a batch: one launch for all its points
+    assert len(calls) < result.runs * len(FORCES)  # launches, against one per point and run before

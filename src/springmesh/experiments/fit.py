@@ -18,8 +18,10 @@ Jacobian at the optimum of the residuals in units of sigma, cov = (J^T J)^-1, sc
 where that exceeds 1 (sigma was too small); two parameters whose correlation exceeds CORRELATED cannot be told
 apart by this data, and a parameter whose standard error reaches its value is not determined by it.
 
-Gradients are finite differences (least_squares' 2-point scheme): each is one run per point and parameter, the
-same runs an adjoint would need its static solves for, and they work on every solver and protocol.
+Gradients are forward differences in the parameters' logarithms: one run per point and parameter, the same runs an
+adjoint would need its static solves for, and they work on every solver and protocol. On the fast solver a step's
+runs (every point of the curve, for the trial values and each difference column) share one batched launch where
+their meshes have one shape (experiments.batch), instead of one launch per run.
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ CORRELATED = 0.95
 """|correlation| above which two fitted parameters are reported as not separable by the data."""
 UNIT_RATIO = 300.0
 """x values this many times larger or smaller than the scene's own value of x_field read as a unit mistake."""
+DIFF_STEP = 1e-3
+"""Forward-difference step in each parameter's logarithm (times max(1, |log value|))."""
 
 
 @dataclass(frozen=True)
@@ -183,6 +187,9 @@ class Evaluator:
         self.store = store
         self.cache = {r["key"]: r["metrics"]["y"] for r in (store.rows() if store else []) if r["status"] == "ok"}
         self.runs = 0
+        """Curves evaluated (stored ones read back are not counted)."""
+        self.launches = 0
+        """Solver launches: one per run, or one per batch of runs."""
         self.progress = progress
 
     def _key(self, values) -> str:
@@ -191,21 +198,72 @@ class Evaluator:
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
     def curve(self, values) -> np.ndarray:
-        key = self._key(values)
-        if key not in self.cache:
-            y = self._run(values)
-            self.cache[key] = y.tolist()
-            if self.store is not None:
-                self.store.put({"key": key, "status": "ok", "label": "fit evaluation",
-                                "params": {p.key: float(v) for p, v in zip(self.params, values)},
-                                "metrics": {"y": y.tolist()}, "info": {"solver": self.solver}})
-            self.runs += 1
-            if self.progress is not None:
-                self.progress(self.runs)
-        return np.asarray(self.cache[key], dtype=float)
+        return self.curves([values])[0]
+
+    def curves(self, sets) -> list[np.ndarray]:
+        """The curve at each parameter set. On the fast solver, the response protocol's missing runs (every point
+        of every set: a finite-difference Jacobian's columns) go in one batched launch where their meshes share a
+        shape (experiments.batch); otherwise they run one after another."""
+        keys = [self._key(v) for v in sets]
+        todo = list({k: v for k, v in zip(keys, sets) if k not in self.cache}.items())
+        if todo:
+            batched = None
+            if self.solver == "fast" and self.data.protocol == "response" and len(todo) * self.data.x.size > 1:
+                batched = self._run_batch([v for _, v in todo])
+            ys = batched if batched is not None else [self._run(v) for _, v in todo]
+            for (key, values), y in zip(todo, ys):
+                self._keep(key, values, y)
+        return [np.asarray(self.cache[k], dtype=float) for k in keys]
+
+    def _keep(self, key, values, y: np.ndarray) -> None:
+        self.cache[key] = y.tolist()
+        if self.store is not None:
+            self.store.put({"key": key, "status": "ok", "label": "fit evaluation",
+                            "params": {p.key: float(v) for p, v in zip(self.params, values)},
+                            "metrics": {"y": y.tolist()}, "info": {"solver": self.solver}})
+        self.runs += 1
+        if self.progress is not None:
+            self.progress(self.runs)
+
+    def _models(self, values) -> list:
+        scene = self.scene.with_updates({p.key: float(v) for p, v in zip(self.params, values)})
+        return [build(scene.with_updates({key: float(x) for key in self.data.x_fields})) for x in self.data.x]
+
+    def _metric(self, model, state, x) -> float:
+        from .. import metrics
+
+        value = metrics.summary(model, state).get(self.data.options["y_metric"])
+        if value is None or not math.isfinite(value):
+            raise SceneError(f"y_metric {self.data.options['y_metric']!r} at x = {x:g}: not a finite metric of "
+                             "springmesh.metrics.summary (a metric the run could not measure is NaN)")
+        return float(value)
+
+    def _run_batch(self, sets) -> list[np.ndarray] | None:
+        """Every point of every set in one FastSolver launch; None where the meshes differ in shape."""
+        from ..solvers.fast import FastSolver
+        from .batch import BatchRun
+
+        models = [m for values in sets for m in self._models(values)]
+        try:
+            fs = FastSolver(models)
+        except SceneError:
+            return None  # not one shape (different node, link or body counts): one after another
+        self.launches += 1
+        results = BatchRun(fs).run()
+        n = self.data.x.size
+        out = []
+        for s_, values in enumerate(sets):
+            y = []
+            for j, x in enumerate(self.data.x):
+                r = results[s_ * n + j]
+                if r.error:
+                    raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "
+                                     f"x = {x:g}: {r.error}")
+                y.append(self._metric(models[s_ * n + j], r.state, x))
+            out.append(np.array(y))
+        return out
 
     def _run(self, values) -> np.ndarray:
-        from .. import metrics
         from .indent import Indenter, indent
 
         scene = self.scene.with_updates({p.key: float(v) for p, v in zip(self.params, values)})
@@ -218,17 +276,13 @@ class Evaluator:
             y[order] = [p.force_N for p in points]
             return y
         out = []
-        for x in d.x:
-            model = build(scene.with_updates({key: float(x) for key in d.x_fields}))
+        for model, x in zip(self._models(values), d.x):
+            self.launches += 1
             run = Simulator(model, self.solver).run()
             if run.error:
                 raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "
                                  f"x = {x:g}: {run.error}")
-            value = metrics.summary(model, run.state).get(d.options["y_metric"])
-            if value is None or not math.isfinite(value):
-                raise SceneError(f"y_metric {d.options['y_metric']!r} at x = {x:g}: not a finite metric of "
-                                 "springmesh.metrics.summary (a metric the run could not measure is NaN)")
-            out.append(float(value))
+            out.append(self._metric(model, run.state, x))
         return np.array(out)
 
 
@@ -309,7 +363,21 @@ def fit(scene: Scene, data: Data | str | Path, params: list[str], *, solver: str
         def residual(logs):
             return (ev.curve(np.exp(logs)) - data.y) / sigma
 
-        res = least_squares(residual, start, bounds=(lo, hi), method="trf", diff_step=1e-3, x_scale=1.0,
+        def jacobian(logs):
+            """Forward differences in each log-parameter, all columns' runs asked for at once (batched on fast)."""
+            base = residual(logs)
+            sets, steps = [], []
+            for i in range(logs.size):
+                h = DIFF_STEP * max(1.0, abs(float(logs[i])))
+                h = h if logs[i] + h <= hi[i] else -h  # stay inside the bounds
+                shifted = logs.copy()
+                shifted[i] += h
+                sets.append(np.exp(shifted))
+                steps.append(h)
+            ys = ev.curves(sets)
+            return np.column_stack([((y - data.y) / sigma - base) / h for y, h in zip(ys, steps)])
+
+        res = least_squares(residual, start, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
                             xtol=1e-6, ftol=1e-8)
         values = np.exp(res.x)
         fitted = ev.curve(values)
