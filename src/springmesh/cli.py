@@ -793,6 +793,8 @@ def bench(
     duration: float = typer.Option(2.0, min=0.02, help="With --precision: simulated seconds per run [s]."),
     quick: bool = typer.Option(False, "--quick", help="With --precision: only each solver's default and the next "
                                                       "finer setting."),
+    statics: bool = typer.Option(False, "--statics", help="With --precision: also each solver's time to an answer "
+                                                          "(its defaults until settled) against native's rest state."),
     batch: int = typer.Option(0, min=0,
                               help="Also run this many copies of each scene in one fast-solver launch (--device)."),
     steps: int = typer.Option(50, min=1, help="Timed steps per run."),
@@ -810,7 +812,7 @@ def bench(
     if any(v < 1 for v in n):
         _fail(f"--sizes {sizes!r}: every size must be at least 1")
     if precision:
-        _bench_precision(n, solvers, cases, duration, quick, device, out)
+        _bench_precision(n, solvers, cases, duration, quick, device, out, statics)
         return
     try:
         law_list = [v.strip().upper() for v in laws.split(",") if v.strip()]
@@ -836,7 +838,7 @@ def bench(
 
 
 def _bench_precision(sizes: list[int], solvers: str, cases: str, duration: float, quick: bool, device: str,
-                     out: Path) -> None:
+                     out: Path, statics: bool = False) -> None:
     from .benchmarks import precision as wp_
 
     case_list = [v.strip() for v in cases.split(",") if v.strip()]
@@ -863,11 +865,24 @@ def _bench_precision(sizes: list[int], solvers: str, cases: str, duration: float
         _fail(str(err))
     wp_.plot(rows, out / "precision.png")
     table = wp_.markdown(rows)
+    if statics:
+        from .experiments.report import write_csv
+
+        srows: list[dict] = []
+        try:
+            for n in sizes:
+                srows += wp_.statics([c for c in case_list if c != "distance"] or case_list, n, solvers=chosen,
+                                     device=device, progress=lambda label: typer.echo(f"  {label} ...", err=True))
+                write_csv(srows, out / "statics.csv")
+        except SpringmeshError as err:
+            _fail(str(err))
+        table += "\n" + wp_.statics_markdown(srows)
     head = (f"`springmesh bench --precision` on {rows[0]['machine']} (git {rows[0]['git_commit']}), "
             f"{duration:g} s per run")
     (out / "precision.md").write_text(head + "\n\n" + table)
     typer.echo(table, nl=False)
-    typer.echo(f"wrote {out / 'precision.csv'}, {out / 'precision.png'}, {out / 'precision.md'}")
+    typer.echo(f"wrote {out / 'precision.csv'}, {out / 'precision.png'}, {out / 'precision.md'}"
+               + (f", {out / 'statics.csv'}" if statics else ""))
 
 
 @app.command("export-mjcf")

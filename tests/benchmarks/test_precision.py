@@ -78,3 +78,24 @@ def test_bench_precision_writes_a_csv_a_table_and_a_plot(tmp_path):
     again = P.read_csv(out / "precision.csv")
     assert P.markdown(again) == md.split("\n\n", 1)[1]  # the report is rebuilt from the CSV alone
     json.dumps(again, default=str)
+
+
+def test_time_to_an_answer_names_the_quickest_within_half_a_percent():
+    """The statics sentence is chosen by the numbers: the quickest settled run within 0.5% of native's D_mean, or
+    none; a run that did not settle, or that is 1% off, is never chosen however quick."""
+    def r(solver, wall, d, settled=True):
+        return {"case": "SJ", "solver": solver, "settled": settled, "simulated_s": 20.0, "wall_s": wall,
+                "d_mean_m": d, "statics_error": abs(d / -0.5 - 1.0), "stopped": ""}
+
+    rows = [r("native", 100.0, -0.5), r("fast", 5.0, -0.501), r("physx", 1.0, -0.3), r("mujoco", 0.5, -0.5, False)]
+    assert "quickest answer within 0.5% of native's is fast's, 5 s" in P.statics_markdown(rows)
+    rows[1]["d_mean_m"], rows[1]["statics_error"] = -0.505, 0.01
+    assert "quickest answer within 0.5% of native's is native's" in P.statics_markdown(rows)
+
+
+def test_statics_runs_each_solver_until_settled_and_scores_it_against_native():
+    """Plumbing at CI size: a 4x4 SJ sheet given 3 s does not settle, so no error is computed (NaN, not 0)."""
+    rows = P.statics(("SJ",), 4, solvers=["fast-jacobi"], duration=3.0)
+    assert [x["solver"] for x in rows] == ["native", "fast-jacobi"]
+    assert all(x["simulated_s"] == pytest.approx(3.0, abs=0.02) and not x["settled"] for x in rows)
+    assert all(math.isnan(x["statics_error"]) for x in rows)

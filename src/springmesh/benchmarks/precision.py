@@ -307,6 +307,89 @@ def run(cases=CASES, cells: int = 20, *, solvers=None, duration: float = DURATIO
     return rows
 
 
+STATICS_SOLVERS = ("native", "fast", "fast-jacobi", "physx", "mujoco")
+"""Solvers of the statics part: those with springmesh's settle test (Newton is a benchmark peer only)."""
+
+
+def time_to_answer(scene: Scene, solver: str, *, device: str = "cpu", duration: float | None = None) -> dict:
+    """One solver at its default settings run until its settle test holds: the wall time from building the model
+    to the answer (first-run compilation included: what a user waits for), the simulated time, and D_mean."""
+    t0 = time.perf_counter()
+    model = build(scene if duration is None else scene.with_updates({"simulation.duration": duration}))
+    name = "fast" if solver == "fast-jacobi" else solver
+    opts = None
+    if name == "fast":
+        opts = replace(model.options.fast, device=device, scheme="jacobi" if solver == "fast-jacobi" else "cg")
+    from ..simulation import Simulator
+
+    result = Simulator(model, name, options=opts).run(until_settled=True)
+    wall = time.perf_counter() - t0
+    from .. import metrics
+
+    return {"solver": solver, "settled": bool(result.settled), "simulated_s": float(result.state.time),
+            "wall_s": wall, "d_mean_m": metrics.d_mean(model, result.state), "stopped": result.error or ""}
+
+
+def statics(cases=("SJ", "CJ"), cells: int = 20, *, solvers=None, device: str = "cpu", progress=None,
+            duration: float | None = None) -> list[dict]:
+    """Per case: every solver's time to an answer, and its settled D_mean against the native solver's (the float64
+    Newton solve, converged to its settle test's residual force: the reference of the rest-state tests)."""
+    from ..experiments.runner import cpu_model, git_commit
+
+    chosen = [s_ for s_ in (solvers or STATICS_SOLVERS) if s_ in STATICS_SOLVERS]
+    if "native" not in chosen:
+        chosen = ["native", *chosen]
+    info = {"machine": cpu_model(), "git_commit": git_commit()}
+    rows = []
+    for case in cases:
+        from ..experiments.paper import DURATION_S as PROTOCOL_DURATION_S
+
+        longest = duration or PROTOCOL_DURATION_S["CJ" if case == "CJ" else "SJ"]  # the paper protocol's
+        scene = case_scene(case, cells, duration=longest).with_updates(
+            {"name": f"statics-{case.lower()}-{cells}x{cells}", "simulation.stop_when_settled": True})
+        found = []
+        for solver in chosen:
+            if progress is not None:
+                progress(f"{scene.name} on {solver}: until settled")
+            try:
+                found.append(time_to_answer(scene, solver, device=device))
+            except SceneError as err:
+                found.append({"solver": solver, "stopped": f"cannot express this case: {err}"})
+        ref = next(r for r in found if r["solver"] == "native")
+        for r in found:
+            d = r.get("d_mean_m", math.nan)
+            err = abs(d / ref["d_mean_m"] - 1.0) if ref.get("settled") and math.isfinite(d) else math.nan
+            rows.append({"case": case, "cells": cells, **r, "statics_error": err,
+                         "reference_d_mean_m": ref.get("d_mean_m", math.nan), **info})
+    return rows
+
+
+def statics_markdown(rows: list[dict]) -> str:
+    """Time to an answer: each solver's settled D_mean against native's and the wall time it took."""
+    lines = ["### Time to an answer", "",
+             "Each solver at its defaults, run until its settle test holds; wall time from building the model "
+             "(first-run compilation included); D_mean against the native solver's converged rest state.", "",
+             "| case | solver | settled | at t [s] | wall time [s] | D_mean [m] | against native |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "wall_s" not in r:
+            lines.append(f"| {r['case']} | {r['solver']} | {r['stopped']} | | | | |")
+            continue
+        err = "reference" if r["solver"] == "native" else _fmt(r["statics_error"], True)
+        lines.append(f"| {r['case']} | {r['solver']} | {'yes' if r['settled'] else 'no'} | {r['simulated_s']:.4g} | "
+                     f"{r['wall_s']:.3g} | {r['d_mean_m']:.5g} | {err} |")
+    lines.append("")
+    for case in dict.fromkeys(r["case"] for r in rows):
+        ok = [r for r in rows if r["case"] == case and r.get("settled") and r.get("statics_error", math.nan) <= 0.005]
+        if ok:
+            best = min(ok, key=lambda r: r["wall_s"])
+            lines.append(f"- {case}: the quickest answer within 0.5% of native's is {best['solver']}'s, "
+                         f"{best['wall_s']:.3g} s of wall time.")
+        else:
+            lines.append(f"- {case}: no solver settled within 0.5% of native's answer.")
+    return "\n".join(lines) + "\n"
+
+
 def read_csv(path: Path) -> list[dict]:
     """Rows of a precision.csv back (to rewrite the report and plot without rerunning)."""
     from .bench import read_csv as read
@@ -524,5 +607,6 @@ def plot(rows: list[dict], path: Path) -> Path:
     return path
 
 
-__all__ = ["CASES", "ERROR_LEVELS", "SOLVERS", "Reference", "Setting", "Trace", "case_scene", "cheapest",
-           "difference", "fronts", "markdown", "pareto", "plot", "reference", "run", "settings", "trace"]
+__all__ = ["CASES", "ERROR_LEVELS", "SOLVERS", "STATICS_SOLVERS", "Reference", "Setting", "Trace", "case_scene",
+           "cheapest", "difference", "fronts", "markdown", "pareto", "plot", "reference", "run", "settings", "statics",
+           "statics_markdown", "time_to_answer", "trace"]
