@@ -212,6 +212,8 @@ def experiment_paper(
                                           "load)."),
     retry_failed: bool = typer.Option(False, help="Rerun cases recorded as failed."),
     report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV, tables and plots from the database."),
+    batch: int = typer.Option(0, min=0, help="fast solver: cases of one grid per launch, up to this many (0: one case "
+                                             "per launch)."),
 ) -> None:
     """The paper's Section 4 protocol: Tables 2-5 beside the published values, plots, and the load-growth analysis."""
     from .experiments import paper
@@ -219,6 +221,8 @@ def experiment_paper(
 
     if solver not in SOLVERS:
         _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
+    if batch and solver != "fast":
+        _fail(f"--batch {batch}: batches run on the fast solver; add --solver fast")
     joints = {"both": ["SJ", "CJ"], "sj": ["SJ"], "cj": ["CJ"]}.get(joint.lower())
     if joints is None:
         _fail(f"--joint {joint!r}: choose SJ, CJ or both")
@@ -233,10 +237,10 @@ def experiment_paper(
     cases = [c.with_solver(solver) for c in cases]
     command = ("springmesh experiment paper" + (" --quick" if quick else "")
                + (f" --joint {joint}" if joint != "both" else "")
-               + (f" --solver {solver}" if solver != "native" else ""))
+               + (f" --solver {solver}" if solver != "native" else "") + (f" --batch {batch}" if batch else ""))
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,
-                        retry_failed=retry_failed, paper_tables=True, report_only=report_only)
+                        retry_failed=retry_failed, paper_tables=True, report_only=report_only, batch=batch)
 
 
 @experiment_app.command("pads")

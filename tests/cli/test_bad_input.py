@@ -83,3 +83,10 @@ def test_not_settled_is_said_beside_the_metrics_without_advice_the_user_overrode
     assert "-0 " not in r.stdout
     r = run_cli(data.copy() | {"simulation": {"dt": 0.01, "duration": 0.05}}, tmp_path)
     assert "NOT SETTLED" in r.stdout and "raise simulation.duration" in r.stdout
+
+
+def test_a_batch_on_a_solver_that_cannot_batch_is_refused(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "springmesh", "experiment", "paper", "--quick", "--batch", "4",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--solver fast" in r.stderr, r.stderr
+    assert not (tmp_path / "results.sqlite").exists()
