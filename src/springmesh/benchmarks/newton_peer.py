@@ -102,9 +102,12 @@ def _build(model, variant: str, device: str, knob: int | None = None):
     return nm, solver, substeps
 
 
-def prepare(scene, variant: str, *, warmup: int, device: str = "cpu", knob: int | None = None):
+def prepare(scene, variant: str, *, warmup: int, device: str = "cpu", knob: int | None = None,
+            same_law: bool = False):
     """(scene, a VARIANTS name) -> a springmesh.benchmarks.bench.Prepared run, timed as the others; `knob` replaces
-    the variant's accuracy setting (KNOBS)."""
+    the variant's accuracy setting (KNOBS). `same_law`: refuse a scene whose links are not rest-length springs
+    (the work-precision benchmark compares the same physics; the speed benchmark times Newton's springs in place
+    of the SpringJoint law and says so)."""
     import warp as wp
 
     from ..build import build
@@ -114,6 +117,11 @@ def prepare(scene, variant: str, *, warmup: int, device: str = "cpu", knob: int 
     model = build(scene)
     from ..links import LinkLaw
 
+    if same_law and np.any(model.link_law != LinkLaw.DISTANCE):
+        from ..errors import SceneError
+
+        raise SceneError("Newton's springs have a rest length: they cannot express the zero-length SpringJoint "
+                         "(anchor) or ConfigurableJoint laws; use links.law = \"distance\"")
     if np.any(model.link_law == LinkLaw.CONFIGURABLE):
         from ..errors import SceneError
 

@@ -138,7 +138,8 @@ def _stepper(scene: Scene, model, setting: Setting, device: str):
     if setting.solver.startswith("newton"):
         from . import newton_peer
 
-        prep = newton_peer.prepare(scene, setting.solver, warmup=0, device=device, knob=setting.options["knob"])
+        prep = newton_peer.prepare(scene, setting.solver, warmup=0, device=device, knob=setting.options["knob"],
+                                   same_law=True)
         return prep.advance, prep.sample, prep.row["build_s"]
     name = "fast" if setting.solver == "fast-jacobi" else setting.solver
     opts = None
@@ -501,13 +502,15 @@ def markdown(rows: list[dict]) -> str:
         lines += ["### springmesh's front against each peer's", "",
                   "At each dynamics error, the least wall time per simulated second that reaches it: springmesh's "
                   "best run (native, fast or fast-jacobi) and each peer's, and how many times less springmesh needs "
-                  "(never: that peer's sweep does not reach the error; -: springmesh's does not).", ""]
+                  "(never: that peer's sweep does not reach the error; n/a: it cannot express the case; -: springmesh's "
+                  "sweep does not reach it).", ""]
         peers = sorted({k[:-len("_ratio")] for e in comp for k in e if k.endswith("_ratio")})
         lines += ["| case | error | springmesh | wall s / sim s | " + " | ".join(f"{p} (x less)" for p in peers) + " |",
                   "|---|---|---|---|" + "---|" * len(peers)]
         for e in comp:
-            cells = [f"{_fmt(e[f'{p}_wall_s_per_sim_s'])} ({_fmt(e[f'{p}_ratio'])})"
-                     if math.isfinite(e.get(f"{p}_wall_s_per_sim_s", math.nan)) else "never" for p in peers]
+            cells = ["n/a" if f"{p}_wall_s_per_sim_s" not in e else "never"
+                     if not math.isfinite(e[f"{p}_wall_s_per_sim_s"]) else
+                     f"{_fmt(e[f'{p}_wall_s_per_sim_s'])} ({_fmt(e[f'{p}_ratio'])})" for p in peers]
             lines.append(f"| {e['case']} | {_fmt(e['error_level'], True)} | {e['ours'] or '-'} | "
                          f"{_fmt(e['ours_wall_s_per_sim_s'])} | " + " | ".join(cells) + " |")
         lines += ["", *_findings(rows, comp)]
