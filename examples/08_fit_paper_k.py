@@ -56,6 +56,9 @@ def main() -> None:
     for (edge, published), fitted in zip(points, result.fitted):
         miss = fitted / published - 1
         print(f"  cube {edge:g} m: published K_eq {published:g} N/m, fitted {fitted:.4g} ({miss:+.1%})")
+    if result.unsettled:
+        print(f"  not settled at the end of their runs (values are not rest values): cubes of "
+              f"{', '.join(f'{x:g}' for x in result.unsettled)} m")
     plot(result, args.out / "fit.png", xlabel="cube edge [m]", ylabel="K_eq [N/m]",
          title=f"Table 2, SJ {args.grid}x{args.grid}, 10 kg: published and fitted (k = {k:.3g} N/m)")
     print(f"wrote {data}, {args.out}/fit.png, fit.json and fit.sqlite")

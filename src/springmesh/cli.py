@@ -749,7 +749,7 @@ def fit_command(
     except SpringmeshError as err:
         _fail(str(err))
     labels = ("depth [m]", "force [N]") if measured.protocol == "indentation" else \
-        (measured.options["x_field"], measured.options["y_metric"])
+        (", ".join(measured.x_fields), measured.options["y_metric"])
     fitting.plot(result, out / "fit.png", xlabel=labels[0], ylabel=labels[1], title=f"{sc.name}: {data.name}")
     summary = clean({"scene": sc.name, "data": str(data), "solver": solver, **result.summary(),
                      "plot": str(out / "fit.png")})
@@ -765,6 +765,9 @@ def fit_command(
         typer.echo(f"  warning: {a} and {b} cannot be told apart by this data (correlation {r:+.3f})")
     for p in result.undetermined():
         typer.echo(f"  warning: this data does not determine {p} (its standard error reaches its value)")
+    if result.unsettled:
+        typer.echo(f"  warning: at x = {', '.join(_num(x) for x in result.unsettled)} the fitted curve's runs ended "
+                   "without settling: their values are not rest values; raise simulation.duration")
     typer.echo(f"wrote {out}/")
 
 

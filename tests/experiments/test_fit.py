@@ -148,3 +148,15 @@ def test_on_the_fast_solver_a_steps_runs_share_one_launch(sheet_scene, tmp_path)
     assert abs(k - K_TRUE) <= 3 * err, (k, err)
     assert calls and sum(calls) == result.runs  # every curve came through a batch: one launch for all its points
     assert len(calls) < result.runs * len(FORCES)  # launches, against one per point and run before
+
+
+def test_points_whose_runs_did_not_settle_are_named(sheet_scene):
+    """A run cut short (0.05 s here) is not at rest; the fit names those points instead of passing their values off
+    as rest values."""
+    short = sheet_scene.with_updates({"simulation.duration": 0.05})
+    data = Data("response", np.array(FORCES[:3]), _curve(sheet_scene, K_TRUE)[:3], None, RESPONSE)
+    result = fit(short, data, ["links.stiffness"])
+    assert sorted(result.unsettled) == sorted(FORCES[:3])
+    assert result.summary()["unsettled_x"] == result.unsettled
+    settled = fit(sheet_scene, data, ["links.stiffness"])
+    assert settled.unsettled == []

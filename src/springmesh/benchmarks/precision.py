@@ -502,8 +502,8 @@ def markdown(rows: list[dict]) -> str:
         lines += ["### springmesh's front against each peer's", "",
                   "At each dynamics error, the least wall time per simulated second that reaches it: springmesh's "
                   "best run (native, fast or fast-jacobi) and each peer's, and how many times less springmesh needs "
-                  "(never: that peer's sweep does not reach the error; n/a: it cannot express the case; -: springmesh's "
-                  "sweep does not reach it).", ""]
+                  "(never: that peer's sweep does not reach the error; n/a: it cannot express the case; -: "
+                  "springmesh's sweep does not reach it).", ""]
         peers = sorted({k[:-len("_ratio")] for e in comp for k in e if k.endswith("_ratio")})
         lines += ["| case | error | springmesh | wall s / sim s | " + " | ".join(f"{p} (x less)" for p in peers) + " |",
                   "|---|---|---|---|" + "---|" * len(peers)]

@@ -185,7 +185,10 @@ class Evaluator:
                  store: ResultStore | None = None, progress=None):
         self.scene, self.data, self.params, self.solver = scene, data, params, solver
         self.store = store
-        self.cache = {r["key"]: r["metrics"]["y"] for r in (store.rows() if store else []) if r["status"] == "ok"}
+        rows = [r for r in (store.rows() if store else []) if r["status"] == "ok"]
+        self.cache = {r["key"]: r["metrics"]["y"] for r in rows}
+        self.unsettled = {r["key"]: r["metrics"].get("unsettled_x", []) for r in rows}
+        """Per evaluation, the x of its points whose runs ended without settling (their y is not a rest value)."""
         self.runs = 0
         """Curves evaluated (stored ones read back are not counted)."""
         self.launches = 0
@@ -211,19 +214,24 @@ class Evaluator:
             if self.solver == "fast" and self.data.protocol == "response" and len(todo) * self.data.x.size > 1:
                 batched = self._run_batch([v for _, v in todo])
             ys = batched if batched is not None else [self._run(v) for _, v in todo]
-            for (key, values), y in zip(todo, ys):
-                self._keep(key, values, y)
+            for (key, values), (y, restless) in zip(todo, ys):
+                self._keep(key, values, y, restless)
         return [np.asarray(self.cache[k], dtype=float) for k in keys]
 
-    def _keep(self, key, values, y: np.ndarray) -> None:
+    def _keep(self, key, values, y: np.ndarray, restless: list[float]) -> None:
         self.cache[key] = y.tolist()
+        self.unsettled[key] = restless
         if self.store is not None:
             self.store.put({"key": key, "status": "ok", "label": "fit evaluation",
                             "params": {p.key: float(v) for p, v in zip(self.params, values)},
-                            "metrics": {"y": y.tolist()}, "info": {"solver": self.solver}})
+                            "metrics": {"y": y.tolist(), "unsettled_x": restless}, "info": {"solver": self.solver}})
         self.runs += 1
         if self.progress is not None:
             self.progress(self.runs)
+
+    def unsettled_at(self, values) -> list[float]:
+        """The x of the points whose runs at `values` ended without settling."""
+        return list(self.unsettled.get(self._key(values), []))
 
     def _models(self, values) -> list:
         scene = self.scene.with_updates({p.key: float(v) for p, v in zip(self.params, values)})
@@ -238,7 +246,7 @@ class Evaluator:
                              "springmesh.metrics.summary (a metric the run could not measure is NaN)")
         return float(value)
 
-    def _run_batch(self, sets) -> list[np.ndarray] | None:
+    def _run_batch(self, sets) -> list[tuple[np.ndarray, list[float]]] | None:
         """Every point of every set in one FastSolver launch; None where the meshes differ in shape."""
         from ..solvers.fast import FastSolver
         from .batch import BatchRun
@@ -253,17 +261,19 @@ class Evaluator:
         n = self.data.x.size
         out = []
         for s_, values in enumerate(sets):
-            y = []
+            y, restless = [], []
             for j, x in enumerate(self.data.x):
                 r = results[s_ * n + j]
                 if r.error:
                     raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "
                                      f"x = {x:g}: {r.error}")
                 y.append(self._metric(models[s_ * n + j], r.state, x))
-            out.append(np.array(y))
+                if not r.settled:
+                    restless.append(float(x))
+            out.append((np.array(y), restless))
         return out
 
-    def _run(self, values) -> np.ndarray:
+    def _run(self, values) -> tuple[np.ndarray, list[float]]:
         from .indent import Indenter, indent
 
         scene = self.scene.with_updates({p.key: float(v) for p, v in zip(self.params, values)})
@@ -274,8 +284,8 @@ class Evaluator:
             points = indent(scene, ind, list(np.asarray(d.x)[order]), solver=self.solver, unload=False)
             y = np.empty(d.x.size)
             y[order] = [p.force_N for p in points]
-            return y
-        out = []
+            return y, [float(p.depth_m) for p in points if not p.settled]
+        out, restless = [], []
         for model, x in zip(self._models(values), d.x):
             self.launches += 1
             run = Simulator(model, self.solver).run()
@@ -283,7 +293,9 @@ class Evaluator:
                 raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "
                                  f"x = {x:g}: {run.error}")
             out.append(self._metric(model, run.state, x))
-        return np.array(out)
+            if not run.settled:
+                restless.append(float(x))
+        return np.array(out), restless
 
 
 @dataclass
@@ -314,6 +326,9 @@ class FitResult:
 
     jacobian: np.ndarray | None = None
     """d(residual)/d(value) at the optimum, (points, parameters)."""
+    unsettled: list[float] = field(default_factory=list)
+    """The x of the fitted curve's points whose runs ended without settling: their y is the state at the end of the
+    run, not a rest value, and the fit through them is only as good as that."""
 
     def undetermined(self) -> list[str]:
         """Parameters this data does not determine: a standard error as large as the value itself, or larger."""
@@ -335,7 +350,8 @@ class FitResult:
                 "inseparable": [list(t) for t in self.inseparable()], "undetermined": self.undetermined(),
                 "points": [{"x": float(a), "y": float(b), "fit": float(c)} for a, b, c in
                            zip(self.x, self.y, self.fitted)],
-                "runs": self.runs, "success": self.success, "message": self.message}
+                "runs": self.runs, "success": self.success, "message": self.message,
+                "unsettled_x": self.unsettled}
 
 
 def fit(scene: Scene, data: Data | str | Path, params: list[str], *, solver: str = "native",
@@ -395,7 +411,8 @@ def fit(scene: Scene, data: Data | str | Path, params: list[str], *, solver: str
             corr = cov / np.outer(err, err)
         corr = np.where(np.isfinite(corr), corr, 1.0)
         return FitResult([p.key for p in parameters], values, err, corr, np.asarray(data.x, float),
-                         np.asarray(data.y, float), sigma, fitted, ev.runs, bool(res.success), str(res.message), J)
+                         np.asarray(data.y, float), sigma, fitted, ev.runs, bool(res.success), str(res.message), J,
+                         ev.unsettled_at(values))
     finally:
         if store is not None:
             store.close()
