@@ -723,6 +723,11 @@ def fit_command(
                                                "(default bounds 0.1x to 10x the scene's value)."),
     solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}."),
     out: Optional[Path] = typer.Option(None, help="Output folder; default results/fit-<scene name>."),
+    executor: str = typer.Option("local", help="local, or dask: a response curve's runs that cannot share a "
+                                               "fast batch run as cases on a Dask cluster."),
+    scheduler: Optional[str] = typer.Option(None,
+                                            help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
+    workers: int = typer.Option(1, min=1, help="Local Dask workers (with --executor dask and no --scheduler)."),
     json_out: bool = typer.Option(False, "--json", help="Print the result as one JSON object on stdout."),
 ) -> None:
     """Fit scene fields to a measured curve by least squares; report values, uncertainties and correlations.
@@ -743,7 +748,8 @@ def fit_command(
         bar = _LazyProgress(f"{sc.name}: fitting", enabled=not json_out)
         try:
             result = fitting.fit(sc, measured, [p.strip() for p in fit.split(",") if p.strip()], solver=solver,
-                                 out=out, progress=lambda runs: bar(float(runs), float(runs)))
+                                 out=out, progress=lambda runs: bar(float(runs), float(runs)), executor=executor,
+                                 workers=workers, scheduler=scheduler)
         finally:
             bar.close()
     except SpringmeshError as err:

@@ -160,3 +160,32 @@ def test_points_whose_runs_did_not_settle_are_named(sheet_scene):
     assert result.summary()["unsettled_x"] == result.unsettled
     settled = fit(sheet_scene, data, ["links.stiffness"])
     assert settled.unsettled == []
+
+
+def test_a_fit_on_dask_runs_its_points_in_worker_processes_and_agrees(sheet_scene, tmp_path):
+    """--executor dask: each point of each evaluation is a case on a local cluster (two worker processes); the
+    stored rows say which process ran them, and the fit lands where the local one does (the same runs, so to the
+    settle test's tolerance, 1e-3)."""
+    pytest.importorskip("dask.distributed")
+    import os
+
+    from springmesh.experiments import runner
+
+    pids = set()
+    original = runner._run_dask
+
+    def spy(todo, finish, workers, scheduler, **kw):
+        def keep(row):
+            pids.add(row["info"]["pid"])
+            finish(row)
+        return original(todo, keep, workers, scheduler, **kw)
+
+    data = Data("response", np.array(FORCES[:3]), _curve(sheet_scene, K_TRUE)[:3], None, RESPONSE)
+    runner._run_dask = spy
+    try:
+        remote = fit(sheet_scene, data, ["links.stiffness"], executor="dask", workers=2)
+    finally:
+        runner._run_dask = original
+    local = fit(sheet_scene, data, ["links.stiffness"])
+    assert pids and os.getpid() not in pids
+    np.testing.assert_allclose(remote.values, local.values, rtol=1e-3)

@@ -182,8 +182,13 @@ class Evaluator:
     """The protocol's curve at given parameter values, each run stored once (store) and read back after."""
 
     def __init__(self, scene: Scene, data: Data, params: list[Parameter], *, solver: str = "native",
-                 store: ResultStore | None = None, progress=None):
+                 store: ResultStore | None = None, progress=None, executor: str = "local", workers: int = 1,
+                 scheduler: str | None = None):
+        if executor not in ("local", "dask"):
+            raise SceneError(f"executor {executor!r}: choose local or dask")
         self.scene, self.data, self.params, self.solver = scene, data, params, solver
+        self.executor, self.workers, self.scheduler = executor, workers, scheduler
+        self._client = self._cluster = None  # one Dask client for the whole fit (close())
         self.store = store
         rows = [r for r in (store.rows() if store else []) if r["status"] == "ok"]
         self.cache = {r["key"]: r["metrics"]["y"] for r in rows}
@@ -194,6 +199,14 @@ class Evaluator:
         self.launches = 0
         """Solver launches: one per run, or one per batch of runs."""
         self.progress = progress
+
+    def close(self) -> None:
+        """Close the Dask client (and local cluster) the evaluations used, if any."""
+        if self._client is not None:
+            self._client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+            self._client = self._cluster = None
 
     def _key(self, values) -> str:
         blob = json.dumps([self.scene.hash(), self.data.protocol, self.data.options, self.solver,
@@ -213,6 +226,8 @@ class Evaluator:
             batched = None
             if self.solver == "fast" and self.data.protocol == "response" and len(todo) * self.data.x.size > 1:
                 batched = self._run_batch([v for _, v in todo])
+            if batched is None and self.executor == "dask" and self.data.protocol == "response":
+                batched = self._run_dask([v for _, v in todo])
             ys = batched if batched is not None else [self._run(v) for _, v in todo]
             for (key, values), (y, restless) in zip(todo, ys):
                 self._keep(key, values, y, restless)
@@ -233,9 +248,12 @@ class Evaluator:
         """The x of the points whose runs at `values` ended without settling."""
         return list(self.unsettled.get(self._key(values), []))
 
-    def _models(self, values) -> list:
+    def _scenes(self, values) -> list[Scene]:
         scene = self.scene.with_updates({p.key: float(v) for p, v in zip(self.params, values)})
-        return [build(scene.with_updates({key: float(x) for key in self.data.x_fields})) for x in self.data.x]
+        return [scene.with_updates({key: float(x) for key in self.data.x_fields}) for x in self.data.x]
+
+    def _models(self, values) -> list:
+        return [build(s_) for s_ in self._scenes(values)]
 
     def _metric(self, model, state, x) -> float:
         from .. import metrics
@@ -245,6 +263,39 @@ class Evaluator:
             raise SceneError(f"y_metric {self.data.options['y_metric']!r} at x = {x:g}: not a finite metric of "
                              "springmesh.metrics.summary (a metric the run could not measure is NaN)")
         return float(value)
+
+    def _run_dask(self, sets) -> list[tuple[np.ndarray, list[float]]]:
+        """Every point of every set as its own case on a Dask cluster (the scheduler's, or a local one with
+        `workers` processes): the runs whose meshes differ in shape, in parallel."""
+        from .runner import _run_dask
+        from .sweep import Case
+
+        cases = [[Case(scene=m_scene, solver=self.solver) for m_scene in self._scenes(values)] for values in sets]
+        rows: dict = {}
+        if self._client is None:
+            from .runner import dask_client
+
+            self._client, self._cluster = dask_client(self.workers, self.scheduler)
+        _run_dask([c for group in cases for c in group], lambda row: rows.__setitem__(row["key"], row),
+                  self.workers, self.scheduler, save_state=False, client=self._client)
+        self.launches += sum(len(g) for g in cases)
+        out = []
+        for values, group in zip(sets, cases):
+            y, restless = [], []
+            for c, x in zip(group, self.data.x):
+                row = rows[c.key]
+                if row["status"] != "ok":
+                    raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "
+                                     f"x = {x:g}: {row.get('error')}")
+                value = row["metrics"].get(self.data.options["y_metric"])
+                if value is None or not math.isfinite(value):
+                    raise SceneError(f"y_metric {self.data.options['y_metric']!r} at x = {x:g}: not a finite metric "
+                                     "of springmesh.metrics.summary (a metric the run could not measure is NaN)")
+                y.append(float(value))
+                if not row["metrics"].get("settled"):
+                    restless.append(float(x))
+            out.append((np.array(y), restless))
+        return out
 
     def _run_batch(self, sets) -> list[tuple[np.ndarray, list[float]]] | None:
         """Every point of every set in one FastSolver launch; None where the meshes differ in shape."""
@@ -355,8 +406,11 @@ class FitResult:
 
 
 def fit(scene: Scene, data: Data | str | Path, params: list[str], *, solver: str = "native",
-        out: Path | None = None, progress=None) -> FitResult:
-    """(scene, measured curve, dotted fields to fit) -> FitResult; `out` keeps every evaluation (fit.sqlite)."""
+        out: Path | None = None, progress=None, executor: str = "local", workers: int = 1,
+        scheduler: str | None = None) -> FitResult:
+    """(scene, measured curve, dotted fields to fit) -> FitResult; `out` keeps every evaluation (fit.sqlite).
+    `executor="dask"` runs the points of a response curve that cannot share a fast batch as cases on a Dask cluster
+    (`scheduler`, or a local one of `workers` processes)."""
     from scipy.optimize import least_squares
 
     data = data if isinstance(data, Data) else read_data(data)
@@ -371,8 +425,10 @@ def fit(scene: Scene, data: Data | str | Path, params: list[str], *, solver: str
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         store = ResultStore(out / "fit.sqlite")
+    ev = None
     try:
-        ev = Evaluator(scene, data, parameters, solver=solver, store=store, progress=progress)
+        ev = Evaluator(scene, data, parameters, solver=solver, store=store, progress=progress, executor=executor,
+                       workers=workers, scheduler=scheduler)
         start = np.log([min(max(scene.get(p.key), p.lower), p.upper) for p in parameters])
         lo, hi = np.log([p.lower for p in parameters]), np.log([p.upper for p in parameters])
 
@@ -414,6 +470,8 @@ def fit(scene: Scene, data: Data | str | Path, params: list[str], *, solver: str
                          np.asarray(data.y, float), sigma, fitted, ev.runs, bool(res.success), str(res.message), J,
                          ev.unsettled_at(values))
     finally:
+        if ev is not None:
+            ev.close()
         if store is not None:
             store.close()
 

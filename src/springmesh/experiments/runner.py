@@ -306,28 +306,41 @@ def batches(cases: list[Case], size: int) -> list[list[Case]]:
     return out
 
 
-def _run_dask(todo: list[Case], finish, workers: int, scheduler: str | None) -> None:
+def dask_client(workers: int, scheduler: str | None):
+    """(client, cluster or None): a client of the scheduler at `scheduler`, or of a local cluster of `workers`
+    single-threaded processes."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, LocalCluster
     except ImportError:
         raise RuntimeError(
             "--executor dask needs dask.distributed: pip install 'springmesh[cluster]'"
         ) from None
-    cluster = None
     if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
+        return Client(scheduler), None
+    cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def _run_dask(todo: list[Case], finish, workers: int, scheduler: str | None, *, save_state: bool = True,
+              client=None) -> None:
+    """Run the cases on Dask, calling finish(row) as each completes; `client`: an open client to use (and leave
+    open), else one is made for this call and closed after it."""
+    from dask.distributed import as_completed
+
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = dask_client(workers, scheduler)
     try:
-        futures = [client.submit(run_case, payload(c), key=f"springmesh-{c.key}", pure=False) for c in todo]
+        futures = [client.submit(run_case, payload(c, save_state), key=f"springmesh-{c.key}", pure=False)
+                   for c in todo]
         for fut in as_completed(futures):
             finish(fut.result())
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 class _Bar:
