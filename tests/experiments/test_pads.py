@@ -14,7 +14,8 @@ from springmesh.experiments import pads
 def _press(variant, test, force, past=(-1.0, -1.0, -1.5), cost=1.0):
     return {"status": "ok", "tags": {"variant": variant, "test": test, "cells": 4}, "info": {"solver": "fast"},
             "metrics": {"depth_m": [0.5, 1.5], "force_N": [force / 3, force], "settled": [True, True],
-                        "past_layers_m": [list(past), list(past)], "wall_s_per_sim_s": cost}}
+                        "past_layers_m": [list(past), list(past)], "wall_s_per_sim_s": 2 * cost,
+                        "step_s": cost * 1e-3 if test == "press-punch" else float("nan")}}
 
 
 def _shear(variant, force, tilt=3.0):
@@ -27,14 +28,16 @@ def _shear(variant, force, tilt=3.0):
                                                                     (105.0, 105.0, "does not hold", "does not hold")])
 def test_the_verdicts_follow_the_numbers(v2_force, v3_force, verdict1, verdict2):
     """The same report fed rows on either side of the 10% margin says opposite things, with the numbers it used."""
-    rows = [_press("V1", "press-sphere", 100.0, cost=1.0), _press("V2", "press-sphere", v2_force, cost=1.5),
+    rows = [_press("V1", "press-sphere", 100.0), _press("V2", "press-sphere", v2_force),
+            _press("V1", "press-punch", 100.0, cost=1.0), _press("V2", "press-punch", v2_force, cost=1.5),
             _shear("V2", 100.0), _shear("V3-SJ", v3_force)]
     found = pads.findings(rows)
     assert found[0].startswith(f"Claim 1 (press-sphere): {verdict1} here.")
     assert f"{v2_force:.4g} N against V1's 100 N" in found[0]
-    assert found[1] == "Claim 1 (press-punch): not measured (V1 and V2 both needed)."
+    assert found[1].startswith(f"Claim 1 (press-punch): {verdict1} here.")
     assert found[2].startswith(f"Claim 2 (shear): {verdict2} here.")
-    assert "1.5-1.5x the wall time" in found[-1]
+    assert found[-1].startswith("Colliders on every layer cost 1.5x the wall time per step")
+    assert "not measured" in pads.findings(rows[:2] + rows[4:])[-1]
 
 
 def test_an_indenter_through_a_layer_counts_for_the_claim():

@@ -21,8 +21,9 @@ Two tests run on each:
   tilt of the pad under the box (the top layer's mean sideways displacement there against the bottom's, over the
   pad's thickness).
 
-Every case is stored in OUT/pads.sqlite as it finishes, so a rerun resumes; the report's verdicts are computed
-from the stored numbers (`findings`).
+The press-punch case also times COST_STEPS steps with the punch held one gap deep (step_cost): what colliders on
+every layer cost, on the same steps for each structure. Every case is stored in OUT/pads.sqlite as it finishes, so
+a rerun resumes; the report's verdicts are computed from the stored numbers (`findings`).
 """
 
 from __future__ import annotations
@@ -118,10 +119,34 @@ def _press(case: PadCase) -> dict:
                         hold=case.hold)
     wall = time.perf_counter() - t0
     simulated = points[-1].time_s if points else 0.0
-    return {"depth_m": [p.depth_m for p in points], "force_N": [p.force_N for p in points],
+    return {"step_s": step_cost(case) if case.test == "press-punch" else math.nan,
+            "depth_m": [p.depth_m for p in points], "force_N": [p.force_N for p in points],
             "settled": [p.settled for p in points], "past_layers_m": [list(p.past_layers_m) for p in points],
             "indenter_size_m": indenter.size, "wall_s": wall, "simulated_s": simulated,
             "wall_s_per_sim_s": wall / simulated if simulated > 0 else math.nan}
+
+
+COST_STEPS = 100
+"""Steps timed for the cost of a structure, with the punch held one layer gap deep (after 20 untimed ones)."""
+
+
+def step_cost(case: PadCase) -> float:
+    """Wall seconds per step of the pad with the punch pressed one gap deep: the same steps for every structure,
+    with no settle test in them (whose static residual is computed only on quiet steps, so a run's wall time per
+    simulated second also says how often the pad was quiet)."""
+    scene = case.scene()
+    base = ind.indenter_scene(scene, ind.Indenter("punch", 1.5 * float(scene.mesh.spacing)))
+    index = base.body_names().index(ind.BODY)
+    x, y, z = base.bodies[index].position
+    move = max(0.1, 20 * base.simulation.dt)
+    path = [{"t": 0.0, "position": [x, y, z]},
+            {"t": move, "position": [x, y - float(scene.mesh.layer_gap), z]}]
+    model = build(base.with_updates({f"bodies.{index}.path": path}))
+    sim = Simulator(model, case.solver)
+    sim.step(int(round(move / model.dt)) + 20)
+    t0 = time.perf_counter()
+    sim.step(COST_STEPS)
+    return (time.perf_counter() - t0) / COST_STEPS
 
 
 def _layer_shift(model, state, x: float, z: float, reach: float) -> list[float]:
@@ -226,8 +251,8 @@ def _layers_through(m: dict) -> int:
 
 def findings(rows: list[dict]) -> list[str]:
     """The report's verdicts, each computed from the rows: claim 1 from V1 against V2 under each indenter at the
-    deepest depth, claim 2 from V2 against V3-SJ at the first shear offset, and the wall-time cost of colliders on
-    every layer."""
+    deepest depth, claim 2 from V2 against V3-SJ at the first shear offset, and the cost of colliders on every
+    layer from the same timed steps of V1 and V2 (step_cost)."""
     out = []
     for test in ("press-sphere", "press-punch"):
         a, b = _by(rows, "V1", test), _by(rows, "V2", test)
@@ -261,14 +286,13 @@ def findings(rows: list[dict]) -> list[str]:
         out.append(f"V3 with ConfigurableJoints: {c['lateral_force_N'][0]:.4g} N and {abs(c['tilt_deg'][0]):.3g} "
                    f"degrees in the same shear, against {b['lateral_force_N'][0]:.4g} N and "
                    f"{abs(b['tilt_deg'][0]):.3g} degrees with SpringJoints.")
-    costs = []
-    for test in ("press-sphere", "press-punch"):
-        a, b = _by(rows, "V1", test), _by(rows, "V2", test)
-        if a and b and math.isfinite(a["wall_s_per_sim_s"]) and math.isfinite(b["wall_s_per_sim_s"]):
-            costs.append(b["wall_s_per_sim_s"] / a["wall_s_per_sim_s"])
-    if costs:
-        out.append(f"Colliders on every layer cost {min(costs):.3g}-{max(costs):.3g}x the wall time per simulated "
-                   "second of top-layer colliders (V2 against V1, the press cases).")
+    a, b = _by(rows, "V1", "press-punch"), _by(rows, "V2", "press-punch")
+    if a and b and math.isfinite(a.get("step_s", math.nan)) and math.isfinite(b.get("step_s", math.nan)):
+        out.append(f"Colliders on every layer cost {b['step_s'] / a['step_s']:.3g}x the wall time per step of "
+                   f"top-layer colliders ({1e3 * b['step_s']:.3g} ms against {1e3 * a['step_s']:.3g} ms, V2 against "
+                   f"V1, {COST_STEPS} steps with the punch held one gap deep).")
+    else:
+        out.append("Cost of colliders on every layer: not measured (the press-punch case of V1 and V2 needed).")
     return out
 
 
