@@ -478,7 +478,8 @@ def markdown(rows: list[dict]) -> str:
             lines.append(f"Reference: fast cg at {r0['reference_substeps']} substeps; halving its step changes the "
                          f"motion by {_fmt(r0['reference_halving_change'], True)}, so errors above "
                          f"{_fmt(floor, True)} are resolved; "
-                         + (f"{unresolved} run(s) below that are marked †." if unresolved else "every error below is."))
+                         + (f"{unresolved} run(s) below that are marked †." if unresolved
+                            else "every error below is."))
             lines.append("")
         lines += ["| solver | setting | dynamics error | D_mean error | load height error | wall s / simulated s | "
                   "first step [s] | on front |", "|---|---|---|---|---|---|---|---|"]
