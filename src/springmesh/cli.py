@@ -879,14 +879,12 @@ def _bench_precision(sizes: list[int], solvers: str, cases: str, duration: float
     wp_.plot(rows, out / "precision.png")
     table = wp_.markdown(rows)
     if statics:
-        from .experiments.report import write_csv
-
         srows: list[dict] = []
         try:
             for n in sizes:
                 srows += wp_.statics([c for c in case_list if c != "distance"] or case_list, n, solvers=chosen,
-                                     device=device, progress=lambda label: typer.echo(f"  {label} ...", err=True))
-                write_csv(srows, out / "statics.csv")
+                                     device=device, progress=lambda label: typer.echo(f"  {label} ...", err=True),
+                                     out=out, keep=srows)
         except SpringmeshError as err:
             _fail(str(err))
         table += "\n" + wp_.statics_markdown(srows)

@@ -88,14 +88,19 @@ def test_time_to_an_answer_names_the_quickest_within_half_a_percent():
                 "d_mean_m": d, "statics_error": abs(d / -0.5 - 1.0), "stopped": ""}
 
     rows = [r("native", 100.0, -0.5), r("fast", 5.0, -0.501), r("physx", 1.0, -0.3), r("mujoco", 0.5, -0.5, False)]
+    rows[0]["reference"], rows[0]["statics_error"] = True, float("nan")  # as statics() writes it
     assert "quickest answer within 0.5% of native's is fast's, 5 s" in P.statics_markdown(rows)
     rows[1]["d_mean_m"], rows[1]["statics_error"] = -0.505, 0.01
     assert "quickest answer within 0.5% of native's is native's" in P.statics_markdown(rows)
 
 
-def test_statics_runs_each_solver_until_settled_and_scores_it_against_native():
-    """Plumbing at CI size: a 4x4 SJ sheet given 3 s does not settle, so no error is computed (NaN, not 0)."""
-    rows = P.statics(("SJ",), 4, solvers=["fast-jacobi"], duration=3.0)
+def test_statics_runs_each_solver_until_settled_and_scores_it_against_native(tmp_path):
+    """Plumbing at CI size: a 4x4 SJ sheet given 3 s does not settle, so no error is computed (NaN, not 0); the CSV
+    is written as the runs finish, after the rows it was asked to keep."""
+    rows = P.statics(("SJ",), 4, solvers=["fast-jacobi"], duration=3.0, out=tmp_path, keep=[{"case": "earlier"}])
+    written = list(csv.DictReader(open(tmp_path / "statics.csv")))
+    assert [w["case"] for w in written] == ["earlier", "SJ", "SJ"] and written[2]["solver"] == "fast-jacobi"
     assert [x["solver"] for x in rows] == ["native", "fast-jacobi"]
     assert all(x["simulated_s"] == pytest.approx(3.0, abs=0.02) and not x["settled"] for x in rows)
     assert all(math.isnan(x["statics_error"]) for x in rows)
+    assert [x["reference"] for x in rows] == [True, False]

@@ -332,9 +332,12 @@ def time_to_answer(scene: Scene, solver: str, *, device: str = "cpu", duration: 
 
 
 def statics(cases=("SJ", "CJ"), cells: int = 20, *, solvers=None, device: str = "cpu", progress=None,
-            duration: float | None = None) -> list[dict]:
+            duration: float | None = None, out: Path | None = None, keep: list[dict] = ()) -> list[dict]:
     """Per case: every solver's time to an answer, and its settled D_mean against the native solver's (the float64
-    Newton solve, converged to its settle test's residual force: the reference of the rest-state tests)."""
+    Newton solve, converged to its settle test's residual force: the reference of the rest-state tests).
+    out/statics.csv is rewritten as each run finishes (its error against native is filled in at the case's end),
+    after the rows in `keep` (earlier sizes')."""
+    from ..experiments.report import write_csv
     from ..experiments.runner import cpu_model, git_commit
 
     chosen = [s_ for s_ in (solvers or STATICS_SOLVERS) if s_ in STATICS_SOLVERS]
@@ -356,12 +359,20 @@ def statics(cases=("SJ", "CJ"), cells: int = 20, *, solvers=None, device: str = 
                 found.append(time_to_answer(scene, solver, device=device))
             except SceneError as err:
                 found.append({"solver": solver, "stopped": f"cannot express this case: {err}"})
+            if out is not None:
+                out.mkdir(parents=True, exist_ok=True)
+                write_csv([*keep, *rows, *({"case": case, "cells": cells, **r, **info} for r in found)],
+                          out / "statics.csv")
         ref = next(r for r in found if r["solver"] == "native")
         for r in found:
             d = r.get("d_mean_m", math.nan)
             err = abs(d / ref["d_mean_m"] - 1.0) if ref.get("settled") and math.isfinite(d) else math.nan
-            rows.append({"case": case, "cells": cells, **r, "statics_error": err,
+            if r is ref:
+                err = math.nan  # the reference: no error of its own to report
+            rows.append({"case": case, "cells": cells, **r, "statics_error": err, "reference": r is ref,
                          "reference_d_mean_m": ref.get("d_mean_m", math.nan), **info})
+        if out is not None:
+            write_csv([*keep, *rows], out / "statics.csv")
     return rows
 
 
@@ -376,12 +387,13 @@ def statics_markdown(rows: list[dict]) -> str:
         if "wall_s" not in r:
             lines.append(f"| {r['case']} | {r['solver']} | {r['stopped']} | | | | |")
             continue
-        err = "reference" if r["solver"] == "native" else _fmt(r["statics_error"], True)
+        err = "reference" if r.get("reference") else _fmt(r["statics_error"], True)
         lines.append(f"| {r['case']} | {r['solver']} | {'yes' if r['settled'] else 'no'} | {r['simulated_s']:.4g} | "
                      f"{r['wall_s']:.3g} | {r['d_mean_m']:.5g} | {err} |")
     lines.append("")
     for case in dict.fromkeys(r["case"] for r in rows):
-        ok = [r for r in rows if r["case"] == case and r.get("settled") and r.get("statics_error", math.nan) <= 0.005]
+        ok = [r for r in rows if r["case"] == case and r.get("settled")
+              and (r.get("reference") or r.get("statics_error", math.nan) <= 0.005)]
         if ok:
             best = min(ok, key=lambda r: r["wall_s"])
             lines.append(f"- {case}: the quickest answer within 0.5% of native's is {best['solver']}'s, "
