@@ -132,6 +132,19 @@ class Trace:
     """Why the run stopped early (non-finite state), or ''."""
 
 
+def _solver_options(model, solver: str, device: str, changes: dict | None = None):
+    """(model, a SOLVERS name but Newton's, device, option fields to replace) -> (springmesh solver name, its options
+    or None for the model's own): fast-jacobi is the fast solver with scheme jacobi."""
+    name = "fast" if solver in ("fast", "fast-jacobi") else solver
+    changes = dict(changes or {})
+    if name == "fast":
+        changes.setdefault("scheme", "jacobi" if solver == "fast-jacobi" else "cg")
+        changes["device"] = device
+    if not changes or name not in ("fast", "physx", "mujoco"):
+        return name, None
+    return name, replace(getattr(model.options, name), **changes)
+
+
 def _stepper(scene: Scene, model, setting: Setting, device: str):
     """(advance(k), sample() -> (node heights, load height), build seconds) for one setting."""
     t0 = time.perf_counter()
@@ -141,11 +154,7 @@ def _stepper(scene: Scene, model, setting: Setting, device: str):
         prep = newton_peer.prepare(scene, setting.solver, warmup=0, device=device, knob=setting.options["knob"],
                                    same_law=True)
         return prep.advance, prep.sample, prep.row["build_s"]
-    name = "fast" if setting.solver == "fast-jacobi" else setting.solver
-    opts = None
-    if name in ("fast", "physx", "mujoco"):
-        extra = {"device": device} if name == "fast" else {}
-        opts = replace(getattr(model.options, name), **setting.options, **extra)
+    name, opts = _solver_options(model, setting.solver, device, setting.options)
     sim = simulator(model, name, options=opts)
     load = model.load_index
     if name == "fast":
@@ -317,10 +326,7 @@ def time_to_answer(scene: Scene, solver: str, *, device: str = "cpu", duration: 
     to the answer (first-run compilation included: what a user waits for), the simulated time, and D_mean."""
     t0 = time.perf_counter()
     model = build(scene if duration is None else scene.with_updates({"simulation.duration": duration}))
-    name = "fast" if solver == "fast-jacobi" else solver
-    opts = None
-    if name == "fast":
-        opts = replace(model.options.fast, device=device, scheme="jacobi" if solver == "fast-jacobi" else "cg")
+    name, opts = _solver_options(model, solver, device)
     from ..simulation import Simulator
 
     result = Simulator(model, name, options=opts).run(until_settled=True)

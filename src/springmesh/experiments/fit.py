@@ -258,7 +258,10 @@ class Evaluator:
     def _metric(self, model, state, x) -> float:
         from .. import metrics
 
-        value = metrics.summary(model, state).get(self.data.options["y_metric"])
+        return self._checked(metrics.summary(model, state).get(self.data.options["y_metric"]), x)
+
+    def _checked(self, value, x) -> float:
+        """A run's y_metric value, refused where the run could not measure it."""
         if value is None or not math.isfinite(value):
             raise SceneError(f"y_metric {self.data.options['y_metric']!r} at x = {x:g}: not a finite metric of "
                              "springmesh.metrics.summary (a metric the run could not measure is NaN)")
@@ -287,11 +290,7 @@ class Evaluator:
                 if row["status"] != "ok":
                     raise SceneError(f"fit evaluation at {dict(zip([p.key for p in self.params], values))}, "
                                      f"x = {x:g}: {row.get('error')}")
-                value = row["metrics"].get(self.data.options["y_metric"])
-                if value is None or not math.isfinite(value):
-                    raise SceneError(f"y_metric {self.data.options['y_metric']!r} at x = {x:g}: not a finite metric "
-                                     "of springmesh.metrics.summary (a metric the run could not measure is NaN)")
-                y.append(float(value))
+                y.append(self._checked(row["metrics"].get(self.data.options["y_metric"]), x))
                 if not row["metrics"].get("settled"):
                     restless.append(float(x))
             out.append((np.array(y), restless))
