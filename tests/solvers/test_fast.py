@@ -755,25 +755,18 @@ def _box_on_pad():
                     "lock_rotation": [True, True, True]}]})
 
 
-JACOBI_PAD = pytest.mark.xfail(strict=True, reason="open: jacobi moves the 0.1 kg box explicitly against the stiff "
-                               "contacts of 1 g nodes (h omega about 4 at its substeps), and it jitters instead of "
-                               "settling (solver.auto_substeps)")
-
-
 @pytest.mark.parametrize("scheme", SCHEMES)
 @pytest.mark.parametrize("case", ["beehive-sphere", "pad-box"])
-def test_loads_on_a_beehive_and_a_pad_rest_where_native_does(case, scheme, request):
+def test_loads_on_a_beehive_and_a_pad_rest_where_native_does(case, scheme):
     """Issue 20's cases: fast carried 0.106 N of the sphere's 0.49 N and never settled; the pad never settled.
 
     Causes: the CG scheme reported each contact's force at the substep's prediction, not the one it applied (off by
     up to ten times the load with a 0.2 g node on a 1.2e5 N/m contact), and its iteration count ignored a heavy
-    body's block of many stiff contacts (the pad stayed unconverged at 10 iterations). On jacobi the pad is still
-    open (JACOBI_PAD). The sphere case is
+    body's block of many stiff contacts (the pad stayed unconverged at 10 iterations). On jacobi the box moved
+    explicitly against its contacts at h omega about 4 and jittered (integration.grade). The sphere case is
     frictionless: with friction the nodes under it stick where their different paths left them (25 um apart), and
     the rest state is not unique. D_mean within 0.5% (the float32 rest-state tolerance of the other tests), the
     load's weight carried within 0.2%."""
-    if (case, scheme) == ("pad-box", "jacobi"):
-        request.applymarker(JACOBI_PAD)
     scene = _with_scheme(_ball_on_beehive(0.0) if case == "beehive-sphere" else _box_on_pad(), scheme)
     model = sm.build(scene)
     fast = sm.Simulator(model, "fast").run()

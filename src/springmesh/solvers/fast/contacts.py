@@ -181,10 +181,11 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
         sub_vec(T, j, wp.cross(arm_j, f_node))
         wp.atomic_sub(contact, j, report * f_node)
         wp.atomic_sub(friction, j, report * ft)
-    if store != 0:  # the CG scheme: the body's diagonal blocks too, and the pair's block for A p
+    if side == 1 or store != 0:  # the body's diagonal blocks (on jacobi, integration.grade says how much counts)
         Aj = wp.skew(arm_j)
         add_sym(Dt, j, S)
         add_sym(Dr, j, wp.transpose(Aj) * S * Aj)
+    if store != 0:  # the CG scheme: the pair's block for A p
         pair_S[i, jl] = S
 
 

@@ -44,15 +44,35 @@ def set_poses(index: wp.array(dtype=int), x_new: wp.array(dtype=wp.vec3), q_new:
     w[i] = w_new[t]
 
 
+EXPLICIT_LIMIT = 3.0
+"""A body's contact block counts in its update only beyond this many times its mass (see grade)."""
+
+
+@wp.func
+def grade(D: wp.mat33, m: float):
+    """The share of a body's contact block D (h C + h^2 K) in its update: 0 while trace(D) <= 3 m, where the
+    explicit step is stable with margin (its bound is h^2 k / m < 4) and keeps the body's own dynamics, and
+    1 - 3 m / trace(D) beyond, which keeps trace(D) over the update's mass m + share D at 3 or less. A 0.1 kg
+    box on a pad of 1 g nodes (h omega about 4) jittered explicitly; fully implicit (share 1), the paper's SJ
+    cube settled 25% later than explicit."""
+    t = wp.trace(D)
+    if t <= EXPLICIT_LIMIT * m:
+        return 0.0
+    return 1.0 - EXPLICIT_LIMIT * m / t
+
+
 @wp.kernel
 def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t: wp.array(dtype=wp.vec3),
            free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3), drag: wp.array(dtype=float),
            angular_drag: wp.array(dtype=float), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
            F: VS, T: VS,
-           Dt: SS, Dr: SS, h: float, offset: int,
+           Dt: SS, Dr: SS, h: float, offset: int, graded: int,
            x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.quat), v: wp.array(dtype=wp.vec3),
            w: wp.array(dtype=wp.vec3)):
-    """The block-Jacobi velocity update and the position update of the nodes (offset 0) or the bodies."""
+    """The block-Jacobi velocity update and the position update of the nodes (offset 0) or the bodies.
+
+    graded = 1 (the bodies): the diagonal blocks (a body's contacts) count by `grade`, so that a body moves
+    explicitly against its contacts where that is stable and no slower than it must."""
     i = wp.tid() + offset
     if motion[i] == KINEMATIC:
         x[i] = x[i] + v[i] * h
@@ -65,7 +85,11 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
     if ft[0] + ft[1] + ft[2] > 0.0:
         m = mass[i]
         force = get_vec(F, i) + weight[i] - m * drag[i] * v[i]
-        A = masked(m * (1.0 + h * drag[i]) * eye + get_sym(Dt, i), ft)
+        Mt = m * (1.0 + h * drag[i]) * eye
+        Kt = get_sym(Dt, i)
+        if graded != 0:
+            Kt = grade(Kt, m) * Kt
+        A = masked(Mt + Kt, ft)
         dv = wp.inverse(A) * wp.cw_mul(force * h, ft)
         v[i] = v[i] + dv
         x[i] = x[i] + v[i] * h
@@ -79,7 +103,10 @@ def update(mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3), free_t
             R = wp.quat_to_matrix(q[i])
             Iw = R * wp.diag(J) * wp.transpose(R)
             torque = get_vec(T, i) - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
-        B = masked(Iw * (1.0 + h * angular_drag[i]) + get_sym(Dr, i), fr)
+        Kr = get_sym(Dr, i)
+        if graded != 0:
+            Kr = grade(Kr, wp.min(J[0], wp.min(J[1], J[2]))) * Kr
+        B = masked(Iw * (1.0 + h * angular_drag[i]) + Kr, fr)
         dw = wp.inverse(B) * wp.cw_mul(torque * h, fr)
         w[i] = wi + dw
         q[i] = turn(q[i], w[i], h)

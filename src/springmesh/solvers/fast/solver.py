@@ -112,10 +112,10 @@ def _diagonal_sums(m: Model):
 def auto_substeps(m: Model) -> int:
     """Substeps per dt that keep h^2 k_ii / m_ii <= SAFETY on every node's translation and rotation block.
 
-    A dynamic body's contacts are not counted, though the jacobi scheme moves a body explicitly against them:
-    counted by the nodes under its footprint, they doubled the substeps of the paper's 50x50 sheets, which run
-    stably without them (the count overestimates the contacts), and a heavy body on stiff contacts of light
-    nodes (a 0.1 kg box on a pad of 1 g nodes, h omega about 4) can jitter on jacobi instead of settling."""
+    A dynamic body's contacts are not counted: counted by the nodes under its footprint, they doubled the
+    substeps of the paper's 50x50 sheets, which run stably without them (the count overestimates the contacts).
+    On jacobi a body's update takes its contact block in where moving explicitly would not be stable
+    (integration.grade)."""
     kt, _, kr, _, free_t, free_r = _diagonal_sums(m)
     ratio = np.concatenate([kt[free_t] / m.node_mass[free_t], kr[free_r] / m.node_inertia[free_r]])
     worst = float(ratio.max()) if ratio.size else 0.0
@@ -785,7 +785,7 @@ class FastSolver(Solver):
             self.wp.launch(integration.update, count,
                            [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight, self.a_drag,
                             self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T, self.Dt, self.Dr, self.h,
-                            start, self.x, self.q, self.v, self.w], device=self.device)
+                            start, int(start > 0), self.x, self.q, self.v, self.w], device=self.device)
 
     def _predict_all(self, rows: bool = False) -> bool:
         """xp, qp: where every node and body would be after h at its current velocity; rows = True: and the
