@@ -15,7 +15,7 @@ from . import __version__
 from .errors import SpringmeshError
 from .experiments.single import clean
 from .links import law_names
-from .simulation import SOLVERS_TEXT
+from .simulation import AUTO, AUTO_TEXT, SOLVERS_TEXT
 
 # no rich markup: it read the units in brackets ([s], [m]) as tags and dropped them
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
@@ -70,7 +70,7 @@ class _LazyProgress:
 @app.command()
 def run(
     scene: str = typer.Argument(..., help="A scene TOML file, or a preset name (see `springmesh scenes`)."),
-    solver: str = typer.Option("native", help=f"Solver: {SOLVERS_TEXT}."),
+    solver: str = typer.Option(AUTO, help=f"Solver: {AUTO_TEXT}; {SOLVERS_TEXT}."),
     device: Optional[str] = typer.Option(None,
                                          help="fast solver only: cpu, cuda or auto (default: the scene's [fast] "
                                               "device, cpu)."),
@@ -93,9 +93,9 @@ def run(
     from .experiments.single import run_to_folder
     from .simulation import SOLVERS
 
-    if solver not in SOLVERS:
-        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join(SOLVERS)}")
-    if device is not None and solver != "fast":
+    if solver not in (*SOLVERS, AUTO):
+        _fail(f"--solver {solver!r} is not available; choose one of: {', '.join((AUTO, *SOLVERS))}")
+    if device is not None and solver not in ("fast", AUTO):
         _fail(f"--device {device}: only the fast solver has a device; add --solver fast")
     try:
         sc = load_scene(scene)
@@ -105,6 +105,9 @@ def run(
         sim = simulator(model, solver=solver)  # a solver refuses here what it cannot express
     except SpringmeshError as err:
         _fail(str(err))
+    if device is not None and sim.solver_name != "fast":
+        _fail(f"--device {device}: only the fast solver has a device, and this scene runs on {sim.solver_name}")
+    solver = sim.solver_name
     out = out or Path("results") / sc.name
     bar = _LazyProgress(f"{sc.name} [{solver}]", enabled=not json_out)
     try:

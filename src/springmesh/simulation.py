@@ -8,7 +8,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import SimulationError
+from .errors import SceneError, SimulationError
 from .model import Model
 from .settle import DriftWatch, SettleClock, is_quiet
 from .solvers.base import Solver
@@ -21,8 +21,13 @@ SOLVER_HELP = {
     "mujoco": "bodies and tendons in MuJoCo",
 }
 SOLVERS = tuple(SOLVER_HELP)
-"""Every solver by name; all but native come with an extra (SOLVER_MODULES)."""
+"""Every solver by name; physx and mujoco come with an extra, fast's Warp with the base install (SOLVER_MODULES)."""
 SOLVERS_TEXT = "; ".join(f"{name} ({text})" for name, text in SOLVER_HELP.items())
+AUTO = "auto"
+"""Not a solver but a choice of one (`springmesh run`'s default): fast where Warp is installed and the scene runs
+on it, native otherwise. On the paper's sheets fast gives native's rest state sooner, first compilation included
+(docs/performance.md, "Time to an answer")."""
+AUTO_TEXT = f"{AUTO} (fast where Warp is installed and the scene runs on it, else native)"
 
 
 SOLVER_PACKAGES = {"fast": ("warp", "warp-lang"), "physx": ("sapien", "sapien"), "mujoco": ("mujoco", "mujoco")}
@@ -40,6 +45,15 @@ def installed_solvers() -> list[str]:
 
 def _make_solver(model: Model, name: str, options=None) -> Solver:
     """The solver `name` on `model`, with `options` (that solver's options object) in place of the model's."""
+    if name == AUTO:
+        if options is not None:
+            raise ValueError("options belong to one solver: name it instead of 'auto'")
+        if "fast" in installed_solvers():
+            try:
+                return _make_solver(model, "fast")
+            except SceneError:  # what fast cannot express (a law without a Warp function), native runs
+                pass
+        return _make_solver(model, "native")
     if name == "native":
         from .solvers.native import NativeSolver
 
@@ -92,7 +106,8 @@ class Simulator:
         """`options`: the solver's options object (springmesh.options), replacing `model.options.<solver>`."""
         self.model = model
         self.solver = _make_solver(model, solver, options)
-        self.solver_name = solver
+        self.solver_name = self.solver.name
+        """the solver that runs (what `auto` chose)"""
         self._state = State.initial(model)
         self._clock = SettleClock(model)
 
@@ -215,7 +230,7 @@ class Simulator:
 
 
 def simulator(model: Model, solver: str = "native", options=None) -> Simulator:
-    """(model, solver name, that solver's options or None for the model's) -> Simulator.
+    """(model, solver name or "auto", that solver's options or None for the model's) -> Simulator.
 
         sim = simulator(model, "fast", options=dataclasses.replace(model.options.fast, scheme="jacobi"))
     """

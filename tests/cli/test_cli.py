@@ -49,6 +49,21 @@ def test_run_writes_summary_state_and_picture(small_scene, tmp_path):
     assert summary["state"] == str(out / "state.npz")
 
 
+def test_run_defaults_to_fast_and_native_stays_the_reference(small_scene, tmp_path):
+    """`auto` runs fast where Warp is installed (the base install has it); `--solver native` still runs native, and
+    the two rest where the float32 rest-state tests say (D_mean within 0.5%)."""
+    pytest.importorskip("warp")
+    runs = {}
+    for args in ((), ("--solver", "native")):
+        p = run("run", str(small_scene), "--out", str(tmp_path / "-".join(args or ("auto",))), "--json",
+                "--no-picture", *args)
+        assert p.returncode == 0, p.stderr
+        summary = json.loads(p.stdout)
+        runs[summary["solver"]] = summary["metrics"]["d_mean_m"]
+    assert set(runs) == {"fast", "native"}
+    assert runs["fast"] == pytest.approx(runs["native"], rel=5e-3)
+
+
 def test_run_human_output(small_scene, tmp_path):
     p = run("run", str(small_scene), "--out", str(tmp_path / "o"), "--no-picture")
     assert p.returncode == 0
@@ -84,7 +99,7 @@ def test_unknown_preset_and_solver(tmp_path):
     p = run("run", "no-such-preset")
     assert p.returncode == 2 and "no preset named" in p.stderr and "paper-cube-sj" in p.stderr
     p = run("run", "paper-cube-sj", "--solver", "warp")
-    assert p.returncode == 2 and "choose one of: native" in p.stderr
+    assert p.returncode == 2 and "choose one of: auto, native" in p.stderr
 
 
 def test_topology_counts_json():

@@ -15,7 +15,7 @@ from ...errors import SceneError
 try:
     import warp as wp
 except ImportError as err:  # pragma: no cover - the extra is part of the test install
-    raise SceneError("the fast solver needs NVIDIA Warp: pip install 'springmesh[fast]'") from err
+    raise SceneError("the fast solver needs NVIDIA Warp, part of springmesh's install: pip install warp-lang") from err
 
 if hasattr(wp, "LOG_WARNING"):  # Warp >= 1.12 logs by level; older releases had a single switch
     wp.config.log_level = wp.LOG_WARNING
