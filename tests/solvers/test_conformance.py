@@ -106,9 +106,9 @@ derived from momentum; MuJoCo's and fast's forces are averaged over the substeps
 implicit solve applied them). 2% leaves room for float32 and the window's ends."""
 
 
-COULOMB_TOLERANCE = {"native": 0.01, "physx": 0.01, "mujoco": 0.01, "fast": 0.05}
-"""How closely sliding friction over normal force matches mu_d. fast: 5%, an open defect (docs/solvers.md): its implicit
-sliding drag mu fn / |v_t| acts along the slip too, and takes dv / |v| of the friction off each substep (4% here)."""
+COULOMB_TOLERANCE = 0.01
+"""How closely sliding friction over normal force matches mu_d, on every solver (fast: 0.17% here; 4% under Coulomb
+while its implicit sliding drag acted along the slip too, contacts.sliding_drag)."""
 
 
 @pytest.mark.parametrize("solver", _solvers())
@@ -132,7 +132,7 @@ def test_friction_is_measured_where_the_scene_has_friction(solver):
     dv = st.body_velocities[0, 0] - v0
     assert impulse < -0.1, f"{solver}: no friction on a sliding box"
     assert impulse == pytest.approx(model.body_mass[0] * dv, rel=MOMENTUM_TOLERANCE), solver
-    assert -sliding / normal == pytest.approx(0.45, rel=COULOMB_TOLERANCE[solver]), solver
+    assert -sliding / normal == pytest.approx(0.45, rel=COULOMB_TOLERANCE), solver
 
 
 @pytest.mark.parametrize("solver", _solvers())

@@ -86,6 +86,35 @@ def penalty(depth: float, s: float, k: float):
     return k * (depth - 0.5 * s), k, 1.0
 
 
+@wp.func
+def pair_mass(mass: wp.array(dtype=float), moves: wp.array(dtype=int), i: int, j: int):
+    """The reduced mass of a node-body pair, counting only the sides that move (0 where neither does)."""
+    inv = float(0.0)
+    if moves[i] != 0:
+        inv = inv + 1.0 / mass[i]
+    if moves[j] != 0:
+        inv = inv + 1.0 / mass[j]
+    if inv > 0.0:
+        return 1.0 / inv
+    return 0.0
+
+
+@wp.func
+def sliding_drag(force: float, vt: wp.vec3, slip_speed: float, m: float, h: float, tang: wp.mat33):
+    """The implicit part of sliding friction of size `force` at slip vt: across the slip, force / |v_t| (the
+    force's own derivative, which turns it with the slip); along it, only what exceeds m / h, the drag that
+    would stop the pair's slip within the substep, so that the slip never reverses (explicit, it flipped a
+    gram-scale node back and forth) while a slide that friction cannot stop in one substep decelerates at
+    Coulomb's mu g (with the whole drag along the slip too, a sliding box slowed 4% less)."""
+    speed = wp.length(vt)
+    drag = force / wp.max(speed, slip_speed)
+    if speed <= 0.0:
+        return drag * tang
+    u = vt / speed
+    uu = wp.outer(u, u)
+    return drag * (tang - uu) + wp.max(drag - m / h, 0.0) * uu
+
+
 @wp.kernel
 def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp.array(dtype=float),
              node_mass: wp.array(dtype=float), spin: wp.array(dtype=int),
@@ -101,7 +130,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
              F: VS, T: VS,
              Dt: SS, Dr: SS,
              contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3), report: float,
-             near: wp.array2d(dtype=float), use_near: int):
+             near: wp.array2d(dtype=float), use_near: int, mass: wp.array(dtype=float),
+             moves: wp.array(dtype=int)):
     """Node sphere i against body j of its own scene: the native solver's C1 penalty and a friction spring.
 
     Normal: fn = k d^2 / (2 s) over the first skin s of depth, k (d - s/2) beyond; damping
@@ -158,9 +188,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     if held > limit:
         if held > 0.0:
             ft = ft * (mu_slide[i, jl] * fn / held)
-        # sliding friction is implicit too: its drag mu fn / |v_t| can stop the slip within the
-        # substep but never reverse it (explicit, it would flip a gram-scale node back and forth)
-        S = S + h * (mu_slide[i, jl] * fn / wp.max(wp.length(vt), slip_speed)) * tang
+        S = S + h * sliding_drag(mu_slide[i, jl] * fn, vt, slip_speed, pair_mass(mass, moves, i, j), h, tang)
     else:
         S = S + h * h * kt * tang
     f_node = (fn - cn * vn) * n + ft

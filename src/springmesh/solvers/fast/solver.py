@@ -680,7 +680,8 @@ class FastSolver(Solver):
                                self.k_contact, self.damping_ratio, self.skin, self.slip_speed, self.x0, xn, xb, qb,
                                self.v, self.w, self.h, moving, side, 0.0 if store else 1.0, int(store), self.p_S,
                                self.p_spring, self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T,
-                               self.Dt, self.Dr, self.contact, self.friction, report, self.c_near, use_near],
+                               self.Dt, self.Dr, self.contact, self.friction, report, self.c_near, use_near,
+                               self.a_mass, self.a_moves],
                        device=self.device)
 
     def _mark_near(self, xn, xb):
