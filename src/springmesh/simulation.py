@@ -125,10 +125,17 @@ class Simulator:
             self._state = self.solver.step(self._state)
         return self._state
 
-    def equilibrium(self, *, tolerance: float | None = None) -> tuple[bool, float]:
+    def equilibrium(self, *, tolerance: float | None = None, hold: dict[int, tuple[float, float, float]] | None = None
+                    ) -> tuple[bool, float]:
         """Solve for the static equilibrium near the current state, with the bodies held where they are and
         frictionless contacts (native solver only) -> (converged, largest unbalanced force [N]); the state becomes
-        that equilibrium, at rest."""
+        that equilibrium, at rest. `hold` {body index: position [m]} moves those bodies there first (an indenter
+        pressed to a depth)."""
+        if hold:
+            state = self._state.copy()
+            for body, position in hold.items():
+                state.body_positions[body] = position
+            self._state = state
         self._state, converged, residual = self.solver.equilibrium(self._state, tolerance=tolerance)
         self._clock.reset()
         return converged, residual

@@ -172,10 +172,7 @@ def _indent_static(base: Scene, indenter: Indenter, path, solver: str, progress)
     x, y0, z = (float(v) for v in model.body_position[body])
     out: list[IndentPoint] = []
     for k, (phase, depth) in enumerate(path):
-        state = sim.state()
-        state.body_positions[body] = (x, y0 - depth, z)
-        sim.set_state(state)
-        converged, _ = sim.equilibrium()
+        converged, _ = sim.equilibrium(hold={body: (x, y0 - depth, z)})
         state = sim.state()
         out.append(IndentPoint(phase, depth, float(metrics.normal_force(state, body)[1]),
                                contact_radius(model, state, body, (x, z)), converged, state.time,

@@ -107,10 +107,7 @@ def sphere_forces(per_radius: float, thickness: float, width: float, depths, *, 
     x, y0, z = (float(v) for v in model.body_position[0])
     out = []
     for d in depths:
-        state = sim.state()
-        state.body_positions[0] = (x, y0 - d * RADIUS, z)
-        sim.set_state(state)
-        converged, residual = sim.equilibrium(tolerance=_tolerance(s))
+        converged, residual = sim.equilibrium(tolerance=_tolerance(s), hold={0: (x, y0 - d * RADIUS, z)})
         if not converged:
             raise RuntimeError(f"contact pad R/s = {per_radius:g}, d/R = {d}: no static equilibrium "
                                f"(residual {residual:.3g} N)")
