@@ -42,6 +42,21 @@ def test_the_findings_follow_the_numbers(peer_cost, verdict):
     assert "no peer's sweep reaches" in md.split("- CJ:")[1]
 
 
+@pytest.mark.parametrize("case", P.CASES)
+def test_the_sweep_marks_as_default_what_the_solver_takes(case):
+    """A row marked default is the run a user who changes nothing gets: on cg it once marked auto_substeps, the
+    jacobi count (5 on `distance`), where the solver took 2."""
+    pytest.importorskip("warp")
+    import springmesh as sm
+
+    scene = P.case_scene(case, 4, duration=0.1)
+    for solver, scheme in (("fast", "cg"), ("fast-jacobi", "jacobi")):
+        marked = [s for s in P.settings(solver, scene) if s.default]
+        assert len(marked) == 1, (case, solver)
+        taken = sm.Simulator(sm.build(scene.with_updates({"fast": {"scheme": scheme}})), "fast").solver.substeps
+        assert marked[0].options["substeps"] == taken, (case, solver)
+
+
 def test_native_converges_on_the_reference_at_first_order():
     """The reference is the fast solver's backward Euler refined; the native solver's backward Euler (float64, an
     independent implementation) must converge on it as dt: halving native's dt halves its error (ratio 2 for a

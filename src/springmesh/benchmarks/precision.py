@@ -87,10 +87,10 @@ def settings(solver: str, scene: Scene, *, quick: bool = False) -> list[Setting]
     if solver == "native":
         out = [Setting(solver, f"dt={d:g} s", d, default=d == dt) for d in (2 * dt, dt, dt / 2, dt / 4)]
     elif solver in ("fast", "fast-jacobi"):
-        from ..solvers.fast.solver import auto_substeps
+        from ..solvers.fast.solver import default_substeps
 
-        auto = auto_substeps(build(scene))
         scheme = "jacobi" if solver == "fast-jacobi" else "cg"
+        auto = default_substeps(build(scene), scheme)  # the solver's own default, what a user gets
         counts = (1, auto, 2 * auto, 4 * auto, 8 * auto) if scheme == "cg" else (auto, 4 * auto, 16 * auto, 64 * auto)
         out = [Setting(solver, f"substeps={n}", dt, {"scheme": scheme, "substeps": n}, default=n == auto)
                for n in dict.fromkeys(counts)]

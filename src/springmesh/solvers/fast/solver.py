@@ -151,6 +151,13 @@ def auto_cg_iterations(m: Model, h: float) -> int:
     return int(min(CG_MAX_ITERATIONS, max(CG_ITERATIONS, math.ceil(2.0 * math.sqrt(kappa)))))
 
 
+def default_substeps(models: Model | list[Model], scheme: str) -> int:
+    """The substeps per dt a scheme takes when fast.substeps is not set: auto_substeps on jacobi; on cg at least
+    CG_SUBSTEPS and a quarter of jacobi's."""
+    jacobi = max(auto_substeps(mm) for mm in (models if isinstance(models, list) else [models]))
+    return max(CG_SUBSTEPS, math.ceil(jacobi / 4)) if scheme == "cg" else jacobi
+
+
 class _CGArrays:
     """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p, solution."""
 
@@ -162,12 +169,14 @@ class _CGArrays:
         self.s = wp.zeros((scenes, 3), dtype=float, device=device)
 
 
-CG_SUBSTEPS = 2
+CG_SUBSTEPS = 3
 """cg: substeps per dt are at least this many, and at least a quarter of the jacobi scheme's. Backward
 Euler is stable at any step, but each substep linearizes once, and contacts are strongly nonlinear: at
 one substep a node arriving on the paper's cube (k = 1e5 N/m on 10 g) chattered and the run never
 settled (at two it settles at the native solver's time); on the calibrated rubber sheet (2e5 N/m on
-0.44 g) the cube sank through at two substeps and rests right at eight (a quarter of jacobi's 30)."""
+0.44 g) the cube sank through at two substeps and rests right at eight (a quarter of jacobi's 30).
+Three, not two: backward Euler's error falls as its step, and at two the paper's SJ sheet moved 2.1% off
+the converged motion (`springmesh bench --precision`), outside the 2% a default is held to."""
 CG_ITERATIONS = 10
 """cg: the fewest iterations per substep. The paper presets settle the same at 10, 20 and 30 (SJ at 21.7 s,
 K_eq 232.1 N/m; CJ at 66.2 s, 87.06 N/m); a stiff cloth (k = 1000, c = 100 on 10 g) fell 33% short of the
@@ -216,10 +225,7 @@ class FastSolver(Solver):
         self.scheme = o.scheme
         if self.scheme not in SCHEMES:
             raise SceneError(f"fast.scheme = {self.scheme!r}: use one of {', '.join(SCHEMES)}")
-        substeps = o.substeps
-        if substeps is None and self.scheme == "cg":
-            substeps = max(CG_SUBSTEPS, math.ceil(max(auto_substeps(mm) for mm in models) / 4))
-        self.substeps = int(substeps) if substeps else max(auto_substeps(mm) for mm in models)
+        self.substeps = int(o.substeps) if o.substeps else default_substeps(models, self.scheme)
         self.options = o = dataclasses.replace(o, device=self.device, substeps=self.substeps)
         self.models = models
         self.batch = len(models)
@@ -985,4 +991,4 @@ class FastSolver(Solver):
         return float(self.speed.numpy()[0])
 
 
-__all__ = ["SCHEMES", "FastSolver", "auto_cg_iterations", "auto_substeps", "pick_device"]
+__all__ = ["SCHEMES", "FastSolver", "auto_cg_iterations", "auto_substeps", "default_substeps", "pick_device"]
