@@ -435,8 +435,8 @@ class FastSpec(_Spec):
     """cpu, cuda (falls back to the CPU with a warning where there is no GPU) or auto (CUDA when present)."""
     substeps: Annotated[int, Field(ge=1, le=10000)] | None = None
     """Substeps per simulation.dt; default: jacobi, the fewest that keep h^2 k / m <= 0.5 on every node
-    (springmesh.solvers.fast.auto_substeps); cg, a quarter of that and at least 2 (backward Euler is stable
-    at any step, but each substep linearizes the contacts once)."""
+    (springmesh.solvers.fast.auto_substeps); cg, a quarter of that and at least 3 (backward Euler is stable
+    at any step, but each substep linearizes the contacts once: springmesh.solvers.fast.default_substeps)."""
     scheme: Literal["cg", "jacobi"] = "cg"
     """cg: each substep's backward Euler system solved by preconditioned conjugate gradients (the native
     solver's dynamics); jacobi: one block-Jacobi sweep of backward Euler per substep (2-3x cheaper per

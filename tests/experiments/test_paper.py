@@ -1,6 +1,7 @@
 """The paper's protocol: its cases, the published data, the fits and the tables beside the published values."""
 
 import math
+from datetime import datetime, timezone
 
 import pytest
 
@@ -156,3 +157,47 @@ def test_results_csv_has_iso_times_and_the_engines_version():
     rec = report.records([row])[0]
     assert datetime.fromisoformat(rec["finished_at"]).timestamp() == 1_800_000_000.0
     assert rec["warp-lang"] == "1.20.1" and "newton" in rec
+
+
+def _answers(*rows):
+    """A stored native reference as the packaged CSV holds it (paper.native_reference parses the text)."""
+    text = "# measured by a test\n# joint,variant,cells,load_kg,cube_m,d_mean_m,settled\n" + "".join(
+        f"{j},original,{n},{m:g},{e:g},{d},1\n" for j, n, m, e, d in rows)
+    return paper.native_reference(text)
+
+
+def test_the_reference_comparison_counts_what_the_numbers_show():
+    """Two cases 0.2% and 1.0% off their stored answers: one within the 0.5% tolerance, the other listed as
+    outside it with its difference; a case that fell through has no rest state and is said so."""
+    ref = _answers(("CJ", 10, 10.0, 1.0, 0.5), ("CJ", 20, 10.0, 1.0, 1.0), ("CJ", 40, 10.0, 1.0, 1.2))
+    recs = [_rec("CJ", 10, 10.0, 1.0, 0.5 * 1.002), _rec("CJ", 20, 10.0, 1.0, 1.0 * 0.99),
+            _rec("CJ", 40, 10.0, 1.0, 1e-30)]
+    recs[2].update(load="cube", load_weight_N=98.1, contact_force_N=0.0)
+    for r, end in zip(recs, (100.0, 160.0, 170.0)):
+        r.update(solver="fast", title=f"CJ {r['cells']}", wall_time_s=50.0,
+                 finished_at=datetime.fromtimestamp(end, timezone.utc).isoformat())
+    text = report.reference_comparison(recs, ref)
+    assert "1 of 3 cases on fast are within 0.5%" in text and "1 have no rest state" in text
+    assert "largest -1.00% (CJ 20)" in text
+    assert "| CJ 20 | 0.990 | 1.000 | -1.00% | yes |" in text and "| CJ 40 | — | 1.200 | fell through |" in text
+    assert "CJ 10 |" not in text  # within the tolerance: not listed
+    assert "2.0 min from the first case's start" in text and "measured by a test" in text
+    recs[1]["d_mean_m"] = -0.999
+    assert "2 of 3 cases" in report.reference_comparison(recs, ref)
+
+
+def test_a_native_run_writes_the_reference_it_is_checked_against():
+    """reference_csv's text read back by paper.native_reference gives the same answers, keyed as the report looks
+    them up; a run without a rest state (fell through) is left out."""
+    recs = [_rec("SJ", 20, 5.0, 2.0, 0.2681, settled=False), _rec("CJ", 50, 10.0, 1.0, 1.4801)]
+    gone = _rec("CJ", 20, 20.0, 1.0, 1e-30, variant="no-limit")
+    gone.update(role="load-growth", load="cube", load_weight_N=196.2, contact_force_N=0.0)
+    for r in (*recs, gone):
+        r.update(solver="native", machine="test cpu")
+    answers, notes = paper.native_reference(report.reference_csv([*recs, gone], command="springmesh x"))
+    assert set(answers) == {paper.reference_key("SJ", "original", 20, 5.0, 2.0),
+                            paper.reference_key("CJ", "original", 50, 10.0, 1.0)}
+    sj = answers[paper.reference_key("SJ", "original", 20, 5, 2)]
+    assert sj.d_mean_m == pytest.approx(0.2681) and not sj.settled
+    assert any("springmesh x" in n for n in notes) and any("test cpu" in n for n in notes)
+    assert "nothing to compare" in report.reference_comparison([_rec("SJ", 5, 1.0, 1.0, 0.1)], ({}, []))

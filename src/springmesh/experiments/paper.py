@@ -203,6 +203,46 @@ def published_load_summary() -> list[dict]:
     ]
 
 
+REFERENCE_FILE = "paper-native.csv"
+"""The converged native answers of every protocol and load-growth case (package data): what another solver's run,
+or a later native one, is checked against. Written by a native run's report as native-reference.csv."""
+REFERENCE_TOLERANCE = 0.005
+"""A case whose |D_mean| is within this of the stored native answer has the converged answer."""
+
+
+@dataclass(frozen=True)
+class Reference:
+    """One case's stored native answer: D_mean as a magnitude [m], and whether that run passed its settle test."""
+
+    joint: str
+    variant: str
+    cells: int
+    load_kg: float
+    cube_m: float
+    d_mean_m: float
+    settled: bool
+
+
+def reference_key(joint, variant, cells, load_kg, cube_m) -> tuple:
+    """How a case is matched with its stored answer."""
+    return (str(joint), str(variant), int(cells), float(load_kg), float(cube_m))
+
+
+def native_reference(text: str | None = None) -> tuple[dict[tuple, Reference], list[str]]:
+    """(the CSV's text, default the packaged file) -> ({reference_key: Reference}, its comment lines: how and
+    where it was measured). An absent or empty file gives no answers."""
+    if text is None:
+        path = resources.files("springmesh.experiments") / "data" / REFERENCE_FILE
+        text = path.read_text() if path.is_file() else ""
+    notes = [line.lstrip("# ").rstrip() for line in text.splitlines() if line.startswith("#")]
+    rows = csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))
+    out = {}
+    for joint, variant, cells, load, cube, d, settled in rows:
+        ref = Reference(joint, variant, int(cells), float(load), float(cube), float(d), settled == "1")
+        out[reference_key(joint, variant, cells, load, cube)] = ref
+    return out, notes
+
+
 def typos(tolerance: float = 0.02) -> list[str]:
     """Published rows whose K_eq disagrees with their own D_mean (K_eq = 98.1 N / D_mean)."""
     out = []

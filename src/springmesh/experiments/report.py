@@ -408,6 +408,97 @@ def growth_findings(recs: list[dict]) -> str:
     return "\n".join(out)
 
 
+def _ref_key(r) -> tuple | None:
+    if r.get("role") not in ("protocol", "load-growth") or "cells" not in r:
+        return None
+    return paper.reference_key(r["joint"], r.get("variant", "original"), r["cells"], r["load_kg"], r["cube_m"])
+
+
+def reference_csv(recs: list[dict], *, command: str = "") -> str:
+    """A native run's answers in the form of the packaged reference (paper.native_reference reads it back): one
+    line per finished case with a rest state (a cube that went through the sheet has none)."""
+    lines = ["# The paper protocol's answers on the native solver: D_mean as a magnitude [m], settled 1 when the run",
+             "# passed its settle test (0: the value at the end of its duration)."]
+    if command:
+        lines.append(f"# Produced by `{command}`.")
+    machines = sorted({str(r.get("machine")) for r in recs})
+    lines.append(f"# git {_commits([{'info': r} for r in recs])}; machine: {', '.join(machines)}.")
+    lines.append("# joint,variant,cells,load_kg,cube_m,d_mean_m,settled")
+    for r in recs:
+        if r.get("solver") == "native" and _ref_key(r) is not None and _ok(r):
+            lines.append(f"{r['joint']},{r.get('variant', 'original')},{r['cells']},{r['load_kg']:g},{r['cube_m']:g},"
+                         f"{abs(r['d_mean_m']):.6g},{int(bool(r.get('settled')))}")
+    return "\n".join(lines) + "\n"
+
+
+def elapsed(recs: list[dict]) -> tuple[float, float]:
+    """(wall seconds from the first case's start to the last one's end, the cases' own wall seconds summed, a batch's
+    once). A database filled in several sittings counts the pauses between them in the first figure."""
+    spans = set()
+    for r in recs:
+        end, wall = r.get("finished_at"), r.get("wall_time_s")
+        if end and wall is not None and math.isfinite(wall):
+            t1 = datetime.fromisoformat(end).timestamp() if isinstance(end, str) else float(end)
+            spans.add((round(t1 - wall, 1), round(wall, 1)))  # the cases of one batch share one span
+    if not spans:
+        return float("nan"), float("nan")
+    start = min(t0 for t0, _ in spans)
+    stop = max(t0 + w for t0, w in spans)
+    return stop - start, sum(w for _, w in spans)
+
+
+def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | None = None) -> str:
+    """Each case's |D_mean| against the stored converged native answer (paper.native_reference): how many agree
+    within paper.REFERENCE_TOLERANCE, the largest differences, and the run's wall time."""
+    answers, notes = paper.native_reference() if reference is None else reference
+    tol = paper.REFERENCE_TOLERANCE
+    solver = _solver(recs)
+    lines = ["## Against the converged native answers", ""]
+    pairs, missing = [], []
+    for r in recs:
+        key = _ref_key(r)
+        if key is None:
+            continue
+        ref = answers.get(key)
+        if ref is None:
+            missing.append(r)
+        elif _ok(r):
+            pairs.append((r, ref, abs(r["d_mean_m"]) / ref.d_mean_m - 1))
+        else:
+            pairs.append((r, ref, float("nan")))
+    if not pairs:
+        lines.append(f"_No stored native answer matches these cases: nothing to compare ({paper.REFERENCE_FILE} "
+                     f"holds {len(answers)})._")
+        return "\n".join(lines)
+    diffs = [d for _, _, d in pairs if math.isfinite(d)]
+    within = sum(abs(d) <= tol for d in diffs)
+    lines.append(f"{within} of {len(pairs)} cases on {solver} are within {tol:.1%} of the stored native |D_mean|"
+                 + (f"; {len(pairs) - len(diffs)} have no rest state to compare" if len(diffs) < len(pairs) else "")
+                 + (f"; {len(missing)} have no stored answer" if missing else "") + ".")
+    if diffs:
+        worst = max(pairs, key=lambda p: abs(p[2]) if math.isfinite(p[2]) else -1.0)
+        lines[-1] += (f" Median difference {statistics.median(abs(d) for d in diffs):.2%}, largest "
+                      f"{worst[2]:+.2%} ({worst[0].get('title', worst[0].get('key'))}).")
+    span, summed = elapsed([r for r, _, _ in pairs])
+    if math.isfinite(span):
+        lines.append(f"Wall time: {span / 60:.1f} min from the first case's start to the last one's end, "
+                     f"{summed / 60:.1f} min of case time summed.")
+    if notes:
+        lines.append("The stored answers: " + " ".join(notes))
+    outside = sorted((p for p in pairs if not (abs(p[2]) <= tol)), key=lambda p: -abs(p[2]) if math.isfinite(p[2])
+                     else -math.inf)
+    if outside:
+        lines += ["", f"Cases outside {tol:.1%} († the native run did not settle; its value is the one at the end of "
+                  "its duration):", "", "| case | |D_mean| [m] | native [m] | difference | settled |",
+                  "|---|---|---|---|---|"]
+        for r, ref, d in outside:
+            ours = _fmt(abs(r["d_mean_m"]) if _ok(r) else None)
+            diff = f"{d:+.2%}" if math.isfinite(d) else ("fell through" if fell_through(r) else r["status"])
+            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.3f}{'' if ref.settled else '†'} "
+                         f"| {diff} | {'yes' if r.get('settled') else 'no'} |")
+    return "\n".join(lines)
+
+
 # ------------------------------------------------------------------------------------------------
 # plots
 
@@ -614,6 +705,11 @@ def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | N
             w("_No PhysX rows: the PhysX backend (the original's method, the target of the published values) "
               "is not part of this run. Its rows appear here when `--solver physx` runs into the same folder._")
             w()
+        w(reference_comparison(primary))
+        w()
+        if primary and primary[0].get("solver") == "native":
+            (out / "native-reference.csv").write_text(reference_csv(primary, command=command))
+            files["reference"] = out / "native-reference.csv"
         w("![K_eq against resolution](k_eq_vs_resolution.png)")
         w()
         w(explanations(primary))
