@@ -161,7 +161,7 @@ def test_results_csv_has_iso_times_and_the_engines_version():
 
 def _answers(*rows):
     """A stored native reference as the packaged CSV holds it (paper.native_reference parses the text)."""
-    text = "# measured by a test\n# joint,variant,cells,load_kg,cube_m,d_mean_m,settled\n" + "".join(
+    text = "# source: measured by a test\n# joint,variant,cells,load_kg,cube_m,d_mean_m,settled\n" + "".join(
         f"{j},original,{n},{m:g},{e:g},{d},1\n" for j, n, m, e, d in rows)
     return paper.native_reference(text)
 
@@ -179,7 +179,7 @@ def test_the_reference_comparison_counts_what_the_numbers_show():
     text = report.reference_comparison(recs, ref)
     assert "1 of 3 cases on fast are within 0.5%" in text and "1 have no rest state" in text
     assert "largest -1.00% (CJ 20)" in text
-    assert "| CJ 20 | 0.990 | 1.000 | -1.00% | yes |" in text and "| CJ 40 | — | 1.200 | fell through |" in text
+    assert "| CJ 20 | 0.9900 | 1.0000 | -1.00% | yes |" in text and "| CJ 40 | — | 1.2000 | fell through |" in text
     assert "CJ 10 |" not in text  # within the tolerance: not listed
     assert "2.0 min from the first case's start" in text and "measured by a test" in text
     recs[1]["d_mean_m"] = -0.999

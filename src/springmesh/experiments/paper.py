@@ -229,12 +229,12 @@ def reference_key(joint, variant, cells, load_kg, cube_m) -> tuple:
 
 
 def native_reference(text: str | None = None) -> tuple[dict[tuple, Reference], list[str]]:
-    """(the CSV's text, default the packaged file) -> ({reference_key: Reference}, its comment lines: how and
-    where it was measured). An absent or empty file gives no answers."""
+    """(the CSV's text, default the packaged file) -> ({reference_key: Reference}, its "# source:" lines: the command,
+    commit and machine that measured it). An absent or empty file gives no answers."""
     if text is None:
         path = resources.files("springmesh.experiments") / "data" / REFERENCE_FILE
         text = path.read_text() if path.is_file() else ""
-    notes = [line.lstrip("# ").rstrip() for line in text.splitlines() if line.startswith("#")]
+    notes = [line[2:].strip() for line in text.splitlines() if line.startswith("# source:")]
     rows = csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))
     out = {}
     for joint, variant, cells, load, cube, d, settled in rows:

@@ -419,10 +419,9 @@ def reference_csv(recs: list[dict], *, command: str = "") -> str:
     line per finished case with a rest state (a cube that went through the sheet has none)."""
     lines = ["# The paper protocol's answers on the native solver: D_mean as a magnitude [m], settled 1 when the run",
              "# passed its settle test (0: the value at the end of its duration)."]
-    if command:
-        lines.append(f"# Produced by `{command}`.")
     machines = sorted({str(r.get("machine")) for r in recs})
-    lines.append(f"# git {_commits([{'info': r} for r in recs])}; machine: {', '.join(machines)}.")
+    lines.append(f"# source: {f'`{command}`, ' if command else ''}git {_commits([{'info': r} for r in recs])}, "
+                 f"machine {', '.join(machines)}.")
     lines.append("# joint,variant,cells,load_kg,cube_m,d_mean_m,settled")
     for r in recs:
         if r.get("solver") == "native" and _ref_key(r) is not None and _ok(r):
@@ -484,17 +483,17 @@ def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | N
         lines.append(f"Wall time: {span / 60:.1f} min from the first case's start to the last one's end, "
                      f"{summed / 60:.1f} min of case time summed.")
     if notes:
-        lines.append("The stored answers: " + " ".join(notes))
+        lines.append("The stored answers' " + " ".join(notes))
     outside = sorted((p for p in pairs if not (abs(p[2]) <= tol)), key=lambda p: -abs(p[2]) if math.isfinite(p[2])
                      else -math.inf)
     if outside:
-        lines += ["", f"Cases outside {tol:.1%} († the native run did not settle; its value is the one at the end of "
-                  "its duration):", "", "| case | |D_mean| [m] | native [m] | difference | settled |",
-                  "|---|---|---|---|---|"]
+        lines += ["", f"Cases outside {tol:.1%} (D_mean as a magnitude; † the native run did not settle, and its "
+                  "value is the one at the end of its duration):", "",
+                  "| case | D_mean [m] | native's [m] | difference | settled |", "|---|---|---|---|---|"]
         for r, ref, d in outside:
-            ours = _fmt(abs(r["d_mean_m"]) if _ok(r) else None)
+            ours = _fmt(abs(r["d_mean_m"]) if _ok(r) else None, 4)
             diff = f"{d:+.2%}" if math.isfinite(d) else ("fell through" if fell_through(r) else r["status"])
-            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.3f}{'' if ref.settled else '†'} "
+            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.4f}{'' if ref.settled else '†'} "
                          f"| {diff} | {'yes' if r.get('settled') else 'no'} |")
     return "\n".join(lines)
 
