@@ -151,10 +151,17 @@ experiment_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
 app.add_typer(experiment_app, name="experiment")
 
 
+ROWS_IN_HELP = ("Before running, add this JSON Lines file's rows (written by --export-rows) to the database: a run "
+                "continued on another machine or a fresh checkout skips the cases it holds.")
+ROWS_OUT_HELP = "After running, write this run's rows to this JSON Lines file (read back by --import-rows)."
+
+
 def _execute_and_report(cases, out: Path, *, title: str, command: str, executor: str, scheduler: Optional[str],
                         workers: int, retry_failed: bool, paper_tables: bool, report_only: bool = False,
-                        batch: int = 0) -> None:
-    """Run the cases not yet in OUT/results.sqlite, then write the CSV, tables and plots for all of them."""
+                        batch: int = 0, import_rows: Optional[Path] = None,
+                        export_rows: Optional[Path] = None) -> None:
+    """Run the cases not yet in OUT/results.sqlite (after adding the rows of `import_rows`), then write the CSV,
+    tables and plots for all of them, and this run's rows to `export_rows`."""
     from .experiments import report, runner
     from .experiments.store import ResultStore
 
@@ -166,8 +173,17 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
         _fail(f"--workers {workers}: need at least 1")
     keys = {c.key for c in cases}
     interrupted = False
+    if import_rows is not None and not import_rows.is_file():
+        _fail(f"--import-rows {import_rows}: no such file (write one with --export-rows)")
     with ResultStore(out / "results.sqlite") as store:
         typer.echo(f"{title}: {len(keys)} cases; results go to {out}/results.sqlite as each finishes", err=True)
+        if import_rows is not None:
+            try:
+                added, kept, other = store.import_rows(import_rows, keys)
+            except ValueError as err:
+                _fail(f"--import-rows: {err}")
+            typer.echo(f"imported {added} cases from {import_rows} ({kept} already in the database, {other} of other "
+                       "runs left out)", err=True)
         try:
             counts = None if report_only else runner.execute(
                 cases, store, executor=executor, workers=workers, scheduler=scheduler, state_dir=out / "states",
@@ -178,6 +194,9 @@ def _execute_and_report(cases, out: Path, *, title: str, command: str, executor:
         except RuntimeError as err:
             _fail(str(err))
         rows = store.rows(keys)
+        if export_rows is not None:
+            written = store.export_rows(export_rows, keys)
+            typer.echo(f"exported {written} of {len(keys)} cases to {export_rows}", err=True)
         if paper_tables:  # the same protocol run earlier with another solver into this folder: side by side
             solvers = {c.solver for c in cases}
             rows += [r for r in store.rows() if r["info"].get("solver") not in solvers
@@ -217,6 +236,8 @@ def experiment_paper(
     report_only: bool = typer.Option(False, help="Run nothing: rewrite the CSV, tables and plots from the database."),
     batch: int = typer.Option(0, min=0, help="fast solver: cases of one grid per launch, up to this many (0: one case "
                                              "per launch)."),
+    import_rows: Optional[Path] = typer.Option(None, help=ROWS_IN_HELP),
+    export_rows: Optional[Path] = typer.Option(None, help=ROWS_OUT_HELP),
 ) -> None:
     """The paper's Section 4 protocol: Tables 2-5 beside the published values, plots, and the load-growth analysis."""
     from .experiments import paper
@@ -243,7 +264,8 @@ def experiment_paper(
                + (f" --solver {solver}" if solver != "native" else "") + (f" --batch {batch}" if batch else ""))
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,
-                        retry_failed=retry_failed, paper_tables=True, report_only=report_only, batch=batch)
+                        retry_failed=retry_failed, paper_tables=True, report_only=report_only, batch=batch,
+                        import_rows=import_rows, export_rows=export_rows)
 
 
 @experiment_app.command("pads")
@@ -308,6 +330,8 @@ def sweep(
     batch: Optional[int] = typer.Option(None, min=0,
                                         help="fast solver: cases of one mesh shape per launch; default: the sweep "
                                              "file's batch."),
+    import_rows: Optional[Path] = typer.Option(None, help=ROWS_IN_HELP),
+    export_rows: Optional[Path] = typer.Option(None, help=ROWS_OUT_HELP),
 ) -> None:
     """Run every case of a parameter sweep; finished cases are kept and skipped on a rerun."""
     from .experiments.sweep import load_sweep
@@ -325,7 +349,8 @@ def sweep(
     _execute_and_report(cases, out or Path("results") / sw.spec.name, title=f"Sweep {sw.spec.name}",
                         command=f"springmesh sweep {file}", executor=executor, scheduler=scheduler,
                         workers=workers, retry_failed=retry_failed, paper_tables=False, report_only=report_only,
-                        batch=sw.spec.batch if batch is None else batch)
+                        batch=sw.spec.batch if batch is None else batch, import_rows=import_rows,
+                        export_rows=export_rows)
 
 
 def _parse_cells(text: str) -> tuple[int, int]:

@@ -52,6 +52,35 @@ def test_sweep_killed_midway_resumes_without_losing_cases(sweep_file, tmp_path):
     assert "| links.stiffness |" in (out / "report.md").read_text()
 
 
+def test_rows_exported_from_one_database_resume_the_run_in_another(sweep_file, tmp_path):
+    """A fresh checkout continues a run from the rows another database exported: the imported cases are skipped,
+    their metrics come back as they were, and a file that is not an export is refused with the line it fails on."""
+    rows_file = tmp_path / "rows.jsonl"
+    p = run("sweep", str(sweep_file), "--out", str(tmp_path / "a"), "--export-rows", str(rows_file))
+    assert p.returncode == 0 and "exported 6 of 6 cases" in p.stderr, p.stderr
+    lines = rows_file.read_text().splitlines()
+    assert len(lines) == 6
+    rows_file.write_text("\n".join(lines[:4]) + "\n")  # a run stopped after four cases
+    p = run("sweep", str(sweep_file), "--out", str(tmp_path / "b"), "--import-rows", str(rows_file))
+    assert p.returncode == 0, p.stderr
+    assert "imported 4 cases" in p.stderr and "skipped 4 already in the database" in p.stderr
+    assert "ran 2 cases" in p.stderr
+    with open(tmp_path / "a" / "results.csv") as fh:
+        first = {r["key"]: r for r in csv.DictReader(fh)}
+    with open(tmp_path / "b" / "results.csv") as fh:
+        second = {r["key"]: r for r in csv.DictReader(fh)}
+    assert first.keys() == second.keys()
+    assert all(first[k]["d_mean_m"] == second[k]["d_mean_m"] for k in first)
+    p = run("sweep", str(sweep_file), "--out", str(tmp_path / "b"), "--import-rows", str(rows_file))
+    assert p.returncode == 0 and "imported 0 cases" in p.stderr and "4 already in the database" in p.stderr
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(lines[0] + "\nnot a row\n")
+    p = run("sweep", str(sweep_file), "--out", str(tmp_path / "c"), "--import-rows", str(bad))
+    assert p.returncode == 2 and "line 2" in p.stderr and "--export-rows" in p.stderr and "Traceback" not in p.stderr
+    p = run("sweep", str(sweep_file), "--out", str(tmp_path / "c"), "--import-rows", str(tmp_path / "none.jsonl"))
+    assert p.returncode == 2 and "no such file" in p.stderr
+
+
 def test_sweep_dry_run_and_bad_input(sweep_file, tmp_path):
     p = run("sweep", str(sweep_file), "--dry-run")
     assert p.returncode == 0 and p.stdout.strip().endswith("6 cases")

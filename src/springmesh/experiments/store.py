@@ -2,7 +2,9 @@
 
 Rows are keyed by `Case.key` (a hash of the fully resolved scene and the solver), so rerunning a sweep
 skips every case already in the database, whatever killed the previous run. Only the process that
-owns the `ResultStore` writes to it (with Dask, results travel back to the client first).
+owns the `ResultStore` writes to it (with Dask, results travel back to the client first). Rows travel
+between databases (another machine, a later sitting on a fresh checkout) as JSON Lines: `export_rows`
+and `import_rows`.
 """
 
 from __future__ import annotations
@@ -81,3 +83,41 @@ class ResultStore:
                 "params": json.loads(params), "tags": json.loads(tags), "metrics": json.loads(metrics),
                 "info": json.loads(info), "scene": json.loads(scene), "finished_at": finished,
             }
+
+    def export_rows(self, path: str | Path, keys: set[str] | None = None) -> int:
+        """Write every stored case (or those in `keys`) to `path` as JSON Lines, one row a line, oldest first;
+        -> how many. The file is written whole, then moved into place: an interrupted export leaves the old one."""
+        path = Path(path)
+        rows = self.rows(keys)
+        tmp = path.with_name(path.name + ".tmp")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "w") as fh:
+            for r in rows:
+                fh.write(json.dumps(r, sort_keys=True) + "\n")
+        tmp.replace(path)
+        return len(rows)
+
+    def import_rows(self, path: str | Path, keys: set[str] | None = None) -> tuple[int, int, int]:
+        """Store the rows of a JSON Lines file written by `export_rows` -> (imported, already here, not wanted).
+        A case already in this database keeps its row; with `keys`, rows of other cases are left out."""
+        done = self.done_keys()
+        counts = [0, 0, 0]
+        with open(path) as fh:
+            for number, line in enumerate(fh, 1):
+                if not line.strip():
+                    continue
+                try:
+                    row = json.loads(line)
+                    key = row["key"]
+                except (json.JSONDecodeError, KeyError, TypeError) as err:
+                    raise ValueError(f"{path}, line {number}: not a stored row ({err}); write the file with "
+                                     "--export-rows") from None
+                if keys is not None and key not in keys:
+                    counts[2] += 1
+                elif key in done:
+                    counts[1] += 1
+                else:
+                    self.put(row)
+                    done.add(key)
+                    counts[0] += 1
+        return counts[0], counts[1], counts[2]
