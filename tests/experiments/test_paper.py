@@ -128,6 +128,25 @@ def test_the_comparison_with_the_published_values_follows_the_numbers(factor, wo
         assert "does not explain this gap" in text
 
 
+def test_the_size_of_the_gap_is_the_range_of_the_ratios():
+    """Published D_mean / ours from 1.1 (50x50) to 1.5 (5x5): "stiffer by 1.10-1.50x" (it read 0.67-1.50x, the
+    inverse of the largest ratio taken as the smallest); the same rows 1.1-1.5x deeper read "softer by 1.10-1.50x"."""
+    by_grid = dict(zip(paper.GRIDS, (1.5, 1.4, 1.3, 1.2, 1.1)))
+
+    def rows(up):
+        out = []
+        for r in _synthetic(1.0):
+            f = by_grid[r["cells"]]
+            out.append({**r, "d_mean_m": r["d_mean_m"] / f if up else r["d_mean_m"] * f})
+        return out
+
+    stiff = report.explanations(rows(True))
+    assert "ours is stiffer** by 1.10-1.50x" in stiff and "widest on the 5x5 grid" in stiff
+    soft = report.explanations(rows(False))
+    assert "ours is softer** by 1.10-1.50x" in soft
+    assert "ours is stiffer** by 1.30x" in report.explanations(_synthetic(1.3))
+
+
 def test_a_physx_report_tells_the_physx_story():
     text = report.explanations(_synthetic(1.3, solver="physx"))
     assert "on physx" in text and "published values' engine" in text and "6/1 PGS" not in text

@@ -330,8 +330,8 @@ def explanations(recs: list[dict]) -> str:
         if verdict == "mixed":
             lines.append(head + f"ours is stiffer on some grids and softer on others** {numbers}.")
         else:
-            size = f"{min(low, 1 / high):.2f}-{max(high, 1 / low):.2f}x" if verdict == "stiffer" else \
-                f"{1 / high:.2f}-{1 / low:.2f}x"
+            lo, hi = (low, high) if verdict == "stiffer" else (1 / high, 1 / low)  # how many times, >= 1
+            size = f"{lo:.2f}x" if f"{lo:.2f}" == f"{hi:.2f}" else f"{lo:.2f}-{hi:.2f}x"
             lines.append(head + f"ours is {verdict}** by {size} {numbers}; the gap is widest on the "
                          f"{widest}x{widest} grid.")
         if solver == "physx":
