@@ -261,7 +261,8 @@ def experiment_paper(
     cases = [c.with_solver(solver) for c in cases]
     command = ("springmesh experiment paper" + (" --quick" if quick else "")
                + (f" --joint {joint}" if joint != "both" else "")
-               + (f" --solver {solver}" if solver != "native" else "") + (f" --batch {batch}" if batch else ""))
+               + (f" --solver {solver}" if solver != "native" else "") + (f" --batch {batch}" if batch else "")
+               + (f" --workers {workers}" if workers > 1 else "") + (" --executor dask" if executor == "dask" else ""))
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,
                         retry_failed=retry_failed, paper_tables=True, report_only=report_only, batch=batch,
