@@ -113,6 +113,12 @@ def test_paper_quick_writes_tables_plots_and_csv(tmp_path):
     assert "150.582" in md and "180.7" in md  # the Table 2 typo is flagged
     for png in ("k_eq_vs_resolution.png", "k_eq_vs_load.png", "profiles.png", "sheet.png"):
         assert (out / png).stat().st_size > 10_000
+    # a native run writes its answers in the packaged reference's form, and the report checks them against it
+    from springmesh.experiments import paper
+
+    answers, notes = paper.native_reference((out / "native-reference.csv").read_text())
+    assert len(answers) == 12 and any("--quick --workers 2" in n for n in notes)
+    assert "## Against the converged native answers" in md
 
     def k(variant, load):
         (r,) = [r for r in rows if r["joint"] == "SJ" and r["grid"] == "10x10" and r["cube_m"] == "1.0"
