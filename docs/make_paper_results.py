@@ -61,11 +61,17 @@ def _gap(recs: list[dict]) -> str:
     return "Published D_mean over the converged native solver's: " + "; ".join(parts)
 
 
+def _is_protocol(r: dict) -> bool:
+    """A Tables 2-5 case (the load-growth series shares three of its loads with them: one case, one row)."""
+    return (r.get("variant") == "original" and r.get("cells") in paper.GRIDS and r.get("load_kg") in paper.LOADS_KG
+            and r.get("cube_m") in paper.CUBES_M)
+
+
 def _run_paragraph(rows: list[dict], recs: list[dict], command: str) -> str:
-    proto = [r for r in recs if r.get("role") == "protocol"]
-    growth = [r for r in recs if r.get("role") == "load-growth"]
+    proto = [r for r in recs if _is_protocol(r)]
+    growth = [r for r in recs if not _is_protocol(r)]
     unsettled = [r for r in recs if r["status"] == "ok" and not r.get("settled")]
-    by = {j: sum(1 for r in unsettled if r.get("joint") == j and r.get("role") == "protocol") for j in paper.JOINTS}
+    by = {j: sum(1 for r in unsettled if r.get("joint") == j and _is_protocol(r)) for j in paper.JOINTS}
     span, summed = report.elapsed(recs)
     machines = ", ".join(sorted({str(r.get("machine")) for r in recs}))
     wall = "" if not math.isfinite(span) else (
@@ -73,9 +79,10 @@ def _run_paragraph(rows: list[dict], recs: list[dict], command: str) -> str:
         "case's start to the last one's end (pauses between sittings included).")
     return (f"The whole protocol on the native solver: `{command}` on the project's 2-core machine ({machines}; "
             f"dt {recs[0].get('dt_s')} s; git {report._commits(rows)}; every row of `results/paper/results.csv` holds "
-            f"its versions, CPU and commit), {len(proto)} protocol cases and {len(growth)} load-growth reruns."
+            f"its versions, CPU and commit), {len(proto)} protocol cases and {len(growth)} load-growth reruns besides "
+            "them."
             f"{wall} {len(unsettled)} cases end their run without passing the settle test (†): {by['SJ']} SJ and "
-            f"{by['CJ']} CJ protocol cases, {len(unsettled) - by['SJ'] - by['CJ']} load-growth reruns. "
+            f"{by['CJ']} CJ protocol cases, {len(unsettled) - by['SJ'] - by['CJ']} of the load-growth reruns. "
             "`springmesh experiment paper --workers 2 --report-only` rewrites the report from the database, and "
             "`python docs/make_paper_results.py` puts it here.\n")
 
@@ -109,8 +116,8 @@ def main(out: Path) -> None:
     page = page_path.read_text()
     start = page.index("The whole protocol on the native solver")
     end = page.index("## On PhysX")
-    unsettled_sj = [r for r in recs if r.get("role") == "protocol" and r.get("joint") == "SJ"
-                    and r["status"] == "ok" and not r.get("settled")]
+    unsettled_sj = [r for r in recs if _is_protocol(r) and r.get("joint") == "SJ" and r["status"] == "ok"
+                    and not r.get("settled")]
     why = ""
     if unsettled_sj:
         why = (f"Why {len(unsettled_sj)} SJ cases end unsettled: a node that sags inside the 0.025 m dead zones of "
