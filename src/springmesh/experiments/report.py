@@ -493,8 +493,9 @@ def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | N
         for r, ref, d in outside:
             ours = _fmt(abs(r["d_mean_m"]) if _ok(r) else None, 4)
             diff = f"{d:+.2%}" if math.isfinite(d) else ("fell through" if fell_through(r) else r["status"])
-            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.4f}{'' if ref.settled else '†'} "
-                         f"| {diff} | {'yes' if r.get('settled') else 'no'} |")
+            mark = "" if ref.settled else "†"
+            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.4f}{mark} | {diff} | "
+                         f"{'yes' if r.get('settled') else 'no'} |")
     return "\n".join(lines)
 
 
