@@ -106,7 +106,9 @@ def main(out: Path) -> None:
     readme = (ROOT / "README.md").read_text()
     readme = _replace(readme, _block(readme, "**Table 2 ("), tables[2])
     readme = _replace(readme, _block(readme, "**Table 4 ("), tables[4])
-    old = re.search(r"(The converged native solver is stiffer|Published D_mean over the converged)[^:]*\)", readme)
+    # the sentence ends where the README's own explanation begins; the same script must be able to run again
+    start = r"(The converged native solver is stiffer|Published D_mean over the converged)"
+    old = re.search(start + r"[\s\S]*?\)(?=: PhysX)", readme)
     if old is None:
         raise SystemExit("make_paper_results: the README's sentence on the gap is gone; update this script")
     readme = readme.replace(old.group(0), _gap(recs), 1)

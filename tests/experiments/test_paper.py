@@ -196,7 +196,7 @@ def test_the_reference_comparison_counts_what_the_numbers_show():
         r.update(solver="fast", title=f"CJ {r['cells']}", wall_time_s=50.0,
                  finished_at=datetime.fromtimestamp(end, timezone.utc).isoformat())
     text = report.reference_comparison(recs, ref)
-    assert "1 of 3 cases on fast are within 0.5%" in text and "1 have no rest state" in text
+    assert "1 of 3 cases on fast are within 0.5%" in text and "1 has no rest state" in text
     assert "largest -1.00% (CJ 20)" in text
     assert "| CJ 20 | 0.9900 | 1.0000 | -1.00% | yes |" in text and "| CJ 40 | — | 1.2000 | fell through |" in text
     assert "CJ 10 |" not in text  # within the tolerance: not listed

@@ -446,6 +446,10 @@ def elapsed(recs: list[dict]) -> tuple[float, float]:
     return stop - start, sum(w for _, w in spans)
 
 
+def _count(n: int) -> str:
+    return f"{n} {'has' if n == 1 else 'have'}"
+
+
 def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | None = None) -> str:
     """Each case's |D_mean| against the stored converged native answer (paper.native_reference): how many agree
     within paper.REFERENCE_TOLERANCE, the largest differences, and the run's wall time."""
@@ -472,8 +476,8 @@ def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | N
     diffs = [d for _, _, d in pairs if math.isfinite(d)]
     within = sum(abs(d) <= tol for d in diffs)
     lines.append(f"{within} of {len(pairs)} cases on {solver} are within {tol:.1%} of the stored native |D_mean|"
-                 + (f"; {len(pairs) - len(diffs)} have no rest state to compare" if len(diffs) < len(pairs) else "")
-                 + (f"; {len(missing)} have no stored answer" if missing else "") + ".")
+                 + (f"; {_count(len(pairs) - len(diffs))} no rest state to compare" if len(diffs) < len(pairs) else "")
+                 + (f"; {_count(len(missing))} no stored answer" if missing else "") + ".")
     if diffs:
         worst = max(pairs, key=lambda p: abs(p[2]) if math.isfinite(p[2]) else -1.0)
         lines[-1] += (f" Median difference {statistics.median(abs(d) for d in diffs):.2%}, largest "
