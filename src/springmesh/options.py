@@ -82,7 +82,7 @@ class MujocoOptions:
     substeps: int
     """MuJoCo steps per model dt."""
     integrator: str
-    """implicitfast, implicit or Euler."""
+    """discrete, implicitfast, implicit, Euler or RK4 (scene [mujoco] integrator)."""
 
 
 @dataclass(frozen=True)

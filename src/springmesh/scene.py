@@ -422,10 +422,12 @@ class MujocoSpec(_Spec):
     """Settings of the mujoco solver; ignored by the others."""
 
     substeps: Annotated[int, Field(ge=1, le=1000)] = 4
-    """MuJoCo steps per simulation.dt: its implicitfast integrator treats springs explicitly, and a heavy
-    load on gram-scale nodes needs dt / 4 at the paper's settings (MuJoCo reports the instability otherwise)."""
-    integrator: Literal["implicitfast", "implicit", "Euler"] = "implicitfast"
-    """MuJoCo's integrator."""
+    """MuJoCo steps per simulation.dt: contacts are resolved once per MuJoCo step, and a heavy load on
+    gram-scale nodes needs dt / 4 at the paper's settings (MuJoCo reports an instability otherwise)."""
+    integrator: Literal["discrete", "implicitfast", "implicit", "Euler", "RK4"] = "discrete"
+    """MuJoCo's integrator. discrete (the default) is the only one implicit in the tendons' stiffness and
+    damping: every link is a tendon between two bodies, which implicitfast and implicit integrate explicitly
+    (MuJoCo 4.2 on), stable only while h c (1/m_a + 1/m_b) < 2."""
 
 
 class FastSpec(_Spec):

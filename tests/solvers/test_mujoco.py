@@ -47,12 +47,14 @@ def test_paper_case_on_mujoco_matches_native():
 def test_instability_is_reported_with_the_fix():
     """MuJoCo silently resets a diverging state; the backend turns that into an error naming the setting.
 
-    k = 1000 N/m on 0.01 kg nodes (the original's stiffest setting) at one MuJoCo step of 0.01 s: omega dt = 3.2,
-    beyond what its explicit springs survive (MuJoCo 4.0 already diverged at k = 10; 4.1 no longer does)."""
-    scene = paper.paper_scene("SJ", 5, 10.0, 1.0, dt=None).with_updates({"mujoco": {"substeps": 1},
-                                                                         "links.stiffness": 1000.0})
+    k = 1000 N/m on 0.01 kg nodes (the original's stiffest setting) at one MuJoCo step of 0.01 s on implicitfast,
+    which integrates tendons explicitly: omega dt = 3.2, beyond what explicit springs survive (the default discrete
+    integrator is implicit in them and stays stable there)."""
+    scene = paper.paper_scene("SJ", 5, 10.0, 1.0, dt=None).with_updates(
+        {"mujoco": {"substeps": 1, "integrator": "implicitfast"}, "links.stiffness": 1000.0})
     result = sm.simulator(sm.build(scene), "mujoco").run()
     assert not result.ok and "substeps" in result.error and "step" in result.error
+    assert sm.simulator(sm.build(scene.with_updates({"mujoco.integrator": "discrete"})), "mujoco").run().settled
 
 
 def test_angular_drives_on_turning_nodes_are_refused():

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..build import build
 from ..errors import SceneError, SpringmeshError
-from ..scene import Scene
+from ..scene import MujocoSpec, Scene
 from ..simulation import simulator
 from .bench import sheet
 
@@ -77,7 +77,7 @@ class Setting:
     """Fields replaced in the solver's options (springmesh.options), or Newton's knob under 'knob'."""
     default: bool = False
     """The solver's settings as shipped: springmesh's defaults, the original's PGS 6/1 for PhysX, MuJoCo's
-    recommended implicitfast integrator at springmesh's 4 substeps, Newton's documented defaults."""
+    discrete integrator at springmesh's 4 substeps, Newton's documented defaults."""
 
 
 def settings(solver: str, scene: Scene, *, quick: bool = False) -> list[Setting]:
@@ -100,8 +100,9 @@ def settings(solver: str, scene: Scene, *, quick: bool = False) -> list[Setting]
         out += [Setting(solver, f"PGS 6/1, dt={d:g} s", d, {"position_iterations": 6, "velocity_iterations": 1})
                 for d in (dt / 4, dt / 16)]
     elif solver == "mujoco":
-        out = [Setting(solver, f"substeps={n}", dt, {"substeps": n, "integrator": "implicitfast"}, default=n == 4)
-               for n in (1, 2, 4, 8, 16, 32)]
+        spec = MujocoSpec()
+        out = [Setting(solver, f"substeps={n}", dt, {"substeps": n, "integrator": spec.integrator},
+                       default=n == spec.substeps) for n in (1, 2, 4, 8, 16, 32)]
     elif solver.startswith("newton"):
         from . import newton_peer
 

@@ -10,10 +10,14 @@ anchor        a spatial tendon from a site at a's centre to a site on b at a's r
               with b), spring k and damper c, its spring length a dead band [min - tol, max + tol]
 distance      a spatial tendon between the two centres, spring length = the rest length
 configurable  the linear drive as a zero-length tendon (k |Delta|^2 / 2 is the drive's energy) and the
-              soft spherical limit as a second tendon with a dead band up to the limit (10 k, 10 c);
-              angular drives have no MuJoCo counterpart between two bodies and are refused
+              soft spherical limit as a second tendon, a cable of the limit's length (10 k, 10 c: pull-only,
+              its damper acting beyond the limit only, as native's); angular drives have no MuJoCo
+              counterpart between two bodies and are refused
 bodies        boxes and spheres with slide/ball joints as their locks allow, planes as world geoms,
               kinematic bodies as mocap bodies following their paths
+
+Every link is a tendon between two bodies, so only the `discrete` integrator (the default) treats its
+spring and damper implicitly; implicitfast and implicit integrate them explicitly (MuJoCo 4.2 on).
 
 MuJoCo resets the state silently when the accelerations blow up; this backend watches the
 `mjWARN_BADQACC` counter and reports that as an instability with the step and a smaller dt.
@@ -31,6 +35,11 @@ from ..model import Model, Motion, Shape, combine
 from ..options import MujocoOptions
 from ..state import State
 from .engine import EngineSolver, refuse_unexpressed_laws
+
+
+CABLE_EPSILON = 1e-9
+"""An anchor's dead band starts at this fraction of its upper end rather than at 0, which would make the
+tendon a cable (MuJoCo 4.1 on: pull-only, no damping when slack)."""
 
 
 def _import():
@@ -132,9 +141,12 @@ def to_mjcf(model: Model, *, options: MujocoOptions | None = None) -> str:
         if law == LinkLaw.DISTANCE:
             pair, length = f'<site site="s{a}"/><site site="s{b}"/>', f"{m.link_rest_length[k]:.10g}"
         elif law == LinkLaw.ANCHOR:
-            lo = max(0.0, float(m.link_min_distance[k] - m.link_tolerance[k]))
             hi = float(m.link_max_distance[k] + m.link_tolerance[k])
-            pair, length = f'<site site="s{a}"/><site site="a{k}"/>', f"{lo:.10g} {hi:.10g}"
+            # a band starting at 0 is a MuJoCo cable, whose damper goes slack with its spring; the anchor's
+            # damper acts inside the dead zone too, so the band starts a hair above 0
+            lo = max(CABLE_EPSILON * hi, float(m.link_min_distance[k] - m.link_tolerance[k]))
+            band = f"{lo:.10g} {hi:.10g}" if hi > 0 else "0"
+            pair, length = f'<site site="s{a}"/><site site="a{k}"/>', band
         else:
             pair, length = f'<site site="s{a}"/><site site="a{k}"/>', "0"
         lines.append(f'    <spatial name="l{k}" stiffness="{stiff:.10g}" damping="{damp:.10g}" '
