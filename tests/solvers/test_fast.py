@@ -418,6 +418,25 @@ def test_paper_sheet_rests_where_native_does(law, scheme):
     np.testing.assert_allclose(fast.state.body_contact_force[0, 1], 98.1, rtol=2e-3)
 
 
+def test_a_node_pressed_into_the_cubes_side_comes_to_rest():
+    """The paper's CJ 50x50 sheet under the 10 kg, 1 m cube, with a drag of 1/s so that it stops swinging: nodes
+    squeezed between the cube's side and their links once flipped in and out of contact every substep (1 m/s at
+    t = 12 s, the cube's contact force 105 N for its 98.1 N weight), because each substep took a contact in only
+    where the prediction x + h v touched. At 12 s every node is within 0.02 m/s of rest (the swing decays to
+    about 0.006 m/s by then), the contacts carry the weight within 0.5%, and D_mean is within 0.5% of the
+    stored converged native answer (a drag from t = 0 moves the rest state by less than that here)."""
+    from springmesh.experiments import paper
+
+    scene = paper.paper_scene("CJ", 50, 10.0, 1.0, dt=None).with_updates({"mesh.nodes.drag": 1.0,
+                                                                           "bodies.cube.drag": 1.0})
+    model = sm.build(scene)
+    s = sm.Simulator(model, "fast").step(1200)
+    assert np.max(np.linalg.norm(s.velocities, axis=1)) < 0.02
+    assert metrics.contact_force(model, s)[1] == pytest.approx(98.1, rel=0.005)
+    ref = paper.native_reference()[0][paper.reference_key("CJ", "original", 50, 10.0, 1.0)]
+    assert abs(metrics.d_mean(model, s)) == pytest.approx(ref.d_mean_m, rel=paper.REFERENCE_TOLERANCE)
+
+
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_batch_equals_one_by_one(scheme):
     """Three sheets of different stiffness in one launch give what each gives alone (CPU sums run in order)."""

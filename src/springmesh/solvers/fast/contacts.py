@@ -131,7 +131,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
              Dt: SS, Dr: SS,
              contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3), report: float,
              near: wp.array2d(dtype=float), use_near: int, mass: wp.array(dtype=float),
-             moves: wp.array(dtype=int)):
+             moves: wp.array(dtype=int), xc: wp.array(dtype=wp.vec3),
+             qc: wp.array(dtype=wp.quat), fallback: int):
     """Node sphere i against body j of its own scene: the native solver's C1 penalty and a friction spring.
 
     Normal: fn = k d^2 / (2 s) over the first skin s of depth, k (d - s/2) beyond; damping
@@ -164,9 +165,23 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     # the node's centre relative to the body's: initial offset plus the displacements (see links)
     d = (x0[i] - x0[j]) + (xn[i] - xb[j])
     depth, n, arm_j = closest(shape[j], wp.vec3(0.0), qb[j], half[j], plane_normal[j], d, r)
+    shift = float(0.0)
+    if depth <= 0.0 and fallback != 0:
+        # in contact now but not at the prediction: linearized at the prediction, the pair would be left out of
+        # the step, and a light node pressed into a face by its links flips in and out of it every substep
+        # (the solve moves it past the force's zero, the next prediction leaves the contact); the contact's
+        # linear extension from the current position, f(x) + k n.(x - x_p), is in the step instead
+        dc = (x0[i] - x0[j]) + (xc[i] - xc[j])
+        depth_c, n_c, arm_c = closest(shape[j], wp.vec3(0.0), qc[j], half[j], plane_normal[j], dc, r)
+        if depth_c > 0.0:
+            depth = depth_c
+            n = n_c
+            arm_j = arm_c
+            shift = wp.dot(n_c, d - dc)
     if depth <= 0.0:
         return
     fn, kn, fade = penalty(depth, skin * r, k_contact)
+    fn_apply = fn - kn * shift
     cn = 2.0 * damping_ratio * wp.sqrt(k_contact * node_mass[i]) * fade
     # both bodies act at one point, the body's surface point: with a deep squeeze (a gripper's jaws)
     # the node's own surface point lies deeper, and comparing velocities at two different points
@@ -191,7 +206,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
         S = S + h * sliding_drag(mu_slide[i, jl] * fn, vt, slip_speed, pair_mass(mass, moves, i, j), h, tang)
     else:
         S = S + h * h * kt * tang
-    f_node = (fn - cn * vn) * n + ft
+    f_node = (fn_apply - cn * vn) * n + ft
     if side != 1:
         add_vec(F, i, f_node)
         add_vec(T, i, wp.cross(arm_i, f_node))

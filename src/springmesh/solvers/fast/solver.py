@@ -667,7 +667,8 @@ class FastSolver(Solver):
                                                         st_g, st_c],
                            device=self.device)
 
-    def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False, report: float | None = None):
+    def _contacts(self, xn, xb, qb, moving: float, side: int, store: bool = False, report: float | None = None,
+                  current: tuple | None = None):
         """Node-body contacts (side: see contacts.contacts), and node-node ones where side is not 1; `report` of their
         forces goes into the step's reported contact forces (default: 1 / substeps)."""
         from . import contacts
@@ -687,7 +688,8 @@ class FastSolver(Solver):
                                self.v, self.w, self.h, moving, side, 0.0 if store else 1.0, int(store), self.p_S,
                                self.p_spring, self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T,
                                self.Dt, self.Dr, self.contact, self.friction, report, self.c_near, use_near,
-                               self.a_mass, self.a_moves],
+                               self.a_mass, self.a_moves, *(current or (xb, qb)),
+                               int(current is not None)],
                        device=self.device)
 
     def _mark_near(self, xn, xb):
@@ -732,7 +734,7 @@ class FastSolver(Solver):
         c = self.cg
         self._predict_all()
         self._links(self.xp, self.qp, 1.0, store=True)
-        self._contacts(self.xp, self.xp, self.qp, 1.0, 2, store=True)
+        self._contacts(self.xp, self.xp, self.qp, 1.0, 2, store=True, current=(self.x, self.q))
         wp.launch(cg.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
                                      self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
                                      self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
