@@ -97,7 +97,7 @@ def main(out: Path) -> None:
     command = re.search(r"Produced by `([^`]+)`", text).group(1)
     tables = {n: _block(text, f"**Table {n} (") for n in (2, 3, 4, 5)}
     compare = _section(text, "## How ours compares", ("## ",))
-    reference = _section(text, "## Against the converged native answers", ("![", "## "))
+    reference = _section(text, "## Against the stored native answers", ("![", "## "))
     growth = _section(text, "## Why K_eq grows with load", ("![", "## "))
     for name, target in (("k_eq_vs_resolution.png", "paper-k-eq-vs-resolution.png"),
                          ("k_eq_vs_load.png", "paper-k-eq-vs-load.png")):

@@ -118,7 +118,7 @@ def test_paper_quick_writes_tables_plots_and_csv(tmp_path):
 
     answers, notes = paper.native_reference((out / "native-reference.csv").read_text())
     assert len(answers) == 12 and any("--quick --workers 2" in n for n in notes)
-    assert "## Against the converged native answers" in md
+    assert "## Against the stored native answers" in md
     # the ten protocol cases of the subset are stored in the package (the full native run's answers): the same solver
     # must rest where it did then; the two 10x10 load-growth reruns are not part of the full run
     assert "10 of 10 cases on native are within 0.5% of the stored native" in md and "2 have no stored answer" in md

@@ -204,10 +204,12 @@ def published_load_summary() -> list[dict]:
 
 
 REFERENCE_FILE = "paper-native.csv"
-"""The converged native answers of every protocol and load-growth case (package data): what another solver's run,
-or a later native one, is checked against. Written by a native run's report as native-reference.csv."""
+"""The native solver's answers of every protocol and load-growth case at its protocol step, DEFAULT_DT_S (package
+data): what another solver's run, or a later native one, is checked against. Written by a native run's report as
+native-reference.csv. Newton-converged at that step; where friction makes the rest state depend on the path, not
+converged in dt (benchmarks/native_dt_check.py measures by how much)."""
 REFERENCE_TOLERANCE = 0.005
-"""A case whose |D_mean| is within this of the stored native answer has the converged answer."""
+"""A case whose |D_mean| is within this of the stored native answer agrees with it."""
 
 
 @dataclass(frozen=True)

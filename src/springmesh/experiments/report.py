@@ -451,12 +451,12 @@ def _count(n: int) -> str:
 
 
 def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | None = None) -> str:
-    """Each case's |D_mean| against the stored converged native answer (paper.native_reference): how many agree
+    """Each case's |D_mean| against the stored native answer (paper.native_reference): how many agree
     within paper.REFERENCE_TOLERANCE, the largest differences, and the run's wall time."""
     answers, notes = paper.native_reference() if reference is None else reference
     tol = paper.REFERENCE_TOLERANCE
     solver = _solver(recs)
-    lines = ["## Against the converged native answers", ""]
+    lines = ["## Against the stored native answers", ""]
     pairs, missing = [], []
     for r in recs:
         key = _ref_key(r)
@@ -487,7 +487,10 @@ def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | N
         lines.append(f"Wall time: {span / 60:.1f} min from the first case's start to the last one's end, "
                      f"{summed / 60:.1f} min of case time summed.")
     if notes:
-        lines.append("The stored answers' " + " ".join(notes))
+        lines.append("The stored answers' " + " ".join(notes) + f" They are native rest states at its protocol step "
+                     f"(dt = {paper.DEFAULT_DT_S:g} s unless the command says otherwise). Where friction holds "
+                     "nodes wherever the path left them (light loads on coarse grids), a rest state moves with the "
+                     "step, so a difference there can be the stored answer's.")
     outside = sorted((p for p in pairs if not (abs(p[2]) <= tol)), key=lambda p: -abs(p[2]) if math.isfinite(p[2])
                      else -math.inf)
     if outside:

@@ -36,7 +36,6 @@ from ..options import MujocoOptions
 from ..state import State
 from .engine import EngineSolver, refuse_unexpressed_laws
 
-
 CABLE_EPSILON = 1e-9
 """An anchor's dead band starts at this fraction of its upper end rather than at 0, which would make the
 tendon a cable (MuJoCo 4.1 on: pull-only, no damping when slack)."""

@@ -86,6 +86,12 @@ def penalty(depth: float, s: float, k: float):
     return k * (depth - 0.5 * s), k, 1.0
 
 
+SETTLES_IN_A_SUBSTEP = wp.constant(4.0)
+"""h^2 k / m beyond which a contact settles within a substep (the explicit bound): there a pair touching now but
+not at the prediction enters the step by its linear extension (contacts.contacts). Below it the contact acts over
+several substeps, the prediction is the better point, and the extension's pull would hold a leaving body back."""
+
+
 @wp.func
 def pair_mass(mass: wp.array(dtype=float), moves: wp.array(dtype=int), i: int, j: int):
     """The reduced mass of a node-body pair, counting only the sides that move (0 where neither does)."""
@@ -166,7 +172,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     d = (x0[i] - x0[j]) + (xn[i] - xb[j])
     depth, n, arm_j = closest(shape[j], wp.vec3(0.0), qb[j], half[j], plane_normal[j], d, r)
     shift = float(0.0)
-    if depth <= 0.0 and fallback != 0:
+    if depth <= 0.0 and fallback != 0 and h * h * k_contact > SETTLES_IN_A_SUBSTEP * pair_mass(mass, moves, i, j):
         # in contact now but not at the prediction: linearized at the prediction, the pair would be left out of
         # the step, and a light node pressed into a face by its links flips in and out of it every substep
         # (the solve moves it past the force's zero, the next prediction leaves the contact); the contact's
