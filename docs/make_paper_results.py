@@ -133,10 +133,11 @@ def main(out: Path) -> None:
               + "\n\n")
     page = page[:start] + native + page[end:]
     start = page.index("**Why K_eq grows with load**")
+    picture = "![K_eq against load, and force against deflection](img/paper-k-eq-vs-load.png)\n"
+    end = page.index(picture, start) + len(picture)  # what follows the picture is the page's own
     growth_body = growth.split("\n", 1)[1].strip()
     page = (page[:start] + "**Why K_eq grows with load** (the load-growth reruns of the same run). "
-            + growth_body.removeprefix("**Why K_eq grows with load.** ") + "\n\n"
-            + "![K_eq against load, and force against deflection](img/paper-k-eq-vs-load.png)\n")
+            + growth_body.removeprefix("**Why K_eq grows with load.** ") + "\n\n" + picture + page[end:])
     page_path.write_text(page)
     print(f"updated README.md and docs/paper-results.md from {out} ({len(recs)} native cases)")
 

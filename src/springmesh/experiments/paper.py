@@ -68,9 +68,11 @@ VARIANTS = (
 
 
 DEFAULT_DT_S = 0.05
-"""Native-solver step for the protocol. Backward Euler's rest state does not depend on the step
-(20x20, 10 kg, 1 m: D_mean at dt 0.05 within 0.1% of dt 0.01 for SJ and CJ; tests/physics checks it
-on a small sheet); 0.05 s reaches rest in fewer steps. `--dt 0.01` runs at the original's step."""
+"""Native-solver step for the protocol; 0.05 s reaches rest in fewer steps. Backward Euler's rest state does not
+depend on the step where the rest state is unique (20x20, 10 kg, 1 m: D_mean at dt 0.05 within 0.1% of dt 0.01
+for SJ and CJ; tests/physics checks it on a small sheet). Where static friction holds nodes wherever the path
+left them it does: on the 5x5 grids under the lighter loads and smaller cubes (benchmarks/native_dt_check.py,
+docs/paper-results.md). `--dt 0.01` runs at the original's step."""
 
 
 def paper_scene(joint: str, cells: int, load_kg: float, cube_m: float, *, dt: float | None = DEFAULT_DT_S,
