@@ -57,8 +57,13 @@ def _gap(recs: list[dict]) -> str:
         parts.append(f"{joint} {ratios[lo]:.2f}x ({lo}x{lo}) to {ratios[hi]:.2f}x ({hi}x{hi})")
     if verdicts == {"stiffer"}:
         return ("The converged native solver is stiffer than the published values (published D_mean over ours: "
-                + "; ".join(parts) + ")")
-    return "Published D_mean over the converged native solver's: " + "; ".join(parts)
+                + "; ".join(parts) + ")" + STIFFER_BECAUSE)
+    return "Published D_mean over the converged native solver's: " + "; ".join(parts) + "."
+
+
+STIFFER_BECAUSE = (": PhysX keeps a locked node's mass in its solve, so the published frozen perimeter gives way,\n"
+                   "and 6/1 PGS iterations leave the CJ solve unconverged.")
+"""Why the published sheets are softer (unity-original.md section 9): said only where the run finds them so."""
 
 
 def _is_protocol(r: dict) -> bool:
@@ -106,9 +111,9 @@ def main(out: Path) -> None:
     readme = (ROOT / "README.md").read_text()
     readme = _replace(readme, _block(readme, "**Table 2 ("), tables[2])
     readme = _replace(readme, _block(readme, "**Table 4 ("), tables[4])
-    # the sentence ends where the README's own explanation begins; the same script must be able to run again
+    # the sentence, with its explanation where the verdict has one; the same script must be able to run again
     start = r"(The converged native solver is stiffer|Published D_mean over the converged)"
-    old = re.search(start + r"[\s\S]*?\)(?=: PhysX)", readme)
+    old = re.search(start + r"[\s\S]*?(?:unconverged\.|\)\.)", readme)
     if old is None:
         raise SystemExit("make_paper_results: the README's sentence on the gap is gone; update this script")
     readme = readme.replace(old.group(0), _gap(recs), 1)
