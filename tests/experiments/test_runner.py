@@ -131,3 +131,19 @@ def test_a_batch_that_cannot_be_built_warns_and_records_why(sweep_file):
     assert [r["status"] for r in rows] == ["ok", "ok"]
     for row in rows:
         assert row["info"]["batch_error"] and "batch" not in row["info"]
+
+
+def test_every_solver_and_peer_result_carries_its_engines_version():
+    """A benchmark row of each solver and peer names the version of the package behind it (the Newton peers'
+    rows once carried none: the precision sweep looked up 'newton', and newton-xpbd had no entry)."""
+    from importlib.util import find_spec
+
+    from springmesh.benchmarks.precision import SOLVERS
+
+    for solver in SOLVERS:
+        if solver == "native":
+            continue
+        dist = runner.ENGINE_PACKAGES[solver]
+        if find_spec(dist.replace("-lang", "")) is None:
+            continue  # the extra is not installed here
+        assert runner.versions(solver).get(dist), solver

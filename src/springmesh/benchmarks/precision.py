@@ -312,7 +312,7 @@ def run(cases=CASES, cells: int = 20, *, solvers=None, duration: float = DURATIO
             if ref.substeps == before:
                 break
         for tr in traces:
-            rows.append({**row(case, cells, tr, ref, duration), **versions(tr.setting.solver.split("-")[0]), **info})
+            rows.append({**row(case, cells, tr, ref, duration), **versions(tr.setting.solver), **info})
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             write_csv([*keep, *rows], out / "precision.csv")

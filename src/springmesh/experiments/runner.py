@@ -39,7 +39,7 @@ def cpu_model() -> str:
 
 
 ENGINE_PACKAGES = {**{solver: dist for solver, (_, dist) in SOLVER_PACKAGES.items()}, "fast-jacobi": "warp-lang",
-                   "newton-semi": "newton", "newton-vbd": "newton"}
+                   "newton-semi": "newton", "newton-xpbd": "newton", "newton-vbd": "newton"}
 """The package whose version stands behind each solver's (and benchmark peer's) results."""
 VERSION_KEYS = ("springmesh", "numpy", "scipy", "python", *dict.fromkeys(ENGINE_PACKAGES.values()))
 """Every version a result row's info can carry, in the order results.csv lists them."""
