@@ -106,6 +106,27 @@ def test_restitution_above_the_bounce_threshold(height, bounces):
         assert first_up < 0.1 * max(impact, 1e-9) + 1e-6
 
 
+@pytest.mark.parametrize("height, warned", [(3.0, True), (0.05, False)])
+def test_the_fast_solver_says_when_a_contact_would_have_bounced(height, warned):
+    """The fast solver has no restitution impulse: the same drop warns, naming the threshold, where native bounces
+    the ball (above), and says nothing below the threshold, where native does not bounce it either."""
+    import warnings
+
+    pytest.importorskip("warp")
+    data = _bed(bodies=[{"name": "ball", "shape": "sphere", "radius": 0.6, "mass": 1.0, "position": [3.0, 0.0, 3.0],
+                         "place_on_mesh": True, "gap": height, "restitution": 0.5, "lock_position": [True, False,
+                             True]}])
+    data["simulation"] = {"dt": 0.01, "duration": 3.0, "stop_when_settled": False}
+    sim = sm.simulator(build(data), "fast")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sim.step(150)
+    said = [w for w in caught if "bounce_threshold" in str(w.message)]
+    assert bool(said) == warned, [str(w.message) for w in caught]
+    if warned:
+        assert "--solver native" in str(said[0].message)
+
+
 def _incline(angle_deg):
     t = np.radians(angle_deg)
     data = _bed(bodies=[{"name": "box", "shape": "box", "size": [1.5, 0.5, 1.5], "mass": 2.0, "position": [3.0, 0.0,

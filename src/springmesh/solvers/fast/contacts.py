@@ -138,7 +138,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
              contact: wp.array(dtype=wp.vec3), friction: wp.array(dtype=wp.vec3), report: float,
              near: wp.array2d(dtype=float), use_near: int, mass: wp.array(dtype=float),
              moves: wp.array(dtype=int), xc: wp.array(dtype=wp.vec3),
-             qc: wp.array(dtype=wp.quat), fallback: int):
+             qc: wp.array(dtype=wp.quat), fallback: int, restitution: wp.array2d(dtype=float),
+             bounce_speed: float, bounces: wp.array(dtype=int)):
     """Node sphere i against body j of its own scene: the native solver's C1 penalty and a friction spring.
 
     Normal: fn = k d^2 / (2 s) over the first skin s of depth, k (d - s/2) beyond; damping
@@ -147,6 +148,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     mu_hold fn and sliding at mu_slide fn beyond, with the sliding drag in the diagonal block.
 
     use_near = 1: pairs near[jl, i] = 0 are out of reach (flat.near_body, with a margin) and skipped.
+    `bounces` counts the pairs that begin touching faster than bounce_speed with a restitution above 0: the native
+    solver's restitution impulse would bounce them; these penalties do not.
     `contact` and `friction` are the step's reported forces: each substep adds `report` (1 / substeps) of its own;
     the static residual's pass adds nothing (report 0).
 
@@ -158,6 +161,7 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     """
     i, jl = pair_index(wp.tid(), bodies_per)
     r = radius[i]
+    was = pair_force[i, jl]
     if side != 1:
         pair_force[i, jl] = 0.0
     if r <= 0.0:
@@ -195,6 +199,8 @@ def contacts(nodes: int, bodies_per: int, scene: wp.array(dtype=int), radius: wp
     arm_i = -(r - depth) * n
     rel = (v[i] + wp.cross(w[i], arm_i) - v[j] - wp.cross(w[j], arm_j)) * moving
     vn = wp.dot(rel, n)
+    if side != 1 and report > 0.0 and was <= 0.0 and -vn > bounce_speed and restitution[i, jl] > 0.0:
+        wp.atomic_add(bounces, 0, 1)  # native would bounce this one (the solver warns; see contacts.contacts)
     vt = rel - vn * n
     eye = wp.identity(n=3, dtype=float)
     nn = wp.outer(n, n)

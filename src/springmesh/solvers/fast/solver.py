@@ -19,7 +19,7 @@ What it models, and how it differs from the float64 reference (springmesh.solver
   is the same, but motions run slower where damping and stiffness outweigh a node's mass, about 10x
   on the paper's sheet and 40x on a stiff cloth: for rest states only). docs/fast-solver.md has both;
 * material elements (hinges, areas, volumes) as U = c/2 (M - M0)^2 with damping on dM/dt;
-* not here: restitution impulses (contacts are damped penalties).
+* not here: restitution impulses (contacts are damped penalties); a contact that would bounce on native warns.
 """
 
 from __future__ import annotations
@@ -425,6 +425,12 @@ class FastSolver(Solver):
         self.c_node_mass = arr(cat(lambda mm: mm.node_mass), f32)
         self.c_mu_hold = arr(pad(np.maximum(mu_s, mu_d)), f32)
         self.c_mu_slide = arr(pad(mu_d), f32)
+        e = np.concatenate([combine(mm.node_restitution[:, None], mm.body_restitution[None, :],
+                                    m0.contact.restitution_combine) for mm in models]) if nb else np.zeros((B * n, 0))
+        self.c_restitution = arr(pad(e), f32)
+        # contacts that begin faster than this with a restitution above 0 bounce on native, not here: counted
+        self.bounce_speed = float(m0.contact.bounce_threshold) if np.any(e > 0) else 3.0e38
+        self.c_bounces = wp.zeros(1, dtype=wp.int32, device=dev)
         shape = np.concatenate([np.zeros(B * n, np.int32), cat(lambda mm: mm.body_shape).astype(np.int32)])
         half = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_half_extents)])
         normal = np.concatenate([np.zeros((B * n, 3)), cat(lambda mm: mm.body_normal)])
@@ -558,6 +564,7 @@ class FastSolver(Solver):
         radius = np.concatenate([mm.node_radius for mm in models])
         self.self_collide = bool(m0.contact.self_collision) and bool(np.any(radius > 0))
         self.self_overflow_warned = False
+        self.bounce_warned = False
         if not self.self_collide:
             return
         dev, N = self.device, self.N
@@ -602,6 +609,13 @@ class FastSolver(Solver):
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
         C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
         reach = float(np.abs(X - self._X0).max(initial=0.0))
+        if not self.bounce_warned and self.collide and int(self.c_bounces.numpy()[0]) > 0:
+            self.bounce_warned = True
+            count = int(self.c_bounces.numpy()[0])
+            warnings.warn(f"{count} contact{'s' if count != 1 else ''} began faster than contact.bounce_threshold "
+                          f"({self.bounce_speed:g} m/s) with a restitution above 0: the native solver bounces them, "
+                          "the fast solver, whose contacts are damped penalties, does not; run --solver native for "
+                          "the bounce", RuntimeWarning, stacklevel=2)
         if self.self_collide and not self.self_overflow_warned and int(self.s_overflow.numpy()[0]) > 0:
             self.self_overflow_warned = True
             warnings.warn(f"some nodes touched more than {SELF_SLOTS} others: the CG scheme's matrix left those "
@@ -689,7 +703,7 @@ class FastSolver(Solver):
                                self.p_spring, self.p_normal, self.p_force, self.p_point, self.p_depth, self.F, self.T,
                                self.Dt, self.Dr, self.contact, self.friction, report, self.c_near, use_near,
                                self.a_mass, self.a_moves, *(current or (xb, qb)),
-                               int(current is not None)],
+                               int(current is not None), self.c_restitution, self.bounce_speed, self.c_bounces],
                        device=self.device)
 
     def _mark_near(self, xn, xb):
