@@ -609,9 +609,9 @@ class FastSolver(Solver):
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
         C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
         reach = float(np.abs(X - self._X0).max(initial=0.0))
-        if not self.bounce_warned and self.collide and int(self.c_bounces.numpy()[0]) > 0:
+        count = int(self.c_bounces.numpy()[0]) if self.collide and not self.bounce_warned else 0
+        if count > 0:
             self.bounce_warned = True
-            count = int(self.c_bounces.numpy()[0])
             warnings.warn(f"{count} contact{'s' if count != 1 else ''} began faster than contact.bounce_threshold "
                           f"({self.bounce_speed:g} m/s) with a restitution above 0: the native solver bounces them, "
                           "the fast solver, whose contacts are damped penalties, does not; run --solver native for "
