@@ -57,6 +57,46 @@ def test_the_sweep_marks_as_default_what_the_solver_takes(case):
         assert marked[0].options["substeps"] == taken, (case, solver)
 
 
+def _trace(t, d, y, dt):
+    import numpy as np
+
+    return P.Trace(P.Setting("fast", "", dt), np.asarray(t), np.asarray(d), np.asarray(y), 1.0, 0.0, 0.0)
+
+
+def test_a_run_stepping_coarser_than_the_samples_is_scored_between_its_steps():
+    """A run at dt = 0.1 s is sampled at its steps and compared, where the reference samples fall between two of
+    them, along the straight line between the two: a motion linear in t scores 0 wherever it is sampled, and a
+    constant offset scores offset / largest |D_mean|. The start (t = 0, the same for every run) is not scored."""
+    import numpy as np
+
+    fine_t = np.arange(0, 101) * P.SAMPLE_S
+    ref = _trace(fine_t, -0.5 * fine_t, 1.0 - 0.25 * fine_t, 0.01)  # largest |D_mean| 1.0
+    coarse_t = np.arange(0, 21) * 0.1
+    assert P.difference(_trace(coarse_t, -0.5 * coarse_t, 1.0 - 0.25 * coarse_t, 0.1), ref) == pytest.approx((0, 0))
+    off = P.difference(_trace(coarse_t, -0.5 * coarse_t + 0.01, 1.0 - 0.25 * coarse_t - 0.03, 0.1), ref)
+    assert off == pytest.approx((0.01, 0.03))
+    short = _trace(coarse_t[:-1], -0.5 * coarse_t[:-1], 1.0 - 0.25 * coarse_t[:-1], 0.1)  # stopped before 2 s
+    assert P.difference(short, ref) == (math.inf, math.inf)
+    assert P.sample_interval(0.05) == 0.05 and P.sample_interval(0.005) == P.SAMPLE_S
+    with pytest.raises(P.SpringmeshError, match="does not divide"):
+        P.sample_interval(0.003)
+
+
+def test_the_cg_sweep_runs_longer_steps_and_fewer_iterations_over_the_whole_duration():
+    """The coarse settings run at their own step and CG count; each covers the duration (a step that does not
+    divide it runs one step past) and is scored against the fine reference."""
+    pytest.importorskip("warp")
+    scene = P.case_scene("SJ", 4, duration=0.3)
+    coarse = [s for s in P.settings("fast", scene) if s.dt > scene.simulation.dt]
+    assert {s.dt for s in coarse} == {m * scene.simulation.dt for m in P.COARSE_STEPS}
+    assert all(s.options["substeps"] == 1 and s.options["cg_iterations"] >= 2 for s in coarse)
+    st = next(s for s in coarse if abs(s.dt - 0.1) < 1e-12)
+    tr = P.trace(scene, st, duration=0.3)
+    assert list(tr.t) == pytest.approx([0.0, 0.1, 0.2, 0.3]) and not tr.error
+    ref = P.reference(scene, duration=0.3, target=1e-3)
+    assert 0 < max(P.difference(tr, ref.trace)) < math.inf
+
+
 def test_native_converges_on_the_reference_at_first_order():
     """The reference is the fast solver's backward Euler refined; the native solver's backward Euler (float64, an
     independent implementation) must converge on it as dt: halving native's dt halves its error (ratio 2 for a

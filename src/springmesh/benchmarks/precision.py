@@ -48,6 +48,12 @@ ERROR_LEVELS = (0.10, 0.05, 0.02, 0.01, 0.005)
 """Dynamics errors at which the fronts are compared."""
 REFERENCE_MAX_LEVEL = 6
 """The reference's substeps go up to 2**REFERENCE_MAX_LEVEL times the fast solver's automatic count."""
+COARSE_STEPS = (10, 5, 2)
+"""The fast cg sweep's longer steps, in multiples of the case's dt (implicit Euler stays stable at any step; what it
+loses is accuracy, which the error column shows)."""
+COARSE_CG_DIVISORS = (1, 2, 4)
+"""At each of those steps (and at one substep of the case's dt) the sweep also runs the solver's CG iteration count
+(fast.solver.auto_cg_iterations) divided by these: a coarser step needs a less exact solve."""
 OURS = ("native", "fast", "fast-jacobi")
 SOLVERS = ("native", "fast", "fast-jacobi", "physx", "mujoco", "newton-semi", "newton-xpbd", "newton-vbd")
 
@@ -87,13 +93,22 @@ def settings(solver: str, scene: Scene, *, quick: bool = False) -> list[Setting]
     if solver == "native":
         out = [Setting(solver, f"dt={d:g} s", d, default=d == dt) for d in (2 * dt, dt, dt / 2, dt / 4)]
     elif solver in ("fast", "fast-jacobi"):
-        from ..solvers.fast.solver import default_substeps
+        from ..solvers.fast.solver import auto_cg_iterations, default_substeps
 
         scheme = "jacobi" if solver == "fast-jacobi" else "cg"
-        auto = default_substeps(build(scene), scheme)  # the solver's own default, what a user gets
+        model = build(scene)
+        auto = default_substeps(model, scheme)  # the solver's own default, what a user gets
         counts = (1, auto, 2 * auto, 4 * auto, 8 * auto) if scheme == "cg" else (auto, 4 * auto, 16 * auto, 64 * auto)
         out = [Setting(solver, f"substeps={n}", dt, {"scheme": scheme, "substeps": n}, default=n == auto)
                for n in dict.fromkeys(counts)]
+        if scheme == "cg":  # backward Euler is stable at any step: longer steps and fewer CG iterations, each cheaper
+            coarse = []
+            for m in (*COARSE_STEPS, 1):
+                full = auto_cg_iterations(model, m * dt)
+                for it in dict.fromkeys(max(2, full // d) for d in COARSE_CG_DIVISORS if m > 1 or d > 1):
+                    coarse.append(Setting(solver, f"substeps=1{f', dt={m * dt:g} s' if m > 1 else ''}, CG {it}",
+                                          m * dt, {"scheme": scheme, "substeps": 1, "cg_iterations": it}))
+            out = coarse + out
     elif solver == "physx":
         out = [Setting(solver, f"PGS {p}/{v}", dt, {"position_iterations": p, "velocity_iterations": v},
                        default=(p, v) == (6, 1)) for p, v in ((6, 1), (12, 2), (24, 4), (48, 8))]
@@ -187,16 +202,15 @@ def trace(scene: Scene, setting: Setting, *, duration: float = DURATION_S, devic
     model = build(scene)
     t_model = time.perf_counter() - t0
     y0, frozen = model.node_position[:, 1], model.node_frozen
-    per = int(round(SAMPLE_S / setting.dt))
-    if per < 1 or abs(per * setting.dt - SAMPLE_S) > 1e-9 * SAMPLE_S:
-        raise SpringmeshError(f"dt {setting.dt:g} s does not divide the {SAMPLE_S:g} s sampling interval")
-    n = int(round(duration / SAMPLE_S))
+    interval = sample_interval(setting.dt)
+    per = int(round(interval / setting.dt))
+    n = math.ceil(duration / interval - 1e-9)
     advance, sample, t_build = _stepper(scene, model, setting, device)
     t_build += t_model
+    ts, ds, ys = [0.0], [0.0], [sample()[1]]
     t0 = time.perf_counter()
     advance(1)
     first = time.perf_counter() - t0
-    ts, ds, ys = [], [], []
     error = ""
     t0 = time.perf_counter()
     try:
@@ -205,13 +219,29 @@ def trace(scene: Scene, setting: Setting, *, duration: float = DURATION_S, devic
             y, load_y = sample()
             if not (np.isfinite(y).all() and math.isfinite(load_y)):
                 raise FloatingPointError("non-finite state")
-            ts.append((i + 1) * SAMPLE_S)
+            ts.append((i + 1) * interval)
             ds.append(float(np.mean((y - y0)[~frozen])))
             ys.append(load_y)
     except (FloatingPointError, SpringmeshError) as err:
-        error = f"stopped at t = {(len(ts)) * SAMPLE_S:.3g} s: {err}"
+        error = f"stopped at t = {ts[-1]:.3g} s: {err}"
     wall = time.perf_counter() - t0
     return Trace(setting, np.array(ts), np.array(ds), np.array(ys), wall, first, t_build, error)
+
+
+def sample_interval(dt: float) -> float:
+    """[s] between a run's samples: SAMPLE_S, which a step up to SAMPLE_S must divide, or every step where the step
+    is longer (the reference's samples then fall between two of the run's, difference() interpolates)."""
+    if dt > SAMPLE_S:
+        return dt
+    per = SAMPLE_S / dt
+    if abs(per - round(per)) > 1e-9 * per:
+        raise SpringmeshError(f"dt {dt:g} s does not divide the {SAMPLE_S:g} s sampling interval")
+    return SAMPLE_S
+
+
+def simulated_s(tr: Trace) -> float:
+    """[s] of simulated time a trace covers (its first sample is the start, t = 0)."""
+    return float(tr.t[-1]) if len(tr.t) else 0.0
 
 
 def difference(run: Trace, ref: Trace) -> tuple[float, float]:
@@ -221,10 +251,15 @@ def difference(run: Trace, ref: Trace) -> tuple[float, float]:
     if not scale > 0:
         raise SpringmeshError("the reference run's sheet never moves (the load misses the nodes at this size): "
                               "use more cells (--sizes)")
-    if run.error or len(run.t) < len(ref.t):
+    if run.error or simulated_s(run) < simulated_s(ref) - 1e-9:
         return math.inf, math.inf
-    e_d = float(np.sqrt(np.mean((run.d_mean - ref.d_mean) ** 2))) / scale
-    e_y = float(np.sqrt(np.mean((run.load_y - ref.load_y) ** 2))) / scale
+    t = ref.t[1:]  # the start is the same state for every run
+    if len(run.t) == len(ref.t):
+        d, y = run.d_mean[1:], run.load_y[1:]
+    else:  # a run stepping coarser than SAMPLE_S: what it shows between its steps is the straight line
+        d, y = np.interp(t, run.t, run.d_mean), np.interp(t, run.t, run.load_y)
+    e_d = float(np.sqrt(np.mean((d - ref.d_mean[1:]) ** 2))) / scale
+    e_y = float(np.sqrt(np.mean((y - ref.load_y[1:]) ** 2))) / scale
     return e_d, e_y
 
 
@@ -266,7 +301,7 @@ def reference(scene: Scene, *, duration: float = DURATION_S, target: float = 0.0
 
 def row(case: str, cells: int, tr: Trace, ref: Reference, duration: float) -> dict:
     e_d, e_y = difference(tr, ref.trace)
-    simulated = max(len(tr.t), 1) * SAMPLE_S
+    simulated = max(simulated_s(tr), SAMPLE_S)
     return {"case": case, "cells": cells, "solver": tr.setting.solver, "setting": tr.setting.knob,
             "default": tr.setting.default, "dt_s": tr.setting.dt, "duration_s": duration,
             "error": max(e_d, e_y), "d_mean_error": e_d, "load_height_error": e_y,
