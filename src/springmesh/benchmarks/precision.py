@@ -1,9 +1,9 @@
 """Work-precision: error against cost, each solver swept over its accuracy knob (`springmesh bench --precision`).
 
 A speed figure means something only beside the accuracy it was bought at. For each case every solver is run
-at several settings of its accuracy knob (the time step, substeps, CG or PGS iterations); each run records
-the load's height and D_mean every SAMPLE_S seconds over the first `duration` seconds (the cube landing) and
-its wall time, and is scored against a reference run of the same case:
+at several settings of its accuracy knobs (the time step, substeps, CG or PGS iterations); each run records
+the load's height and D_mean every SAMPLE_S seconds (or every step, where its step is longer) over the first
+`duration` seconds (the cube landing) and its wall time, and is scored against a reference run of the same case:
 
 * dynamics error: the RMS difference of D_mean(t) from the reference's, and of the load's height, each
   divided by the reference's largest |D_mean| over the run; the larger of the two is the run's error;
