@@ -51,7 +51,7 @@ REFERENCE_MAX_LEVEL = 6
 COARSE_STEPS = (10, 5, 2)
 """The fast cg sweep's longer steps, in multiples of the case's dt (implicit Euler stays stable at any step; what it
 loses is accuracy, which the error column shows)."""
-COARSE_CG_DIVISORS = (1, 2, 4)
+COARSE_CG_DIVISORS = (1, 2, 4, 8)
 """At each of those steps (and at one substep of the case's dt) the sweep also runs the solver's CG iteration count
 (fast.solver.auto_cg_iterations) divided by these: a coarser step needs a less exact solve."""
 OURS = ("native", "fast", "fast-jacobi")
