@@ -227,8 +227,12 @@ def experiment_paper(
                                             help="Dask scheduler address, tcp://HOST:PORT; default: a local cluster."),
     workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
     dt: Optional[float] = typer.Option(None,
-                                       help="Time step [s]; default 0.05 on native (its rest state does not depend on "
-                                            "it), the original's 0.01 on physx."),
+                                       help="Time step [s]; default 0.05 on native and fast (backward Euler: its rest "
+                                            "state does not depend on it), the original's 0.01 on physx and mujoco."),
+    relax: bool = typer.Option(False, help="Dynamic relaxation: a case not at rest after 10 s goes on with a drag "
+                                           "of 2/s on every node and the cube (zero at rest) and, on fast, 2 "
+                                           "substeps of 10 CG iterations; the protocol in minutes on fast "
+                                           "(docs/experiments.md)."),
     load_growth: bool = typer.Option(True,
                                      help="Also rerun one grid with each effect switched off (why K_eq grows with "
                                           "load)."),
@@ -251,17 +255,18 @@ def experiment_paper(
     if joints is None:
         _fail(f"--joint {joint!r}: choose SJ, CJ or both")
     if dt is None:
-        dt = paper.DEFAULT_DT_S if solver == "native" else None  # None: the presets' 0.01 s
+        dt = paper.DEFAULT_DT_S if solver in ("native", "fast") else None  # None: the presets' 0.01 s
     try:
-        cases = paper.protocol_cases(joints, quick=quick, dt=dt)
+        cases = paper.protocol_cases(joints, quick=quick, dt=dt, relax=relax)
         if load_growth:
-            cases += paper.load_growth_cases(joints, quick=quick, dt=dt)
+            cases += paper.load_growth_cases(joints, quick=quick, dt=dt, relax=relax)
     except SpringmeshError as err:
         _fail(str(err))
     cases = [c.with_solver(solver) for c in cases]
     command = ("springmesh experiment paper" + (" --quick" if quick else "")
                + (f" --joint {joint}" if joint != "both" else "")
-               + (f" --solver {solver}" if solver != "native" else "") + (f" --batch {batch}" if batch else "")
+               + (f" --solver {solver}" if solver != "native" else "") + (" --relax" if relax else "")
+               + (f" --batch {batch}" if batch else "")
                + (f" --workers {workers}" if workers > 1 else "") + (" --executor dask" if executor == "dask" else ""))
     _execute_and_report(cases, out, title="The paper's protocol" + (" (quick subset)" if quick else ""),
                         command=command, executor=executor, scheduler=scheduler, workers=workers,

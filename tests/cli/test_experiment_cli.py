@@ -133,3 +133,22 @@ def test_paper_quick_writes_tables_plots_and_csv(tmp_path):
     # are the only nonlinear parts left); with the dead zone K_eq more than doubles.
     assert k("no-dead-zone", 10.0) == pytest.approx(k("no-dead-zone", 1.0), rel=0.05)
     assert k("original", 10.0) > 2 * k("original", 1.0)
+
+
+def test_paper_relaxed_on_fast_in_a_pool_of_batches_says_how_its_answers_were_reached(tmp_path):
+    """`--relax --solver fast --batch 4 --workers 2` on the quick CJ subset: relaxed cases run one by one (their
+    scene changes mid-run) in the pool; every row records its relaxation, the command line names it, and the
+    report's note is counted from the rows."""
+    pytest.importorskip("warp")
+    out = tmp_path / "relaxed"
+    p = run("experiment", "paper", "--quick", "--joint", "cj", "--solver", "fast", "--relax", "--batch", "4",
+            "--workers", "2", "--no-load-growth", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    with open(out / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 and all(r["status"] == "ok" and r["settled"] == "True" for r in rows)
+    assert {r["relax_drag_per_s"] for r in rows} == {"2.0"} and {r["dt_s"] for r in rows} == {"0.05"}
+    went_on = sum(bool(r.get("relaxed_from_s")) for r in rows)
+    md = (out / "report.md").read_text()
+    assert "--solver fast --relax --batch 4 --workers 2" in md
+    assert f"3 of 3 cases ran under dynamic relaxation (`--relax`): {went_on} of them" in md

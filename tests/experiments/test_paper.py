@@ -1,5 +1,6 @@
 """The paper's protocol: its cases, the published data, the fits and the tables beside the published values."""
 
+import dataclasses
 import math
 from datetime import datetime, timezone
 
@@ -220,3 +221,54 @@ def test_a_native_run_writes_the_reference_it_is_checked_against():
     assert sj.d_mean_m == pytest.approx(0.2681) and not sj.settled
     assert any("springmesh x" in n for n in notes) and any("test cpu" in n for n in notes)
     assert "nothing to compare" in report.reference_comparison([_rec("SJ", 5, 1.0, 1.0, 0.1)], ({}, []))
+
+
+def test_relaxation_is_part_of_a_cases_identity_and_spares_a_scene_without_a_cube():
+    """A relaxed case is another case (its own database row); its updates drag every node, and the cube where the
+    scene has one (the point-load variants carry the load as forces)."""
+    plain, relaxed = paper.protocol_cases(["CJ"], quick=True)[0], paper.protocol_cases(["CJ"], quick=True,
+                                                                                        relax=True)[0]
+    assert plain.scene == relaxed.scene and plain.key != relaxed.key and plain.relax is None
+    assert relaxed.relax["after_s"] == paper.RELAX_AFTER_S
+    assert relaxed.relax["updates"]["bodies.cube.drag"] == paper.RELAX_DRAG_PER_S
+    assert relaxed.with_solver("fast").relax == relaxed.relax
+    point = next(c for c in paper.load_growth_cases(["CJ"], relax=True) if c.tags["variant"] == "point-load")
+    assert "bodies.cube.drag" not in point.relax["updates"] and not point.scene.bodies
+    point.scene.with_updates(point.relax["updates"])  # applies: no key names a missing body
+
+
+@pytest.mark.slow
+def test_a_relaxed_case_rests_at_the_stored_answer_and_a_drag_from_the_start_does_not():
+    """The 20x20 CJ sheet under the 10 kg, 1 m cube on fast: relaxed after the protocol's 10 s it settles long before
+    the undamped run's 70 s and rests within the 0.5% tolerance of the stored native answer (0.05% when measured).
+    The same drag from t = 0 damps the first swings, while static friction is still setting where the nodes under
+    the cube rest: it settled 2.3% shallower. The test holds the second outside 1%, so that the first's agreement
+    is the delay's doing, not a drag too weak to matter."""
+    pytest.importorskip("warp")
+    from springmesh.experiments import runner
+
+    [case] = [c for c in paper.protocol_cases(["CJ"], relax=True)
+              if (c.tags["cells"], c.tags["load_kg"], c.tags["cube_m"]) == (20, 10.0, 1.0)]
+    ref = paper.native_reference()[0][paper.reference_key("CJ", "original", 20, 10.0, 1.0)].d_mean_m
+    rows = {}
+    for after in (paper.RELAX_AFTER_S, 0.0):
+        relaxed = dataclasses.replace(case, solver="fast", relax={**case.relax, "after_s": after})
+        row = runner.run_case(runner.payload(relaxed, save_state=False))
+        assert row["status"] == "ok" and row["metrics"]["settled"], row["error"]
+        rows[after] = row
+    late, early = rows[paper.RELAX_AFTER_S], rows[0.0]
+    assert late["info"]["relaxed_from_s"] == pytest.approx(paper.RELAX_AFTER_S)
+    assert late["metrics"]["settle_time_s"] < 30.0
+    assert abs(late["metrics"]["d_mean_m"]) == pytest.approx(ref, rel=paper.REFERENCE_TOLERANCE)
+    assert abs(abs(early["metrics"]["d_mean_m"]) / ref - 1) > 0.01
+
+
+def test_the_relaxation_note_counts_the_rows():
+    recs = [_rec("CJ", 10, 10.0, 1.0, 0.5), _rec("CJ", 20, 10.0, 1.0, 1.0), _rec("CJ", 40, 10.0, 1.0, 1.2)]
+    assert report.relaxation_note(recs) == ""
+    for r in recs[1:]:
+        r.update(relax_after_s=10.0, relax_drag_per_s=2.0)
+    recs[2]["relaxed_from_s"] = 10.0
+    text = report.relaxation_note(recs)
+    assert text.startswith("2 of 3 cases ran under dynamic relaxation") and "1 of them, not at rest after 10 s" in text
+    assert "drag of 2/s" in text and "1 settled before" in text

@@ -119,6 +119,24 @@ def test_fast_cases_of_one_shape_run_batched_and_match_one_by_one(sweep_file, tm
     assert len({round(r["metrics"]["d_mean_m"], 5) for r in together.values()}) == len(ratios) == 4
 
 
+def test_batches_run_in_the_worker_pool_and_give_the_rows_of_one_process(sweep_file, tmp_path):
+    """workers = 2 with batch = 3: the six cases go to the pool as two launches of three, and every row is the one
+    the same batches give run in this process (a batch is deterministic on the CPU)."""
+    pytest.importorskip("warp")
+    cases = [c.with_solver("fast") for c in load_sweep(sweep_file).cases()]
+    with ResultStore(tmp_path / "here.sqlite") as store:
+        runner.execute(cases, store, progress=False, batch=3)
+        here = {r["key"]: r for r in store.rows()}
+    with ResultStore(tmp_path / "pool.sqlite") as store:
+        counts = runner.execute(cases, store, progress=False, batch=3, workers=2)
+        pool = {r["key"]: r for r in store.rows()}
+    assert counts == {"ran": 6, "skipped": 0, "failed": 0} and set(here) == set(pool)
+    for key, row in pool.items():
+        assert row["info"]["batch"] == 3
+        assert row["metrics"]["d_mean_m"] == here[key]["metrics"]["d_mean_m"]
+        assert row["metrics"]["steps"] == here[key]["metrics"]["steps"]
+
+
 def test_a_batch_that_cannot_be_built_warns_and_records_why(sweep_file):
     """Two mesh shapes cannot share one fast launch: both cases still run, one by one, and each row says why,
     with a warning, instead of a silent fallback."""

@@ -75,6 +75,27 @@ left them it does: on the 5x5 grids under the lighter loads and smaller cubes (b
 docs/paper-results.md). `--dt 0.01` runs at the original's step."""
 
 
+RELAX_AFTER_S = 10.0
+RELAX_DRAG_PER_S = 2.0
+"""Dynamic relaxation (`experiment paper --relax`): a case not at rest after RELAX_AFTER_S goes on from its state
+with a linear drag of RELAX_DRAG_PER_S [1/s] on every node and the cube. The protocol asks for the rest state, and
+the drag, a force -m drag v, is zero at rest; what it must not change is the path, because static friction holds the
+nodes under the cube wherever the path left them. The first 10 s (the landing and the first swings, when contacts
+slip) run undamped; a drag from t = 0 left the 20x20 CJ sheet under the 10 kg, 1 m cube 2.3% shallower than the
+stored native answer, from 10 s on it rests within 0.05% of it, at 18 s instead of 70 s (docs/experiments.md)."""
+RELAX_FAST = {"substeps": 2, "cg_iterations": 10}
+"""The fast solver's settings once relaxing: towards a rest state, which leaves no residual at any CG count or
+substep, the steps need not resolve the motion (at one substep the contacts chatter and settle much later)."""
+
+
+def relaxation(scene: Scene) -> dict:
+    """The Case.relax of a protocol or load-growth case under --relax (the point-load variants have no cube)."""
+    updates: dict = {"mesh.nodes.drag": RELAX_DRAG_PER_S, "fast": dict(RELAX_FAST)}
+    if any(b.name == "cube" for b in scene.bodies):
+        updates["bodies.cube.drag"] = RELAX_DRAG_PER_S
+    return {"after_s": RELAX_AFTER_S, "updates": updates}
+
+
 def paper_scene(joint: str, cells: int, load_kg: float, cube_m: float, *, dt: float | None = DEFAULT_DT_S,
                 duration: float | None = None) -> Scene:
     """One protocol case as a resolved scene (dt None: the preset's 0.01 s)."""
@@ -93,24 +114,26 @@ def paper_scene(joint: str, cells: int, load_kg: float, cube_m: float, *, dt: fl
     return load_scene(PRESETS[joint]).with_updates(updates)
 
 
-def _tags(joint, cells, load_kg, cube_m, role, variant="original") -> dict:
+def _tags(joint, cells, load_kg, cube_m, role, variant="original", relax=False) -> dict:
     title = f"{joint} {cells}x{cells} {load_kg:g} kg {cube_m:g} m" + ("" if variant == "original" else f" {variant}")
     return {
         "title": title, "role": role, "variant": variant, "joint": joint, "grid": f"{cells}x{cells}",
         "grid_meaning": GRID_MEANING,
         "cells": cells, "load_kg": load_kg, "cube_m": cube_m, "spacing_m": SHEET_M / cells,
+        "relax_after_s": RELAX_AFTER_S if relax else None, "relax_drag_per_s": RELAX_DRAG_PER_S if relax else 0.0,
     }
 
 
 def protocol_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False,
-                   dt: float | None = DEFAULT_DT_S) -> list[Case]:
-    """The Tables 2-5 cases: every grid x load x cube (or the quick subset)."""
+                   dt: float | None = DEFAULT_DT_S, relax: bool = False) -> list[Case]:
+    """The Tables 2-5 cases: every grid x load x cube (or the quick subset); relax: by dynamic relaxation."""
     out = []
     for joint in joints:
         combos = QUICK_PROTOCOL[joint] if quick else [(n, m, e) for n in GRIDS for m in LOADS_KG for e in CUBES_M]
         for n, load, edge in combos:
-            out.append(Case(scene=paper_scene(joint, n, load, edge, dt=dt), tags=_tags(joint, n, load, edge,
-                "protocol")))
+            scene = paper_scene(joint, n, load, edge, dt=dt)
+            out.append(Case(scene=scene, tags=_tags(joint, n, load, edge, "protocol", relax=relax),
+                            relax=relaxation(scene) if relax else None))
     return out
 
 
@@ -159,7 +182,7 @@ def _point_load(scene: Scene, load_kg: float, cube_m: float) -> Scene:
 
 
 def load_growth_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False,
-                      dt: float | None = DEFAULT_DT_S) -> list[Case]:
+                      dt: float | None = DEFAULT_DT_S, relax: bool = False) -> list[Case]:
     """Reruns of one grid with the 1 m cube over a range of loads, one effect switched off per variant."""
     size = "quick" if quick else "full"
     cells = LOAD_GROWTH_GRID[size]
@@ -172,7 +195,8 @@ def load_growth_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False,
                 continue  # quick: the protocol subset already holds the original's 10x10 load series
             for load in LOAD_GROWTH_LOADS[size]:
                 scene = variant_scene(v.name, joint, cells, load, 1.0, dt=dt)
-                out.append(Case(scene=scene, tags=_tags(joint, cells, load, 1.0, "load-growth", v.name)))
+                out.append(Case(scene=scene, tags=_tags(joint, cells, load, 1.0, "load-growth", v.name, relax),
+                                relax=relaxation(scene) if relax else None))
     return out
 
 

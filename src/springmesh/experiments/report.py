@@ -30,6 +30,8 @@ def records(rows: list[dict]) -> list[dict[str, Any]]:
         info = r["info"]
         for k in ("solver", "dt_s", *VERSION_KEYS, "machine", "git_commit"):
             rec[k] = info.get(k)
+        if "relaxed_from_s" in info:
+            rec["relaxed_from_s"] = info["relaxed_from_s"]
         rec["scene_name"] = r["scene"].get("name")
         rec["finished_at"] = datetime.fromtimestamp(r["finished_at"], timezone.utc).isoformat(timespec="seconds")
         out.append(rec)
@@ -450,6 +452,21 @@ def _count(n: int) -> str:
     return f"{n} {'has' if n == 1 else 'have'}"
 
 
+def relaxation_note(recs: list[dict]) -> str:
+    """How the rest states of cases run under --relax were reached, counted from the rows ("" if none were)."""
+    relaxed = [r for r in recs if (r.get("relax_drag_per_s") or 0) > 0]
+    if not relaxed:
+        return ""
+    drags = ", ".join(f"{d:g}" for d in sorted({float(r["relax_drag_per_s"]) for r in relaxed}))
+    after = ", ".join(f"{a:g}" for a in sorted({float(r["relax_after_s"]) for r in relaxed}))
+    went_on = sum(r.get("relaxed_from_s") is not None for r in relaxed)
+    return (f"{len(relaxed)} of {len(recs)} cases ran under dynamic relaxation (`--relax`): {went_on} of them, not "
+            f"at rest after {after} s, went on from their state with a drag of {drags}/s on every node and the cube "
+            f"(zero at rest) and, on the fast solver, {paper.RELAX_FAST['substeps']} substeps of "
+            f"{paper.RELAX_FAST['cg_iterations']} CG iterations; {len(relaxed) - went_on} settled before. D_mean is a "
+            "rest state of the model; a relaxed case's settle time is the relaxation's, not the material's.")
+
+
 def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | None = None) -> str:
     """Each case's |D_mean| against the stored native answer (paper.native_reference): how many agree
     within paper.REFERENCE_TOLERANCE, the largest differences, and the run's wall time."""
@@ -687,6 +704,10 @@ def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | N
       f"Solver {info.get('solver')}, dt {info.get('dt_s')} s; springmesh {info.get('springmesh')}, "
       f"git {_commits(rows)}; machine: {info.get('machine')}. "
       f"Grids are read as {paper.GRID_MEANING} (a 20x20 grid has 21x21 nodes).")
+    note = relaxation_note(recs)
+    if note:
+        w()
+        w(note)
     w()
     if paper_tables and any(r.get("role") in ("protocol", "load-growth") for r in recs):
         files["resolution"] = plot_resolution(primary, out / "k_eq_vs_resolution.png")

@@ -96,7 +96,7 @@ def centre_profile(model, state) -> tuple[list[float], list[float]]:
 def payload(case: Case, save_state: bool = True) -> dict[str, Any]:
     return {
         "key": case.key, "label": case.label, "scene": case.scene.model_dump(mode="json"), "solver": case.solver,
-        "params": case.params, "tags": case.tags, "save_state": save_state,
+        "params": case.params, "tags": case.tags, "save_state": save_state, "relax": case.relax,
     }
 
 
@@ -151,11 +151,21 @@ def run_case(p: dict[str, Any]) -> dict[str, Any]:
         scene = scene_from_dict(p["scene"], source=p["label"])
         row["info"]["dt_s"] = scene.simulation.dt
         model = build(scene)
-        result = Simulator(model, solver=p["solver"]).run()
+        relax = p.get("relax")
+        first = Simulator(model, solver=p["solver"]).run(relax["after_s"] if relax else None)
+        result, steps, wall = first, first.steps, first.wall_time
+        if relax and not (first.settled or first.error or first.interrupted):
+            # dynamic relaxation: the rest of the run from the same state, with the scene's relaxation updates
+            model = build(scene.with_updates(relax["updates"]))
+            sim = Simulator(model, solver=p["solver"])
+            sim.set_state(first.state)
+            result = sim.run(scene.simulation.duration - first.state.time)
+            steps, wall = steps + result.steps, wall + result.wall_time
+            row["info"]["relaxed_from_s"] = first.state.time
         if result.interrupted:
             raise KeyboardInterrupt
         _fill_row(row, p, model, result.state, settled=result.settled, settle_time=result.settle_time,
-                  steps=result.steps, wall_time=result.wall_time, residual_force=result.residual_force,
+                  steps=steps, wall_time=wall, residual_force=result.residual_force,
                   max_speed=result.max_speed, error=result.error)
     except KeyboardInterrupt:
         raise
@@ -240,7 +250,8 @@ def execute(
 
     local, workers = 1: in this process. local, workers > 1: a process pool. dask: the cluster at
     `scheduler` (tcp://HOST:PORT), or a LocalCluster with `workers` workers when none is given.
-    batch > 1 (fast-solver cases, local executor): up to `batch` cases of one shape share one launch.
+    batch > 1 (fast-solver cases, local executor): up to `batch` cases of one shape share one launch, and with
+    workers > 1 the launches run in the process pool.
     """
     cases = list(cases)
     unique = {c.key: c for c in cases}
@@ -259,34 +270,39 @@ def execute(
     try:
         if not todo:
             return counts
-        if batch > 1 and executor == "local":
-            for group in batches(todo, batch):
-                for c in group:
-                    bar.start(c)
-                rows = run_batch([payload(c) for c in group]) if len(group) > 1 else [run_case(payload(group[0]))]
-                for row in rows:
-                    finish(row)
-        elif executor == "dask":
+        if executor == "dask":
             _run_dask(todo, finish, workers, scheduler)
-        elif workers > 1:
+            return counts
+        # a unit of work is one case, or (batch > 1) one group of same-shape fast cases in one launch
+        units = [([payload(c) for c in group], group) for group in (batches(todo, batch) if batch > 1 else
+                                                                     [[c] for c in todo])]
+        if workers > 1:
             with ProcessPoolExecutor(max_workers=workers) as pool:
-                pending = {pool.submit(run_case, payload(c)) for c in todo}
+                pending = {pool.submit(_run_unit, payloads) for payloads, _ in units}
                 try:
                     while pending:
                         finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                         for f in finished:
-                            finish(f.result())
+                            for row in f.result():
+                                finish(row)
                 except KeyboardInterrupt:
                     for f in pending:
                         f.cancel()
                     raise
         else:
-            for c in todo:
-                bar.start(c)
-                finish(run_case(payload(c)))
+            for payloads, group in units:
+                for c in group:
+                    bar.start(c)
+                for row in _run_unit(payloads):
+                    finish(row)
     finally:
         bar.close()
     return counts
+
+
+def _run_unit(payloads: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One case alone, or a group of them as one fast-solver batch -> their rows."""
+    return run_batch(payloads) if len(payloads) > 1 else [run_case(payloads[0])]
 
 
 def batches(cases: list[Case], size: int) -> list[list[Case]]:
@@ -294,7 +310,7 @@ def batches(cases: list[Case], size: int) -> list[list[Case]]:
     groups: dict[Any, list[Case]] = {}
     out: list[list[Case]] = []
     for c in cases:
-        if c.solver != "fast":
+        if c.solver != "fast" or c.relax is not None:  # a relaxed case changes its scene mid-run: alone
             out.append([c])
             continue
         sc = c.scene

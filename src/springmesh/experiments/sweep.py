@@ -48,14 +48,19 @@ class Case:
     """The swept values, by dotted scene key."""
     tags: dict[str, Any] = field(default_factory=dict)
     """Free labels for reports (joint, grid, variant...)."""
+    relax: dict[str, Any] | None = None
+    """Dynamic relaxation: {"after_s": t, "updates": {dotted scene key: value}}: a run not settled by t goes on from
+    its state with the scene so updated (a drag, cheaper solver settings); None: one scene throughout."""
 
     @property
     def key(self) -> str:
-        """Hash of the fully resolved scene and the solver: the case's identity in the results database."""
-        return hashlib.sha256(f"{self.scene.hash()}:{self.solver}".encode()).hexdigest()[:16]
+        """Hash of the fully resolved scene, the solver and the relaxation: the case's identity in the results
+        database."""
+        relax = "" if self.relax is None else ":" + json.dumps(self.relax, sort_keys=True)
+        return hashlib.sha256(f"{self.scene.hash()}:{self.solver}{relax}".encode()).hexdigest()[:16]
 
     def with_solver(self, solver: str) -> "Case":
-        return Case(scene=self.scene, solver=solver, params=self.params, tags=self.tags)
+        return Case(scene=self.scene, solver=solver, params=self.params, tags=self.tags, relax=self.relax)
 
     @property
     def label(self) -> str:
