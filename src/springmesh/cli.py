@@ -231,8 +231,8 @@ def experiment_paper(
                                             "state does not depend on it), the original's 0.01 on physx and mujoco."),
     relax: bool = typer.Option(False, help="Dynamic relaxation: a case not at rest after 10 s goes on with a drag "
                                            "of 2/s on every node and the cube (zero at rest) and, on fast, 2 "
-                                           "substeps of 10 CG iterations; the protocol in minutes on fast "
-                                           "(docs/experiments.md)."),
+                                           "substeps of 10 CG iterations, until D_mean stops moving; the protocol "
+                                           "in minutes on fast (docs/experiments.md)."),
     load_growth: bool = typer.Option(True,
                                      help="Also rerun one grid with each effect switched off (why K_eq grows with "
                                           "load)."),

@@ -49,6 +49,8 @@ class SettleOptions:
     """End a run once the settle test has held for `hold` seconds."""
     hold: float
     """[s] the settle test must hold this long."""
+    test: str = "residual"
+    """residual (speeds and the static residual) or drift (the windowed D_mean and load height): SettleSpec.test."""
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,10 @@ class SettleSpec(_Spec):
     default 1e-4 x the largest single load (a body's weight, one node's applied force or weight)."""
     hold: NonNegFloat = 0.5
     """How long both conditions must hold without a break [s]."""
+    test: Literal["residual", "drift"] = "residual"
+    """residual: every speed and the static residual under the thresholds (a solver without a residual, an engine:
+    drift); drift: the load's height and D_mean, averaged over windows of `hold`, move less than speed x hold from
+    one window to the next (the answer stopped moving while a few nodes still jitter: dynamic relaxation's test)."""
 
 
 class SimulationSpec(_Spec):

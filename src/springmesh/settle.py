@@ -4,6 +4,8 @@ A state is quiet when the largest speed and the static residual force are under 
 under the solver's round-off floors, where those are larger). A run is settled once it has been quiet for
 `simulation.settle.hold` seconds, and never before the scene's last scripted event: a kinematic body still
 on its path (a gripper's sequence is one) is not a rest state, however still the mesh is meanwhile.
+A solver without a static residual, or a scene whose `simulation.settle.test` is "drift", is judged quiet by
+DriftWatch instead: the answer (D_mean, the load's height) has stopped moving.
 """
 
 from __future__ import annotations

@@ -188,7 +188,7 @@ class Simulator:
         interrupted = False
         speed = force = float("nan")
         hist = {"time_s": [], "d_mean_m": [], "load_y_m": [], "contact_force_N": []}
-        drift = None if self.solver.has_residual else DriftWatch(hold, m.settle_speed)
+        drift = DriftWatch(hold, m.settle_speed) if m.settle.test == "drift" or not self.solver.has_residual else None
         try:
             while self._state.time < t_end - 1e-9:
                 self.step()

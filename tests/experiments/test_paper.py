@@ -272,3 +272,27 @@ def test_the_relaxation_note_counts_the_rows():
     text = report.relaxation_note(recs)
     assert text.startswith("2 of 3 cases ran under dynamic relaxation") and "1 of them, not at rest after 10 s" in text
     assert "drag of 2/s" in text and "1 settled before" in text
+
+
+@pytest.mark.slow
+def test_a_relaxed_case_whose_nodes_jitter_settles_once_its_answer_stops_moving():
+    """The 20x20 CJ sheet under the 5 kg, 8 m cube on fast: relaxing on 2 substeps of 10 CG iterations, a few nodes
+    under the cube's edge keep jittering at about 2e-4 m/s (the speed threshold is 1e-4), so judged by speeds and
+    residuals it ran its whole 180 s unsettled. The relaxation judges rest by the answer instead (settle test
+    "drift"): it settles within 30 s, within the 0.5% tolerance of the stored native answer."""
+    pytest.importorskip("warp")
+    from springmesh.experiments import runner
+
+    [case] = [c for c in paper.protocol_cases(["CJ"], relax=True)
+              if (c.tags["cells"], c.tags["load_kg"], c.tags["cube_m"]) == (20, 5.0, 8.0)]
+    assert case.relax["updates"]["simulation.settle.test"] == "drift"
+    ref = paper.native_reference()[0][paper.reference_key("CJ", "original", 20, 5.0, 8.0)].d_mean_m
+    rows = {}
+    for test in ("drift", "residual"):
+        updates = {**case.relax["updates"], "simulation.settle.test": test}
+        relaxed = dataclasses.replace(case, solver="fast", relax={**case.relax, "updates": updates})
+        rows[test] = runner.run_case(runner.payload(relaxed, save_state=False))
+    drift, residual = rows["drift"]["metrics"], rows["residual"]["metrics"]
+    assert drift["settled"] and drift["settle_time_s"] < 30.0
+    assert abs(drift["d_mean_m"]) == pytest.approx(ref, rel=paper.REFERENCE_TOLERANCE)
+    assert not residual["settled"] and residual["max_speed_m_per_s"] > 1e-4

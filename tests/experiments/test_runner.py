@@ -151,6 +151,18 @@ def test_a_batch_that_cannot_be_built_warns_and_records_why(sweep_file):
         assert row["info"]["batch_error"] and "batch" not in row["info"]
 
 
+def test_a_batch_of_scenes_judged_by_drift_runs_one_by_one_and_says_why(sweep_file):
+    """A batch judges rest by speeds and residuals only: scenes whose settle test is "drift" run alone, warned."""
+    pytest.importorskip("warp")
+    cases = [c.with_solver("fast") for c in load_sweep(sweep_file).cases()[:2]]
+    cases = [Case(scene=c.scene.with_updates({"simulation.settle.test": "drift"}), solver="fast", params=c.params,
+                  tags=c.tags) for c in cases]
+    with pytest.warns(RuntimeWarning, match="one by one"):
+        rows = runner.run_batch([runner.payload(c, save_state=False) for c in cases])
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert all("drift" in r["info"]["batch_error"] for r in rows)
+
+
 def test_every_solver_and_peer_result_carries_its_engines_version():
     """A benchmark row of each solver and peer names the version of the package behind it (the Newton peers'
     rows once carried none: the precision sweep looked up 'newton', and newton-xpbd had no entry)."""

@@ -85,12 +85,14 @@ slip) run undamped; a drag from t = 0 left the 20x20 CJ sheet under the 10 kg, 1
 stored native answer, from 10 s on it rests within 0.05% of it, at 18 s instead of 70 s (docs/experiments.md)."""
 RELAX_FAST = {"substeps": 2, "cg_iterations": 10}
 """The fast solver's settings once relaxing: towards a rest state, which leaves no residual at any CG count or
-substep, the steps need not resolve the motion (at one substep the contacts chatter and settle much later)."""
+substep, the steps need not resolve the motion (at one substep the contacts chatter and settle much later). A few
+nodes under a large cube's edge then jitter at a few 1e-4 m/s for good, so a relaxing case is judged at rest by
+its answer (simulation.settle.test = "drift": D_mean and the cube's height stopped moving), not by every speed."""
 
 
 def relaxation(scene: Scene) -> dict:
     """The Case.relax of a protocol or load-growth case under --relax (the point-load variants have no cube)."""
-    updates: dict = {"mesh.nodes.drag": RELAX_DRAG_PER_S, "fast": dict(RELAX_FAST)}
+    updates: dict = {"mesh.nodes.drag": RELAX_DRAG_PER_S, "fast": dict(RELAX_FAST), "simulation.settle.test": "drift"}
     if any(b.name == "cube" for b in scene.bodies):
         updates["bodies.cube.drag"] = RELAX_DRAG_PER_S
     return {"after_s": RELAX_AFTER_S, "updates": updates}

@@ -463,8 +463,9 @@ def relaxation_note(recs: list[dict]) -> str:
     return (f"{len(relaxed)} of {len(recs)} cases ran under dynamic relaxation (`--relax`): {went_on} of them, not "
             f"at rest after {after} s, went on from their state with a drag of {drags}/s on every node and the cube "
             f"(zero at rest) and, on the fast solver, {paper.RELAX_FAST['substeps']} substeps of "
-            f"{paper.RELAX_FAST['cg_iterations']} CG iterations; {len(relaxed) - went_on} settled before. D_mean is a "
-            "rest state of the model; a relaxed case's settle time is the relaxation's, not the material's.")
+            f"{paper.RELAX_FAST['cg_iterations']} CG iterations, until D_mean and the cube's height stopped moving; "
+            f"{len(relaxed) - went_on} settled before. D_mean is a rest state of the model; a relaxed case's settle "
+            "time is the relaxation's, not the material's.")
 
 
 def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | None = None) -> str:

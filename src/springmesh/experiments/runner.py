@@ -192,6 +192,8 @@ def run_batch(payloads: list[dict[str, Any]]) -> list[dict[str, Any]]:
     t0 = time.perf_counter()
     try:
         models = [build(scene_from_dict(p["scene"], source=p["label"])) for p in payloads]
+        if any(mm.settle.test != "residual" for mm in models):
+            raise ValueError("a batch judges rest by speeds and residuals; simulation.settle.test = 'drift' runs alone")
         solver = FastSolver(models)
     except Exception as err:  # noqa: BLE001 - one by one instead, each failure recorded on its own row
         reason = f"{type(err).__name__}: {err}"
