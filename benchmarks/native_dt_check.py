@@ -1,6 +1,7 @@
 """Does the native rest state depend on the step? The protocol's cases at a smaller dt against the stored answers.
 
-    python benchmarks/native_dt_check.py [--cells 5,10] [--joints CJ,SJ] [--dt 0.01] [--out dt-check.csv]
+    python benchmarks/native_dt_check.py [--cells 5,10] [--joints CJ,SJ] [--loads 1,5,10] [--cubes 1,2,4,8]
+                                         [--dt 0.01] [--out dt-check.csv]
 
 Each protocol case of the given grids runs on the native solver at --dt until it settles, and its |D_mean| is
 compared with the stored answer (springmesh.experiments.paper.native_reference, measured at the protocol's
@@ -25,6 +26,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", default="5,10", help="grids, comma-separated (of paper.GRIDS)")
     ap.add_argument("--joints", default="CJ,SJ")
+    ap.add_argument("--loads", default=",".join(f"{m:g}" for m in paper.LOADS_KG), help="loads [kg] (of LOADS_KG)")
+    ap.add_argument("--cubes", default=",".join(f"{e:g}" for e in paper.CUBES_M), help="cube edges [m] (of CUBES_M)")
     ap.add_argument("--dt", type=float, default=0.01, help="the step to compare with the stored answers' [s]")
     ap.add_argument("--out", default=None, help="CSV of the rows")
     a = ap.parse_args()
@@ -32,8 +35,8 @@ def main() -> None:
     rows = []
     for joint in a.joints.split(","):
         for cells in (int(c) for c in a.cells.split(",")):
-            for load in paper.LOADS_KG:
-                for cube in paper.CUBES_M:
+            for load in (float(m) for m in a.loads.split(",")):
+                for cube in (float(e) for e in a.cubes.split(",")):
                     ref = refs[paper.reference_key(joint, "original", cells, load, cube)]
                     model = sm.build(paper.paper_scene(joint, cells, load, cube, dt=a.dt))
                     t = time.perf_counter()
