@@ -561,6 +561,9 @@ class Scene(_Spec):
             mesh.pop("remove")
         if mesh.get("rest_shape") is None:
             mesh.pop("rest_shape", None)
+        settle = data.get("simulation", {}).get("settle", {})
+        if settle.get("test") == "residual":
+            settle.pop("test")
         for f in data.get("freeze", []):
             if f.get("rings") == 1:
                 f.pop("rings")

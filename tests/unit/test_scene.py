@@ -116,6 +116,16 @@ def test_hash_is_stable_and_resolves_defaults():
     assert a.with_updates({"links.damping": 2.0}).hash() == c.hash()
 
 
+def test_a_settle_test_left_at_its_default_leaves_the_hash_of_scenes_written_before_it():
+    """simulation.settle.test came later than most results databases: at its default ("residual") a scene keeps
+    the hash it had without the key (the golden preset's stored hash is one such), so stored cases still resume;
+    "drift" is another scene."""
+    a = sm.scene_from_dict(sheet())
+    b = sm.scene_from_dict(sheet(simulation={"dt": 0.01, "duration": 20.0, "gravity": [0.0, -9.81, 0.0],
+                                             "settle": {"test": "residual"}}))
+    assert a.hash() == b.hash() != a.with_updates({"simulation.settle.test": "drift"}).hash()
+
+
 def test_scene_reference_is_current_and_complete():
     """docs/scene-format.md is generated from the field docstrings: every key documented, file current."""
     from pathlib import Path
