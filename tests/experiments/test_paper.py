@@ -267,11 +267,11 @@ def test_the_relaxation_note_counts_the_rows():
     recs = [_rec("CJ", 10, 10.0, 1.0, 0.5), _rec("CJ", 20, 10.0, 1.0, 1.0), _rec("CJ", 40, 10.0, 1.0, 1.2)]
     assert report.relaxation_note(recs) == ""
     for r in recs[1:]:
-        r.update(relax_after_s=10.0, relax_drag_per_s=2.0)
+        r.update(relax_after_s=10.0, relax_drag_per_s=2.0, relax_fast="3 substeps of 7 CG iterations")
     recs[2]["relaxed_from_s"] = 10.0
     text = report.relaxation_note(recs)
     assert text.startswith("2 of 3 cases ran under dynamic relaxation") and "1 of them, not at rest after 10 s" in text
-    assert "drag of 2/s" in text and "1 settled before" in text
+    assert "drag of 2/s" in text and "1 settled before" in text and "3 substeps of 7 CG iterations" in text
 
 
 @pytest.mark.slow

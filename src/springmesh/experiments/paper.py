@@ -123,6 +123,8 @@ def _tags(joint, cells, load_kg, cube_m, role, variant="original", relax=False) 
         "grid_meaning": GRID_MEANING,
         "cells": cells, "load_kg": load_kg, "cube_m": cube_m, "spacing_m": SHEET_M / cells,
         "relax_after_s": RELAX_AFTER_S if relax else None, "relax_drag_per_s": RELAX_DRAG_PER_S if relax else 0.0,
+        "relax_fast": f"{RELAX_FAST['substeps']} substeps of {RELAX_FAST['cg_iterations']} CG iterations" if relax
+        else None,
     }
 
 

@@ -460,10 +460,10 @@ def relaxation_note(recs: list[dict]) -> str:
     drags = ", ".join(f"{d:g}" for d in sorted({float(r["relax_drag_per_s"]) for r in relaxed}))
     after = ", ".join(f"{a:g}" for a in sorted({float(r["relax_after_s"]) for r in relaxed}))
     went_on = sum(r.get("relaxed_from_s") is not None for r in relaxed)
+    fast = " or ".join(sorted({str(r["relax_fast"]) for r in relaxed if r.get("relax_fast")})) or "its own settings"
     return (f"{len(relaxed)} of {len(recs)} cases ran under dynamic relaxation (`--relax`): {went_on} of them, not "
             f"at rest after {after} s, went on from their state with a drag of {drags}/s on every node and the cube "
-            f"(zero at rest) and, on the fast solver, {paper.RELAX_FAST['substeps']} substeps of "
-            f"{paper.RELAX_FAST['cg_iterations']} CG iterations, until D_mean and the cube's height stopped moving; "
+            f"(zero at rest) and, on the fast solver, {fast}, until D_mean and the cube's height stopped moving; "
             f"{len(relaxed) - went_on} settled before. D_mean is a rest state of the model; a relaxed case's settle "
             "time is the relaxation's, not the material's.")
 
