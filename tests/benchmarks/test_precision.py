@@ -184,3 +184,42 @@ def test_a_killed_sweep_keeps_every_finished_case(tmp_path, monkeypatch):
     rows = list(csv.DictReader(open(tmp_path / "precision.csv")))
     assert [(r["case"], r["cells"]) for r in rows][0] == ("SJ", "2")
     assert len(rows) > 1 and all((r["case"], r["cells"]) == ("SJ", "4") for r in rows[1:])
+
+
+def test_a_settings_cost_is_its_least_disturbed_run(monkeypatch):
+    """The cost is the least wall time of TIMING_REPEATS runs, the samples the first run's; a run that stopped early
+    or took over REPEAT_BELOW_S is not repeated."""
+    import numpy as np
+
+    walls = []
+
+    def fake_run(scene, setting, duration, device):
+        wall, error = walls.pop(0)
+        return P.Trace(setting, np.zeros(2), np.full(2, wall), np.zeros(2), wall, 0.0, 0.0, error)
+
+    monkeypatch.setattr(P, "_run", fake_run)
+    scene = P.case_scene("SJ", 4, duration=0.1)
+    st = P.Setting("fast", "substeps=1", 0.01, {"scheme": "cg", "substeps": 1})
+    walls[:] = [(3.0, ""), (1.0, ""), (2.0, "")]
+    tr = P.trace(scene, st, repeats=3)
+    assert tr.wall_s == 1.0 and tr.d_mean[0] == 3.0 and not walls  # the least wall, the first run's samples
+    walls[:] = [(3.0, "stopped at t = 0.05 s: non-finite state"), (1.0, "")]
+    assert P.trace(scene, st, repeats=3).wall_s == 3.0 and len(walls) == 1
+    walls[:] = [(P.REPEAT_BELOW_S + 1, ""), (1.0, "")]
+    assert P.trace(scene, st, repeats=3).wall_s == P.REPEAT_BELOW_S + 1 and len(walls) == 1
+
+
+def test_the_fast_samples_are_the_states_positions():
+    """The harness reads the fast solver's positions() alone (cheaper than states()); they are the states'."""
+    pytest.importorskip("warp")
+    import numpy as np
+
+    import springmesh as sm
+
+    model = sm.build(P.case_scene("SJ", 4, duration=0.1))
+    fs = sm.Simulator(model, "fast").solver
+    fs.advance(5)
+    pos, st = fs.positions(), fs.states()[0]
+    n = model.node_count
+    assert np.array_equal(pos[:n], st.positions) and np.array_equal(pos[n:], st.body_positions)
+    assert np.abs(st.positions - model.node_position).max() > 1e-4  # it moved: the comparison is not of rest states

@@ -8,7 +8,8 @@ the load's height and D_mean every SAMPLE_S seconds (or every step, where its st
 * dynamics error: the RMS difference of D_mean(t) from the reference's, and of the load's height, each
   divided by the reference's largest |D_mean| over the run; the larger of the two is the run's error;
 * cost: wall seconds per simulated second of the stepping (build and the first step, which compiles the
-  fast solver's kernels, are reported apart).
+  fast solver's kernels, are reported apart), the least of TIMING_REPEATS runs of the setting: on a shared
+  machine one run's time can be a third above another's, and the least is the one least disturbed.
 
 The reference is the fast solver's backward Euler (the native solver's dynamics) at substeps refined by
 doubling until one more halving changes the motion by less than a tenth of the smallest error of the sweep, or
@@ -54,6 +55,10 @@ loses is accuracy, which the error column shows)."""
 COARSE_CG_DIVISORS = (1, 2, 4, 8)
 """At each of those steps (and at one substep of the case's dt) the sweep also runs the solver's CG iteration count
 (fast.solver.auto_cg_iterations) divided by these: a coarser step needs a less exact solve."""
+TIMING_REPEATS = 3
+"""Runs of each setting whose least wall time is its cost (the samples are the first run's: the CPU runs repeat
+them exactly); a setting whose first run took more than REPEAT_BELOW_S runs once (its time averages the noise)."""
+REPEAT_BELOW_S = 10.0
 OURS = ("native", "fast", "fast-jacobi")
 SOLVERS = ("native", "fast", "fast-jacobi", "physx", "mujoco", "newton-semi", "newton-xpbd", "newton-vbd")
 
@@ -175,17 +180,13 @@ def _stepper(scene: Scene, model, setting: Setting, device: str):
     load = model.load_index
     if name == "fast":
         fs = sim.solver
+        nodes = fs.n
 
-        def sample():
-            st = fs.states()[0]
-            return st.positions[:, 1], float(st.body_positions[load, 1]) if load >= 0 else float("nan")
+        def sample():  # positions only: the harness's reads should cost every solver as little as they can
+            y = fs.positions()[:, 1]
+            return y[:nodes], float(y[nodes + load]) if load >= 0 else float("nan")
 
-        def advance(k):
-            fs.advance(k)
-            if not np.isfinite(fs.metrics()).all():
-                raise FloatingPointError("non-finite state")
-
-        return advance, sample, time.perf_counter() - t0
+        return fs.advance, sample, time.perf_counter() - t0
 
     def sample():
         st = sim._state
@@ -194,10 +195,22 @@ def _stepper(scene: Scene, model, setting: Setting, device: str):
     return sim.step, sample, time.perf_counter() - t0
 
 
-def trace(scene: Scene, setting: Setting, *, duration: float = DURATION_S, device: str = "cpu") -> Trace:
+def trace(scene: Scene, setting: Setting, *, duration: float = DURATION_S, device: str = "cpu",
+          repeats: int = TIMING_REPEATS) -> Trace:
     """Run one setting for `duration` seconds, sampling every SAMPLE_S; a state that turns non-finite ends the run
-    and is kept as the run's error (the samples so far are kept)."""
+    and is kept as the run's error (the samples so far are kept). Its cost is the least wall time of `repeats`
+    runs (one where the first took over REPEAT_BELOW_S or stopped early)."""
     scene = scene.with_updates({"simulation.dt": setting.dt})
+    first = _run(scene, setting, duration, device)
+    for _ in range(repeats - 1):
+        if first.error or first.wall_s > REPEAT_BELOW_S:
+            break
+        again = _run(scene, setting, duration, device)
+        first.wall_s = min(first.wall_s, again.wall_s)
+    return first
+
+
+def _run(scene: Scene, setting: Setting, duration: float, device: str) -> Trace:
     t0 = time.perf_counter()
     model = build(scene)
     t_model = time.perf_counter() - t0

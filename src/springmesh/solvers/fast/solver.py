@@ -602,6 +602,11 @@ class FastSolver(Solver):
         self.steps = states[0].step
         self._host_state = None
 
+    def positions(self) -> np.ndarray:
+        """[m] every node's and body's position, (batch x nodes then batch x bodies, 3), copied to the host: the
+        cheapest read of the state (states() also copies velocities, rotations and forces)."""
+        return self._X0 + self.x.numpy().astype(float)
+
     def states(self) -> list[State]:
         """One State per scene of the batch, copied to the host (float64 arrays)."""
         n, nb, B = self.n, self.nb, self.batch
