@@ -228,7 +228,10 @@ def experiment_paper(
     workers: int = typer.Option(1, help="Parallel cases: local processes, or local Dask workers."),
     dt: Optional[float] = typer.Option(None,
                                        help="Time step [s]; default 0.05 on native and fast (backward Euler: its rest "
-                                            "state does not depend on it), the original's 0.01 on physx and mujoco."),
+                                            "state does not depend on it where it is unique), the original's 0.01 "
+                                            "on physx and mujoco. By default fast runs the cases whose cube is "
+                                            "narrower than the node spacing, where friction sets the rest state, "
+                                            "at a tenth of it."),
     relax: bool = typer.Option(False, help="Dynamic relaxation: a case not at rest after 10 s goes on with a drag "
                                            "of 2/s on every node and the cube (zero at rest) and, on fast, 2 "
                                            "substeps of 10 CG iterations, until D_mean stops moving; the protocol "
@@ -254,10 +257,11 @@ def experiment_paper(
     joints = {"both": ["SJ", "CJ"], "sj": ["SJ"], "cj": ["CJ"]}.get(joint.lower())
     if joints is None:
         _fail(f"--joint {joint!r}: choose SJ, CJ or both")
+    wedged = paper.WEDGED_STEP_DIVISOR if dt is None and solver == "fast" else 1.0
     if dt is None:
         dt = paper.DEFAULT_DT_S if solver in ("native", "fast") else None  # None: the presets' 0.01 s
     try:
-        cases = paper.protocol_cases(joints, quick=quick, dt=dt, relax=relax)
+        cases = paper.protocol_cases(joints, quick=quick, dt=dt, relax=relax, wedged_divisor=wedged)
         if load_growth:
             cases += paper.load_growth_cases(joints, quick=quick, dt=dt, relax=relax)
     except SpringmeshError as err:

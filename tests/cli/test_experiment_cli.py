@@ -120,8 +120,12 @@ def test_paper_quick_writes_tables_plots_and_csv(tmp_path):
     assert len(answers) == 12 and any("--quick --workers 2" in n for n in notes)
     assert "## Against the stored native answers" in md
     # the ten protocol cases of the subset are stored in the package (the full native run's answers): the same solver
-    # must rest where it did then; the two 10x10 load-growth reruns are not part of the full run
-    assert "10 of 10 cases on native are within 0.5% of the stored native" in md and "2 have no stored answer" in md
+    # must rest where it did then; the two 10x10 load-growth reruns are not part of the full run. Three of the ten
+    # (5x5, 1 m cube) have answers converged in the step; native at the protocol's 0.05 s rests within 0.5% of them
+    # but on CJ 5x5 1 kg 1 m, where friction between node spheres sets the rest state (0.0420 m, converged 0.0397)
+    assert "9 of 10 cases on native are within 0.5% of the stored native" in md and "2 have no stored answer" in md
+    assert "for 3 of the 10 compared here, converged in the step" in md
+    assert "| CJ 5x5 1 kg 1 m | 0.0420 | 0.0397 | 0.000625 (converged) | +5.9" in md
 
     def k(variant, load):
         (r,) = [r for r in rows if r["joint"] == "SJ" and r["grid"] == "10x10" and r["cube_m"] == "1.0"
@@ -147,7 +151,9 @@ def test_paper_relaxed_on_fast_in_a_pool_of_batches_says_how_its_answers_were_re
     with open(out / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 3 and all(r["status"] == "ok" and r["settled"] == "True" for r in rows)
-    assert {r["relax_drag_per_s"] for r in rows} == {"2.0"} and {r["dt_s"] for r in rows} == {"0.05"}
+    assert {r["relax_drag_per_s"] for r in rows} == {"2.0"}
+    # the quick CJ subset's cubes are all 1 m on 5x5 and 10x10 grids, narrower than the spacing: a tenth of 0.05 s
+    assert {r["dt_s"] for r in rows} == {"0.005"} and all(float(r["cube_m"]) < 20 / int(r["cells"]) for r in rows)
     went_on = sum(bool(r.get("relaxed_from_s")) for r in rows)
     md = (out / "report.md").read_text()
     assert "--solver fast --relax --batch 4 --workers 2" in md

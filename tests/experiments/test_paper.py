@@ -199,11 +199,47 @@ def test_the_reference_comparison_counts_what_the_numbers_show():
     text = report.reference_comparison(recs, ref)
     assert "1 of 3 cases on fast are within 0.5%" in text and "1 has no rest state" in text
     assert "largest -1.00% (CJ 20)" in text
-    assert "| CJ 20 | 0.9900 | 1.0000 | -1.00% | yes |" in text and "| CJ 40 | — | 1.2000 | fell through |" in text
+    assert "| CJ 20 | 0.9900 | 1.0000 | protocol's | -1.00% | yes |" in text
+    assert "| CJ 40 | — | 1.2000 | protocol's | fell through |" in text
     assert "CJ 10 |" not in text  # within the tolerance: not listed
     assert "2.0 min from the first case's start" in text and "measured by a test" in text
     recs[1]["d_mean_m"] = -0.999
     assert "2 of 3 cases" in report.reference_comparison(recs, ref)
+
+
+def test_a_step_converged_answer_replaces_the_protocol_steps():
+    """Where the step-converged answers hold a case, a run is checked against theirs and the report says at which
+    step; the other cases keep the protocol step's answer. The same run is inside the tolerance against one and
+    outside against the other, so the comparison is the merged answer's."""
+    protocol = "# source: protocol run\n" + "".join(
+        f"CJ,original,{n},1,1,{d},1\n" for n, d in ((5, 0.0420), (10, 0.0612)))
+    step = "# source: `native_dt_check --converge`\nCJ,original,5,1,1,0.0397,1,0.000625,0.0004\n"
+    answers, notes = paper.native_reference(protocol, step)
+    five, ten = (answers[paper.reference_key("CJ", "original", n, 1.0, 1.0)] for n in (5, 10))
+    assert (five.d_mean_m, five.dt_s, five.halving_change) == (0.0397, 0.000625, 0.0004)
+    assert (ten.d_mean_m, ten.dt_s) == (0.0612, None) and math.isnan(ten.halving_change)
+    assert any("1 are converged in the step" in n and "native_dt_check" in n for n in notes)
+    assert paper.native_reference(protocol)[0][paper.reference_key("CJ", "original", 5, 1.0, 1.0)].d_mean_m == 0.0420
+    recs = [_rec("CJ", 5, 1.0, 1.0, 0.0398), _rec("CJ", 10, 1.0, 1.0, 0.0612)]
+    for r in recs:
+        r.update(solver="fast", title=f"CJ {r['cells']}")
+    merged = report.reference_comparison(recs, (answers, notes))
+    assert "2 of 2 cases on fast are within 0.5%" in merged and "for 1 of the 2 compared here" in merged
+    alone = report.reference_comparison(recs, paper.native_reference(protocol))
+    assert "1 of 2 cases" in alone and "| CJ 5 | 0.0398 | 0.0420 | protocol's | -5.24% |" in alone
+    recs[0]["d_mean_m"] = 0.0420
+    assert "| CJ 5 | 0.0420 | 0.0397 | 0.000625 (converged) | +5.79% |" in report.reference_comparison(
+        recs, (answers, notes))
+
+
+def test_the_packaged_step_converged_answers_parse_and_are_finer_than_the_protocol_step():
+    """Every packaged step-converged answer names a protocol case, a step below the protocol's and last halvings
+    within what the tool keeps (0.25%, half the protocol's tolerance)."""
+    answers, _ = paper.step_reference(paper._package_text(paper.STEP_REFERENCE_FILE))
+    protocol, _ = paper.native_reference(step_text="")
+    assert answers and set(answers) <= set(protocol)
+    for ref in answers.values():
+        assert ref.dt_s < paper.DEFAULT_DT_S and ref.halving_change <= 0.0025 and ref.d_mean_m > 0
 
 
 def test_a_native_run_writes_the_reference_it_is_checked_against():
@@ -261,6 +297,21 @@ def test_a_relaxed_case_rests_at_the_stored_answer_and_a_drag_from_the_start_doe
     assert late["metrics"]["settle_time_s"] < 30.0
     assert abs(late["metrics"]["d_mean_m"]) == pytest.approx(ref, rel=paper.REFERENCE_TOLERANCE)
     assert abs(abs(early["metrics"]["d_mean_m"]) / ref - 1) > 0.01
+
+
+def test_a_cube_narrower_than_the_spacing_runs_at_the_divided_step():
+    """wedged_divisor divides the step of exactly the cases whose cube is narrower than the node spacing (20 m /
+    cells): on the full protocol the 5x5 grids' 1 and 2 m cubes and the 10x10 grids' 1 m cube, 18 of 120."""
+    plain = paper.protocol_cases()
+    divided = paper.protocol_cases(wedged_divisor=10)
+    assert [c.tags["title"] for c in plain] == [c.tags["title"] for c in divided]
+    steps = {c.tags["title"]: c.scene.simulation.dt for c in divided}
+    small = {t for t, dt in steps.items() if dt == pytest.approx(paper.DEFAULT_DT_S / 10)}
+    assert len(small) == 18 and all(dt == paper.DEFAULT_DT_S for t, dt in steps.items() if t not in small)
+    assert "CJ 5x5 1 kg 2 m" in small and "CJ 5x5 1 kg 4 m" not in small  # 4 m = the spacing: rests on a face
+    assert "SJ 10x10 5 kg 1 m" in small and "SJ 10x10 5 kg 2 m" not in small
+    assert all(c.scene.simulation.dt == paper.DEFAULT_DT_S for c in plain)
+    assert paper.protocol_cases(["CJ"], dt=None, wedged_divisor=10)[0].scene.simulation.dt == 0.01  # the preset's
 
 
 def test_the_relaxation_note_counts_the_rows():

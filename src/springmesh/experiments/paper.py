@@ -74,6 +74,18 @@ for SJ and CJ; tests/physics checks it on a small sheet). Where static friction 
 left them it does: on the 5x5 grids under the lighter loads and smaller cubes (benchmarks/native_dt_check.py,
 docs/paper-results.md). `--dt 0.01` runs at the original's step."""
 
+WEDGED_STEP_DIVISOR = 10
+"""A cube narrower than the node spacing rests between node spheres, on their slopes, and static friction there sets
+how deep it sits: its rest state follows the path, and the path the step (CJ 5x5 1 kg 1 m on native: 0.0420 m at
+dt 0.05 s, 0.0397 m converged in the step at 0.000625 s; on fast 0.0405 m at 0.05 s, 0.0398 m at 0.005 s). The fast
+solver's protocol runs those cases (the 5x5 grids' 1 and 2 m cubes, the 10x10 grids' 1 m cube: 36 and 121 nodes,
+a second or few each) at DEFAULT_DT_S divided by this (`protocol_cases(wedged_divisor=...)`)."""
+
+
+def wedged(cells: int, cube_m: float) -> bool:
+    """Whether the cube is narrower than the node spacing: it then rests on node spheres' slopes."""
+    return cube_m < SHEET_M / cells
+
 
 RELAX_AFTER_S = 10.0
 RELAX_DRAG_PER_S = 2.0
@@ -128,14 +140,16 @@ def _tags(joint, cells, load_kg, cube_m, role, variant="original", relax=False) 
     }
 
 
-def protocol_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False,
-                   dt: float | None = DEFAULT_DT_S, relax: bool = False) -> list[Case]:
-    """The Tables 2-5 cases: every grid x load x cube (or the quick subset); relax: by dynamic relaxation."""
+def protocol_cases(joints: Iterable[str] = JOINTS, *, quick: bool = False, dt: float | None = DEFAULT_DT_S,
+                   relax: bool = False, wedged_divisor: float = 1.0) -> list[Case]:
+    """The Tables 2-5 cases: every grid x load x cube (or the quick subset); relax: by dynamic relaxation;
+    wedged_divisor: a case whose cube is narrower than the spacing (wedged) runs at dt divided by this."""
     out = []
     for joint in joints:
         combos = QUICK_PROTOCOL[joint] if quick else [(n, m, e) for n in GRIDS for m in LOADS_KG for e in CUBES_M]
         for n, load, edge in combos:
-            scene = paper_scene(joint, n, load, edge, dt=dt)
+            step = dt / wedged_divisor if dt is not None and wedged(n, edge) else dt
+            scene = paper_scene(joint, n, load, edge, dt=step)
             out.append(Case(scene=scene, tags=_tags(joint, n, load, edge, "protocol", relax=relax),
                             relax=relaxation(scene) if relax else None))
     return out
@@ -238,6 +252,11 @@ REFERENCE_FILE = "paper-native.csv"
 data): what another solver's run, or a later native one, is checked against. Written by a native run's report as
 native-reference.csv. Newton-converged at that step; where friction makes the rest state depend on the path, not
 converged in dt (benchmarks/native_dt_check.py measures by how much)."""
+STEP_REFERENCE_FILE = "paper-native-step.csv"
+"""Native answers converged in the step (package data), for the protocol cases whose rest state moves with it: each
+at the step where two halvings in a row each moved it by less than 0.1%, or, where the answer scatters from step to
+step, by at most 0.25% (its halving_change says which; benchmarks/native_dt_check.py --converge writes it). Where it
+holds a case, its answer is the one a run is checked against."""
 REFERENCE_TOLERANCE = 0.005
 """A case whose |D_mean| is within this of the stored native answer agrees with it."""
 
@@ -253,6 +272,12 @@ class Reference:
     cube_m: float
     d_mean_m: float
     settled: bool
+    dt_s: float | None = None
+    """[s] the native step of this answer; None: the protocol's (REFERENCE_FILE, DEFAULT_DT_S unless its source
+    line says otherwise)."""
+    halving_change: float = math.nan
+    """A step-converged answer's relative change at the larger of its last two halvings of the step (NaN: not
+    converged in the step)."""
 
 
 def reference_key(joint, variant, cells, load_kg, cube_m) -> tuple:
@@ -260,19 +285,45 @@ def reference_key(joint, variant, cells, load_kg, cube_m) -> tuple:
     return (str(joint), str(variant), int(cells), float(load_kg), float(cube_m))
 
 
-def native_reference(text: str | None = None) -> tuple[dict[tuple, Reference], list[str]]:
+def native_reference(text: str | None = None, step_text: str | None = None) -> tuple[dict[tuple, Reference], list[str]]:
     """(the CSV's text, default the packaged file) -> ({reference_key: Reference}, its "# source:" lines: the command,
-    commit and machine that measured it). An absent or empty file gives no answers."""
+    commit and machine that measured it). step_text: step-converged answers (STEP_REFERENCE_FILE's form) that replace
+    the protocol step's where they hold a case; default the packaged ones when `text` is the packaged file too, none
+    otherwise ("" for none). An absent or empty file gives no answers."""
+    if step_text is None and text is None:
+        step_text = _package_text(STEP_REFERENCE_FILE)
     if text is None:
-        path = resources.files("springmesh.experiments") / "data" / REFERENCE_FILE
-        text = path.read_text() if path.is_file() else ""
+        text = _package_text(REFERENCE_FILE)
     notes = [line[2:].strip() for line in text.splitlines() if line.startswith("# source:")]
-    rows = csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))
     out = {}
-    for joint, variant, cells, load, cube, d, settled in rows:
+    for joint, variant, cells, load, cube, d, settled in _rows(text):
         ref = Reference(joint, variant, int(cells), float(load), float(cube), float(d), settled == "1")
         out[reference_key(joint, variant, cells, load, cube)] = ref
+    converged, step_notes = step_reference(step_text or "")
+    if converged:
+        out.update(converged)
+        notes.append(f"Of them, {len(converged)} are converged in the step: {' '.join(step_notes)}")
     return out, notes
+
+
+def step_reference(text: str) -> tuple[dict[tuple, Reference], list[str]]:
+    """(step-converged answers' CSV text, STEP_REFERENCE_FILE's form) -> ({reference_key: Reference}, its "# source:"
+    lines)."""
+    notes = [line[2:].strip() for line in text.splitlines() if line.startswith("# source:")]
+    out = {}
+    for joint, variant, cells, load, cube, d, settled, dt, change in _rows(text):
+        out[reference_key(joint, variant, cells, load, cube)] = Reference(
+            joint, variant, int(cells), float(load), float(cube), float(d), settled == "1", float(dt), float(change))
+    return out, notes
+
+
+def _package_text(name: str) -> str:
+    path = resources.files("springmesh.experiments") / "data" / name
+    return path.read_text() if path.is_file() else ""
+
+
+def _rows(text: str):
+    return csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))
 
 
 def typos(tolerance: float = 0.02) -> list[str]:

@@ -505,21 +505,26 @@ def reference_comparison(recs: list[dict], reference: tuple[dict, list[str]] | N
         lines.append(f"Wall time: {span / 60:.1f} min from the first case's start to the last one's end, "
                      f"{summed / 60:.1f} min of case time summed.")
     if notes:
+        stepped = sum(ref.dt_s is not None for _, ref, _ in pairs)
         lines.append("The stored answers' " + " ".join(notes) + f" They are native rest states at its protocol step "
-                     f"(dt = {paper.DEFAULT_DT_S:g} s unless the command says otherwise). Where friction holds "
-                     "nodes wherever the path left them (light loads on coarse grids), a rest state moves with the "
-                     "step, so a difference there can be the stored answer's.")
+                     f"(dt = {paper.DEFAULT_DT_S:g} s unless the command says otherwise)"
+                     + (f", but for {stepped} of the {len(pairs)} compared here, converged in the step" if stepped
+                        else "") + ". Where friction holds nodes wherever the path left them (light loads on coarse "
+                     "grids), a rest state moves with the step, so a difference there can be the stored answer's "
+                     f"where it is not converged in the step ({paper.STEP_REFERENCE_FILE} holds those that are).")
     outside = sorted((p for p in pairs if not (abs(p[2]) <= tol)), key=lambda p: -abs(p[2]) if math.isfinite(p[2])
                      else -math.inf)
     if outside:
         lines += ["", f"Cases outside {tol:.1%} (D_mean as a magnitude; † the native run did not settle, and its "
                   "value is the one at the end of its duration):", "",
-                  "| case | D_mean [m] | native's [m] | difference | settled |", "|---|---|---|---|---|"]
+                  "| case | D_mean [m] | native's [m] | native's step [s] | difference | settled |",
+                  "|---|---|---|---|---|---|"]
         for r, ref, d in outside:
             ours = _fmt(abs(r["d_mean_m"]) if _ok(r) else None, 4)
             diff = f"{d:+.2%}" if math.isfinite(d) else ("fell through" if fell_through(r) else r["status"])
             mark = "" if ref.settled else "†"
-            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.4f}{mark} | {diff} | "
+            step = f"{ref.dt_s:g} (converged)" if ref.dt_s is not None else "protocol's"
+            lines.append(f"| {r.get('title', r.get('key'))} | {ours} | {ref.d_mean_m:.4f}{mark} | {step} | {diff} | "
                          f"{'yes' if r.get('settled') else 'no'} |")
     return "\n".join(lines)
 
