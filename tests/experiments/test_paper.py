@@ -235,7 +235,8 @@ def test_a_step_converged_answer_replaces_the_protocol_steps():
 def test_the_packaged_step_converged_answers_parse_and_are_finer_than_the_protocol_step():
     """Every packaged step-converged answer names a protocol case, a step below the protocol's and last halvings
     within what the tool keeps (0.25%, half the protocol's tolerance)."""
-    answers, _ = paper.step_reference(paper._package_text(paper.STEP_REFERENCE_FILE))
+    merged, _ = paper.native_reference()
+    answers = {k: r for k, r in merged.items() if r.dt_s is not None}
     protocol, _ = paper.native_reference(step_text="")
     assert answers and set(answers) <= set(protocol)
     for ref in answers.values():
