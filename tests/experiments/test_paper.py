@@ -218,7 +218,7 @@ def test_a_step_converged_answer_replaces_the_protocol_steps():
     five, ten = (answers[paper.reference_key("CJ", "original", n, 1.0, 1.0)] for n in (5, 10))
     assert (five.d_mean_m, five.dt_s, five.halving_change) == (0.0397, 0.000625, 0.0004)
     assert (ten.d_mean_m, ten.dt_s) == (0.0612, None) and math.isnan(ten.halving_change)
-    assert any("1 are converged in the step" in n and "native_dt_check" in n for n in notes)
+    assert "Of them, 1 is converged in the step (`native_dt_check --converge`)." in notes
     assert paper.native_reference(protocol)[0][paper.reference_key("CJ", "original", 5, 1.0, 1.0)].d_mean_m == 0.0420
     recs = [_rec("CJ", 5, 1.0, 1.0, 0.0398), _rec("CJ", 10, 1.0, 1.0, 0.0612)]
     for r in recs:

@@ -302,7 +302,10 @@ def native_reference(text: str | None = None, step_text: str | None = None) -> t
     converged, step_notes = step_reference(step_text or "")
     if converged:
         out.update(converged)
-        notes.append(f"Of them, {len(converged)} are converged in the step: {' '.join(step_notes)}")
+        n = len(converged)
+        where = "; ".join(x.removeprefix("source:").strip().rstrip(".") for x in step_notes)
+        notes.append(f"Of them, {n} {'is' if n == 1 else 'are'} converged in the step" + (f" ({where})." if where
+                                                                                        else "."))
     return out, notes
 
 
