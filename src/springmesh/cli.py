@@ -257,7 +257,7 @@ def experiment_paper(
     joints = {"both": ["SJ", "CJ"], "sj": ["SJ"], "cj": ["CJ"]}.get(joint.lower())
     if joints is None:
         _fail(f"--joint {joint!r}: choose SJ, CJ or both")
-    wedged = paper.WEDGED_STEP_DIVISOR if dt is None and solver == "fast" else 1.0
+    wedged = paper.wedged_divisor(solver) if dt is None else 1.0  # a step the user names is run as named
     if dt is None:
         dt = paper.DEFAULT_DT_S if solver in ("native", "fast") else None  # None: the presets' 0.01 s
     try:

@@ -313,6 +313,7 @@ def test_a_cube_narrower_than_the_spacing_runs_at_the_divided_step():
     assert "SJ 10x10 5 kg 1 m" in small and "SJ 10x10 5 kg 2 m" not in small
     assert all(c.scene.simulation.dt == paper.DEFAULT_DT_S for c in plain)
     assert paper.protocol_cases(["CJ"], dt=None, wedged_divisor=10)[0].scene.simulation.dt == 0.01  # the preset's
+    assert paper.wedged_divisor("fast") == paper.WEDGED_STEP_DIVISOR and paper.wedged_divisor("native") == 1.0
 
 
 def test_the_relaxation_note_counts_the_rows():

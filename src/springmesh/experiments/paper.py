@@ -82,6 +82,13 @@ solver's protocol runs those cases (the 5x5 grids' 1 and 2 m cubes, the 10x10 gr
 a second or few each) at DEFAULT_DT_S divided by this (`protocol_cases(wedged_divisor=...)`)."""
 
 
+def wedged_divisor(solver: str) -> float:
+    """The protocol step's divisor for wedged cases on `solver` at its default step: WEDGED_STEP_DIVISOR on fast,
+    whose kernels run a 5x5 case at a tenth of the step in seconds; 1 elsewhere (native would take minutes a case,
+    and PhysX and MuJoCo run the original's step)."""
+    return WEDGED_STEP_DIVISOR if solver == "fast" else 1.0
+
+
 def wedged(cells: int, cube_m: float) -> bool:
     """Whether the cube is narrower than the node spacing: it then rests on node spheres' slopes."""
     return cube_m < SHEET_M / cells
