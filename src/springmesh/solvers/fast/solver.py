@@ -610,7 +610,7 @@ class FastSolver(Solver):
     def states(self) -> list[State]:
         """One State per scene of the batch, copied to the host (float64 arrays)."""
         n, nb, B = self.n, self.nb, self.batch
-        X, Q = self._X0 + self.x.numpy().astype(float), self.q.numpy().astype(float)[:, [3, 0, 1, 2]]
+        X, Q = self.positions(), self.q.numpy().astype(float)[:, [3, 0, 1, 2]]
         V, W = self.v.numpy().astype(float), self.w.numpy().astype(float)
         C, Fr = self.contact.numpy().astype(float), self.friction.numpy().astype(float)
         reach = float(np.abs(X - self._X0).max(initial=0.0))
