@@ -173,6 +173,69 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
         np.testing.assert_allclose(got, want, atol=1e-5 * scale, err_msg=name)
 
 
+@pytest.mark.parametrize("block", [None, 7])
+@pytest.mark.parametrize("min_run", [4, 12])
+def test_cg_product_over_runs_is_the_one_kernel_product(min_run, block):
+    """vectorized/matvec.links_run (the CG's J^T S J p over a run of links, node a's side in a second set that
+    cg_dot adds in) against cg.cg_matvec_links over every link, on the blocks a random state's link pass stores
+    and a random p: SpringJoints that turn their attachment, distance links and ConfigurableJoints with angular
+    blocks, in runs of 4 links and more (every link of this sheet in a run) or of 12 (some links left to the
+    general kernel), and in blocks of 7 links (the last one short). float32 sums in another order: 1e-5 of the
+    largest entry."""
+    import warp as wp
+
+    from springmesh.solvers.fast import cg
+    from springmesh.solvers.fast.vectorized.matvec import links_run
+
+    model = _mixed_laws()
+    layout = {"min_run": min_run} if block is None else {"min_run": min_run, "cpu_block": block}
+    fs = FastSolver(model, options=dataclasses.replace(model.options.fast, **layout), scheme="cg")
+    rng = np.random.default_rng(8)
+    fs.load(_random_state(model, rng, turn=1.5))
+    fs._links(fs.x, fs.q, 1.0, store=True)
+    plan = fs._cg_link_launches()
+    kernels = [k for k, _, _ in plan]
+    assert kernels.count(links_run) >= 4 and (cg.cg_matvec_links in kernels) == (min_run > 4)
+    assert np.any(fs.cg_scales.numpy()[:, 2] > 0) and np.any(np.abs(fs.cg_arm.numpy()) > 0)
+    c = fs.cg
+    c.pt.assign(rng.standard_normal((fs.total, 3)).astype(np.float32))
+    c.pr.assign(rng.standard_normal((fs.total, 3)).astype(np.float32))
+    out = []
+    for launches in (plan, [(cg.cg_matvec_links, fs.L, [0, fs.l_a, fs.l_b, fs.cg_direction, fs.cg_scales,
+                                                        fs.cg_arm, c.pt, c.pr, c.yt, c.yr])]):
+        for arr in (c.yt, c.yr, c.at, c.ar):
+            arr.zero_()
+        for kernel, dim, args in launches:
+            wp.launch(kernel, dim, args, device=fs.device)
+        out.append(np.concatenate([c.yt.numpy() + c.at.numpy(), c.yr.numpy() + c.ar.numpy()]))
+    got, want = out
+    assert np.abs(want).max() > 1e-3
+    np.testing.assert_allclose(got, want, atol=1e-5 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("law", ["SJ", "CJ"])
+def test_cg_flat_kernels_follow_the_general_ones(law):
+    """vectorized/cgnodes (the CG iteration's per-body passes on flat views, the dot products summed a scene at a
+    time) against cg.py's kernels (FastOptions.flat_kernels off), on a batch of two of the paper's 6x6 sheets
+    over the cube's landing (250 steps, the cube's contacts and the CJ sheet's turning nodes and angular blocks
+    in the solve): the same positions to 1e-4 m and the same D_mean to 1e-4 of it in each scene (float32 products
+    in another order, over 250 steps of a landing), and both scenes alike to the digit (each scene's sums its
+    own)."""
+    model = sm.build(sheet_scene(law, 6))
+    out = {}
+    for flat in (True, False):
+        fs = FastSolver([model, model], options=dataclasses.replace(model.options.fast, flat_kernels=flat),
+                        scheme="cg")
+        assert (fs._cg_flat_launches() is not None) == flat
+        fs.advance(250)
+        out[flat] = fs.positions(), fs.metrics()[:, 0]
+        assert fs.states()[0].body_contact_force[0, 1] > 1.0  # the cube is on the sheet
+        assert out[flat][1][0] == out[flat][1][1]
+    np.testing.assert_allclose(out[True][0], out[False][0], atol=1e-4)
+    np.testing.assert_allclose(out[True][1], out[False][1], rtol=1e-4)
+    assert out[True][1][0] < -0.1
+
+
 def test_layout_puts_a_grid_in_one_run_per_family_and_keeps_every_link():
     """split.layout on the paper's 50x50 grid: its four families (offsets 1, 50, 51, 52) become four runs, with
     a dummy link at each row end (148), and every link is in exactly one slot with its own ends. On a lattice
@@ -471,12 +534,12 @@ def test_every_kernel_compiles_for_an_h100(tmp_path):
     import warp as wp
 
     from springmesh.solvers.fast import cg, common, contacts, forces, integration, metrics
-    from springmesh.solvers.fast.vectorized import configurable, flat, radial
+    from springmesh.solvers.fast.vectorized import cgnodes, configurable, flat, matvec, radial
 
     if 90 not in wp.get_cuda_supported_archs():
         pytest.skip("this Warp build has no NVRTC for sm_90")
     stages = ((common, 2), (forces, 2), (contacts, 4), (integration, 3), (cg, 10), (metrics, 3))
-    for module, least in (*stages, (radial, 6), (configurable, 6), (flat, 3)):
+    for module, least in (*stages, (radial, 6), (configurable, 6), (flat, 3), (matvec, 1), (cgnodes, 6)):
         (ptx,) = wp.compile_aot_module(module, arch=90, module_dir=tmp_path, use_ptx=True)
         entries = {line.split()[2].split("(")[0] for line in ptx.read_text().splitlines()
                    if line.startswith(".visible .entry")}

@@ -2,7 +2,7 @@
 
 A = M (1 + h drag) + sum_e J_e^T S_e J_e over the blocks the force pass stored (store = 1), with the exact block
 diagonal as preconditioner. Scalars live in `cg` on the device, one row per scene of a batch (each scene's CG
-runs as if alone), so a step is capturable. cg[scene]: 0 r.z, 1 p.A p, 2 new r.z.
+runs as if alone), so a step is capturable (PAP says which column holds what).
 """
 
 from __future__ import annotations
@@ -10,6 +10,15 @@ from __future__ import annotations
 from .common import DYNAMIC, KINEMATIC, SS, VS, free_masks, get_sym, get_vec, inertia_world, masked, turn
 from .contacts import pair_index
 from .runtime import wp
+
+PAP = 3
+"""cg[scene, PAP] holds p.A p; columns 0-2 hold r.z, turning over: at iteration k the old r.z is column k % 3, the
+new one column (k + 1) % 3, and (k + 2) % 3 is zeroed for the next (rz_slots)."""
+
+
+def rz_slots(k: int) -> tuple[int, int, int]:
+    """(old r.z, new r.z, the column to zero for the next iteration) at CG iteration k."""
+    return k % 3, (k + 1) % 3, (k + 2) % 3
 
 wp.set_module_options({"enable_backward": False})  # no gradients: halves the compile time
 
@@ -66,11 +75,12 @@ def cg_matvec_diag(Mt: wp.array(dtype=wp.mat33), Mr: wp.array(dtype=wp.mat33), p
 
 
 @wp.kernel
-def cg_matvec_links(a: wp.array(dtype=int), b: wp.array(dtype=int), st_u: wp.array(dtype=wp.vec3),
+def cg_matvec_links(first: int, a: wp.array(dtype=int), b: wp.array(dtype=int), st_u: wp.array(dtype=wp.vec3),
                     st_s: wp.array(dtype=wp.vec3), st_arm: wp.array(dtype=wp.vec3), pt: wp.array(dtype=wp.vec3),
                     pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3)):
-    """y += J^T S J p per link, J = [I, -I, skew(arm)] on (a translation, b translation, b rotation)."""
-    e = wp.tid()
+    """y += J^T S J p per link from link `first` on, J = [I, -I, skew(arm)] on (a translation, b translation, b
+    rotation); vectorized/matvec.py does the same over runs of links on the CPU."""
+    e = first + wp.tid()
     i = a[e]
     j = b[e]
     u = st_u[e]
@@ -151,52 +161,71 @@ def cg_matvec_elements(kind: int, nodes: wp.array2d(dtype=int), st_g: wp.array2d
 @wp.kernel
 def cg_dot(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int),
            spin: wp.array(dtype=int), pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3),
-           yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int),
-           cg: wp.array2d(dtype=float), slot: int):
-    """p.A p on the free DOFs into cg[slot] (locked rows of y are left out)."""
+           yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), at: wp.array(dtype=wp.vec3),
+           ar: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), slot: int):
+    """y += a (the link runs' a side, vectorized/matvec.py), a zeroed for the next product; then p.A p on the free
+    DOFs into cg[slot] (locked rows of y are left out)."""
     i = wp.tid()
+    y_t = yt[i] + at[i]
+    y_r = yr[i] + ar[i]
+    yt[i] = y_t
+    yr[i] = y_r
+    at[i] = wp.vec3(0.0)
+    ar[i] = wp.vec3(0.0)
     ft, fr = free_masks(free_t, free_r, motion, spin, i)
-    wp.atomic_add(cg, scene[i], slot, wp.dot(pt[i], wp.cw_mul(yt[i], ft)) + wp.dot(pr[i], wp.cw_mul(yr[i], fr)))
+    wp.atomic_add(cg, scene[i], slot, wp.dot(pt[i], wp.cw_mul(y_t, ft)) + wp.dot(pr[i], wp.cw_mul(y_r, fr)))
 
 
 @wp.kernel
-def cg_advance(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), pt: wp.array(dtype=wp.vec3),
-               pr: wp.array(dtype=wp.vec3),
-               yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), xt: wp.array(dtype=wp.vec3),
-               xr: wp.array(dtype=wp.vec3), rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3)):
-    """alpha = r.z / p.A p; x += alpha p; r -= alpha A p."""
+def cg_advance(Pt: wp.array(dtype=wp.mat33), Pr: wp.array(dtype=wp.mat33), free_t: wp.array(dtype=wp.vec3),
+               free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int), spin: wp.array(dtype=int),
+               scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), old: int, fresh: int,
+               pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3),
+               yr: wp.array(dtype=wp.vec3), xt: wp.array(dtype=wp.vec3), xr: wp.array(dtype=wp.vec3),
+               rt: wp.array(dtype=wp.vec3), rr: wp.array(dtype=wp.vec3), zt: wp.array(dtype=wp.vec3),
+               zr: wp.array(dtype=wp.vec3)):
+    """alpha = r.z / p.A p; x += alpha p; r -= alpha A p; then z = P^-1 r and its r.z into cg[fresh], as
+    cg_precondition does (one pass over the bodies where two would each pay a launch's per-body cost)."""
     i = wp.tid()
     c = scene[i]
     alpha = float(0.0)
-    if cg[c, 1] > 0.0:
-        alpha = cg[c, 0] / cg[c, 1]
+    if cg[c, PAP] > 0.0:
+        alpha = cg[c, old] / cg[c, PAP]
     xt[i] = xt[i] + alpha * pt[i]
     xr[i] = xr[i] + alpha * pr[i]
-    rt[i] = rt[i] - alpha * yt[i]
-    rr[i] = rr[i] - alpha * yr[i]
+    r_t = rt[i] - alpha * yt[i]
+    r_r = rr[i] - alpha * yr[i]
+    rt[i] = r_t
+    rr[i] = r_r
+    ft, fr = free_masks(free_t, free_r, motion, spin, i)
+    a = wp.cw_mul(Pt[i] * r_t, ft)
+    b = wp.cw_mul(Pr[i] * r_r, fr)
+    zt[i] = a
+    zr[i] = b
+    wp.atomic_add(cg, c, fresh, wp.dot(a, r_t) + wp.dot(b, r_r))
 
 
 @wp.kernel
-def cg_direction(scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), zt: wp.array(dtype=wp.vec3),
-                 zr: wp.array(dtype=wp.vec3),
-                 pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3)):
-    """beta = new r.z / r.z; p = z + beta p."""
+def cg_direction(batch: int, scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), old: int, fresh: int,
+                 spare: int, Mt: wp.array(dtype=wp.mat33), Mr: wp.array(dtype=wp.mat33),
+                 zt: wp.array(dtype=wp.vec3), zr: wp.array(dtype=wp.vec3), pt: wp.array(dtype=wp.vec3),
+                 pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3)):
+    """beta = new r.z / old r.z; p = z + beta p; and the next product's start, y = M p (cg_matvec_diag). Body
+    c < batch zeroes scene c's p.A p and cg[spare], the next iteration's fresh r.z (this pass reads neither)."""
     i = wp.tid()
     c = scene[i]
     beta = float(0.0)
-    if cg[c, 0] > 0.0:
-        beta = cg[c, 2] / cg[c, 0]
-    pt[i] = zt[i] + beta * pt[i]
-    pr[i] = zr[i] + beta * pr[i]
-
-
-@wp.kernel
-def cg_roll(cg: wp.array2d(dtype=float)):
-    """Next iteration, per scene: r.z <- new r.z, the sums zeroed."""
-    c = wp.tid()
-    cg[c, 0] = cg[c, 2]
-    cg[c, 1] = 0.0
-    cg[c, 2] = 0.0
+    if cg[c, old] > 0.0:
+        beta = cg[c, fresh] / cg[c, old]
+    a = zt[i] + beta * pt[i]
+    b = zr[i] + beta * pr[i]
+    pt[i] = a
+    pr[i] = b
+    yt[i] = Mt[i] * a
+    yr[i] = Mr[i] * b
+    if i < batch:
+        cg[i, PAP] = 0.0
+        cg[i, spare] = 0.0
 
 
 @wp.kernel

@@ -159,14 +159,17 @@ def default_substeps(models: Model | list[Model], scheme: str) -> int:
 
 
 class _CGArrays:
-    """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p, solution."""
+    """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p (y, and a: the
+    link runs' a side, vectorized/matvec.py), solution."""
 
     def __init__(self, wp, count: int, device: str, scenes: int):
         for name in ("Mt", "Mr", "Pt", "Pr"):
             setattr(self, name, wp.zeros(count, dtype=wp.mat33, device=device))
-        for name in ("rt", "rr", "zt", "zr", "pt", "pr", "yt", "yr", "xt", "xr"):
+        for name in ("rt", "rr", "zt", "zr", "pt", "pr", "yt", "yr", "at", "ar", "xt", "xr"):
             setattr(self, name, wp.zeros(count, dtype=wp.vec3, device=device))
-        self.s = wp.zeros((scenes, 3), dtype=float, device=device)
+        self.s = wp.zeros((scenes, 4), dtype=float, device=device)
+        self.flat = None
+        """vectorized/cgnodes' arguments (FastSolver._cg_flat_launches) with its rows, part and coef arrays"""
 
 
 CG_SUBSTEPS = 3
@@ -471,6 +474,7 @@ class FastSolver(Solver):
         # the scene of the batch each node or body belongs to
         self.a_scene = arr(np.concatenate([np.repeat(np.arange(B), n), np.repeat(np.arange(B), nb)]), wp.int32)
         self.cg = _CGArrays(wp, B * (n + nb), dev, B) if self.scheme == "cg" else None
+        self._cg_links = None
         self._build_self_contacts(models)
 
         # state and scratch
@@ -764,11 +768,16 @@ class FastSolver(Solver):
                    device=dev)
         wp.copy(c.pt, c.zt)
         wp.copy(c.pr, c.zr)
-        for _ in range(self.cg_iterations):
-            wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
-            if self.L:
-                wp.launch(cg.cg_matvec_links, self.L, [self.l_a, self.l_b, self.cg_direction, self.cg_scales,
-                                                       self.cg_arm, c.pt, c.pr, c.yt, c.yr], device=dev)
+        wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
+        flat = self._cg_flat_launches()
+        if flat is not None:
+            from .vectorized import cgnodes
+
+            wp.launch(cgnodes.rows, tot, [*masks, c.Pt, c.Pr, c.Mt, c.Mr, c.rows], device=dev)
+        for k in range(self.cg_iterations):  # y = M p on entry: cg_direction leaves it
+            old, fresh, spare = cg.rz_slots(k)
+            for kernel, dim, args in self._cg_link_launches():
+                wp.launch(kernel, dim, args, device=dev)
             if self.collide:
                 wp.launch(cg.cg_matvec_contacts, self.N * self.nb,
                            [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
@@ -779,13 +788,22 @@ class FastSolver(Solver):
                                                       self.s_count, c.pt, c.pr, c.yt, c.yr], device=dev)
             for kind_id, nodes, _, _, _, st_g, st_c in self.elements:
                 wp.launch(cg.cg_matvec_elements, nodes.shape[0], [kind_id, nodes, st_g, st_c, c.pt, c.yt], device=dev)
-            wp.launch(cg.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, self.a_scene, c.s, 1], device=dev)
-            wp.launch(cg.cg_advance, tot, [self.a_scene, c.s, c.pt, c.pr, c.yt, c.yr, c.xt, c.xr, c.rt, c.rr],
-                       device=dev)
-            wp.launch(cg.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 2],
-                       device=dev)
-            wp.launch(cg.cg_direction, tot, [self.a_scene, c.s, c.zt, c.zr, c.pt, c.pr], device=dev)
-            wp.launch(cg.cg_roll, self.batch, [c.s], device=dev)
+            if flat is not None:
+                dot, alpha, advance, beta, direction = flat
+                wp.launch(cgnodes.dot, tot, dot, device=dev)
+                wp.launch(cgnodes.reduce_alpha, self.batch, [*alpha, old, cg.PAP, c.coef], device=dev)
+                wp.launch(cgnodes.advance, tot, advance, device=dev)
+                wp.launch(cgnodes.reduce_beta, self.batch, [*beta, old, fresh, c.coef], device=dev)
+                if k + 1 < self.cg_iterations:
+                    wp.launch(cgnodes.direction, tot, direction, device=dev)
+                continue
+            wp.launch(cg.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, c.at, c.ar, self.a_scene, c.s, cg.PAP],
+                      device=dev)
+            wp.launch(cg.cg_advance, tot, [c.Pt, c.Pr, *masks, self.a_scene, c.s, old, fresh, c.pt, c.pr, c.yt, c.yr,
+                                           c.xt, c.xr, c.rt, c.rr, c.zt, c.zr], device=dev)
+            if k + 1 < self.cg_iterations:  # the last iteration's direction would go unused
+                wp.launch(cg.cg_direction, tot, [self.batch, self.a_scene, c.s, old, fresh, spare, c.Mt, c.Mr, c.zt,
+                                                 c.zr, c.pt, c.pr, c.yt, c.yr], device=dev)
         if self.collide:
             wp.launch(cg.cg_contact_applied, self.N * self.nb,
                        [self.N, self.nb, self.a_scene, self.c_radius, self.p_normal, self.p_force, self.p_point,
@@ -794,6 +812,65 @@ class FastSolver(Solver):
         wp.launch(cg.cg_apply, tot, [self.a_motion, self.a_spin, c.xt, c.xr, self.h, self.x, self.q, self.v, self.w],
                    device=dev)
         self._friction_update()
+
+    def _cg_flat_launches(self):
+        """The arguments of vectorized/cgnodes' dot, reduce_alpha, advance, reduce_beta and direction (less the
+        iteration's slots), on the CPU with FastOptions.flat_kernels; None: cg.py's kernels. Made once."""
+        c = self.cg
+        if not (self.options.flat_kernels and self.wp.get_device(self.device).is_cpu):
+            return None
+        if c.flat is None:
+            from .vectorized.split import view
+
+            wp, tot = self.wp, self.total
+            c.rows = wp.zeros((24, tot), dtype=float, device=self.device)
+            c.part = wp.zeros(tot, dtype=float, device=self.device)
+            c.coef = wp.zeros(tot, dtype=float, device=self.device)
+            f = {name: view(getattr(c, name), tot, 3) for name in ("pt", "pr", "yt", "yr", "at", "ar", "xt", "xr",
+                                                                     "rt", "rr", "zt", "zr")}
+            P = [c.rows[k] for k in range(12)]
+            M = [c.rows[k] for k in range(12, 24)]
+            scenes = [c.part, self.n, self.nb, self.batch, c.s]
+            c.flat = ([f["pt"], f["pr"], f["yt"], f["yr"], f["at"], f["ar"], c.part], scenes,
+                      [c.coef, f["pt"], f["pr"], f["yt"], f["yr"], f["xt"], f["xr"], f["rt"], f["rr"], *P, f["zt"],
+                       f["zr"], c.part], scenes,
+                      [c.coef, f["zt"], f["zr"], f["pt"], f["pr"], *M, f["yt"], f["yr"]])
+        return c.flat
+
+    def _cg_link_launches(self) -> list:
+        """(kernel, threads, arguments) that add the links' J^T S J p into the CG's y: a split pass's run blocks
+        through vectorized/matvec.links_run (node a's side into cg.at, ar), every other range of links through
+        cg.cg_matvec_links; made once."""
+        if self._cg_links is None:
+            from . import cg
+
+            c = self.cg
+            general = lambda first, n: (cg.cg_matvec_links, n, [first, self.l_a, self.l_b, self.cg_direction,  # noqa: E731
+                                                               self.cg_scales, self.cg_arm, c.pt, c.pr, c.yt, c.yr])
+            plan = []
+            if any(p_.has_runs for p_ in self.passes):
+                from .vectorized.matvec import links_run
+                from .vectorized.split import view
+
+                fp, fw, fyt, fyr, fat, far = (view(arr, arr.shape[0], 3)
+                                              for arr in (c.pt, c.pr, c.yt, c.yr, c.at, c.ar))
+                fu, fs, fa = (view(arr, self.L, 3) for arr in (self.cg_direction, self.cg_scales, self.cg_arm))
+                for p_ in self.passes:
+                    for first, n, _, _, run in p_.blocks:
+                        if run is None:
+                            plan.append(general(first, n))
+                            continue
+                        a0, b0 = run
+                        plan.append((links_run, n, [fp[3 * a0:], fp[3 * b0:], fw[3 * a0:], fw[3 * b0:], fu[3 * first:],
+                                                    fs[3 * first:], fa[3 * first:], fat[3 * a0:], far[3 * a0:],
+                                                    fyt[3 * b0:], fyr[3 * b0:]]))
+                rest = self.L_split
+            else:
+                rest = 0
+            if self.L > rest:
+                plan.append(general(rest, self.L - rest))
+            self._cg_links = plan
+        return self._cg_links
 
     def _friction_update(self):
         from . import contacts
