@@ -516,9 +516,11 @@ class FastSolver(Solver):
             self._predict = [view(self.x, tot, 3), view(self.q, tot, 4), view(self.v, tot, 3), view(self.w, tot, 3),
                              self.h, view(self.xp, tot, 3), view(self.qp, tot, 4)]
             """flat.predict's arguments: flat float views of the state and the predicted state"""
-            if self.scheme == "jacobi" and N:
+            if N:
                 rows = [inertia[:N, 0], *free_t[:N].T, *free_r[:N].T, *weight[:N].T]
                 self._node_rows = [arr(np.ascontiguousarray(row), f32) for row in rows]
+                """the nodes' fixed parameters as rows: the sphere's moment of inertia, the free axes, the weight"""
+            if self.scheme == "jacobi" and N:
                 self._node_update = [self.a_mass, *self._node_rows, self.a_drag, self.a_ang_drag, self.a_spin,
                                      *(acc[c] for acc in (self.F, self.T, self.Dt,
                                                           self.Dr) for c in range(acc.shape[0])),
@@ -758,22 +760,31 @@ class FastSolver(Solver):
         self._predict_all()
         self._links(self.xp, self.qp, 1.0, store=True)
         self._contacts(self.xp, self.xp, self.qp, 1.0, 2, store=True, current=(self.x, self.q))
-        wp.launch(cg.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
-                                     self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
-                                     self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
-                                     c.rt, c.rr, c.xt, c.xr], device=dev)
-        c.s.zero_()
         masks = [self.a_free_t, self.a_free_r, self.a_motion, self.a_spin]
-        wp.launch(cg.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0],
-                   device=dev)
-        wp.copy(c.pt, c.zt)
-        wp.copy(c.pr, c.zr)
-        wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
         flat = self._cg_flat_launches()
         if flat is not None:
             from .vectorized import cgnodes
 
-            wp.launch(cgnodes.rows, tot, [*masks, c.Pt, c.Pr, c.Mt, c.Mr, c.rows], device=dev)
+            nodes_t, nodes_r, bodies, first, flat = flat[0], flat[1], flat[2], flat[3], flat[4:]
+            c.xt.zero_()
+            c.xr.zero_()
+            if self.N:
+                wp.launch(cgnodes.setup_nodes_t, self.N, nodes_t, device=dev)
+                wp.launch(cgnodes.setup_nodes_r, self.N, nodes_r, device=dev)
+            if tot > self.N:
+                wp.launch(cgnodes.setup_bodies, tot - self.N, bodies, device=dev)
+            wp.launch(cgnodes.reduce_sum, self.batch, [*first, 0], device=dev)
+        else:
+            wp.launch(cg.cg_setup, tot, [self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight,
+                                         self.a_drag, self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T,
+                                         self.Dt, self.Dr, self.h, self.qp, self.v, self.w, c.Mt, c.Mr, c.Pt, c.Pr,
+                                         c.rt, c.rr, c.xt, c.xr], device=dev)
+            c.s.zero_()
+            wp.launch(cg.cg_precondition, tot, [c.Pt, c.Pr, *masks, c.rt, c.rr, c.zt, c.zr, self.a_scene, c.s, 0],
+                      device=dev)
+            wp.copy(c.pt, c.zt)
+            wp.copy(c.pr, c.zr)
+            wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
         for k in range(self.cg_iterations):  # y = M p on entry: cg_direction leaves it
             old, fresh, spare = cg.rz_slots(k)
             for kernel, dim, args in self._cg_link_launches():
@@ -814,27 +825,39 @@ class FastSolver(Solver):
         self._friction_update()
 
     def _cg_flat_launches(self):
-        """The arguments of vectorized/cgnodes' dot, reduce_alpha, advance, reduce_beta and direction (less the
-        iteration's slots), on the CPU with FastOptions.flat_kernels; None: cg.py's kernels. Made once."""
+        """The arguments of vectorized/cgnodes' setup_nodes_t, setup_nodes_r, setup_bodies, reduce_sum, dot,
+        reduce_alpha, advance, reduce_beta and direction (less the iteration's slots), on the CPU with
+        FastOptions.flat_kernels; None: cg.py's kernels. Made once."""
         c = self.cg
         if not (self.options.flat_kernels and self.wp.get_device(self.device).is_cpu):
             return None
         if c.flat is None:
+            from .vectorized.cgnodes import ROWS
             from .vectorized.split import view
 
             wp, tot = self.wp, self.total
-            c.rows = wp.zeros((24, tot), dtype=float, device=self.device)
+            c.rows = wp.zeros((ROWS, tot), dtype=float, device=self.device)
             c.part = wp.zeros(tot, dtype=float, device=self.device)
             c.coef = wp.zeros(tot, dtype=float, device=self.device)
             f = {name: view(getattr(c, name), tot, 3) for name in ("pt", "pr", "yt", "yr", "at", "ar", "xt", "xr",
                                                                      "rt", "rr", "zt", "zr")}
-            P = [c.rows[k] for k in range(12)]
-            M = [c.rows[k] for k in range(12, 24)]
+            R = [c.rows[k] for k in range(ROWS)]
+            rows = lambda acc: [acc[k] for k in range(acc.shape[0])]  # noqa: E731
+            J, ft0, ft1, ft2, fr0, fr1, fr2, g0, g1, g2 = self._node_rows if self.N else [None] * 10
+            v, w = view(self.v, tot, 3), view(self.w, tot, 3)
+            nodes_t = [self.a_mass, self.a_drag, ft0, ft1, ft2, g0, g1, g2, *rows(self.F), *rows(self.Dt), self.h, v,
+                       f["rt"], f["zt"], f["pt"], f["yt"], *R[0:6], R[12], c.part]
+            nodes_r = [J, self.a_ang_drag, fr0, fr1, fr2, self.a_spin, *rows(self.T), *rows(self.Dr), self.h, w,
+                       f["rr"], f["zr"], f["pr"], f["yr"], *R[6:12], *R[13:19], c.part]
+            bodies = [self.N, self.a_mass, self.a_inertia, self.a_free_t, self.a_free_r, self.a_weight, self.a_drag,
+                      self.a_ang_drag, self.a_motion, self.a_spin, self.F, self.T, self.Dt, self.Dr, self.h, self.qp,
+                      self.v, self.w, c.rt, c.rr, c.zt, c.zr, c.pt, c.pr, c.yt, c.yr, c.rows, c.part]
             scenes = [c.part, self.n, self.nb, self.batch, c.s]
-            c.flat = ([f["pt"], f["pr"], f["yt"], f["yr"], f["at"], f["ar"], c.part], scenes,
-                      [c.coef, f["pt"], f["pr"], f["yt"], f["yr"], f["xt"], f["xr"], f["rt"], f["rr"], *P, f["zt"],
-                       f["zr"], c.part], scenes,
-                      [c.coef, f["zt"], f["zr"], f["pt"], f["pr"], *M, f["yt"], f["yr"]])
+            c.flat = (nodes_t, nodes_r, bodies, scenes,
+                      [f["pt"], f["pr"], f["yt"], f["yr"], f["at"], f["ar"], c.part], scenes,
+                      [c.coef, f["pt"], f["pr"], f["yt"], f["yr"], f["xt"], f["xr"], f["rt"], f["rr"], *R[0:12],
+                       f["zt"], f["zr"], c.part], scenes,
+                      [c.coef, f["zt"], f["zr"], f["pt"], f["pr"], R[12], *R[13:19], f["yt"], f["yr"]])
         return c.flat
 
     def _cg_link_launches(self) -> list:

@@ -5,13 +5,15 @@ locks, motion and spin), its blocks as Warp mat33 values, and add a dot product 
 atomic add: LLVM vectorizes none of it, and on the paper's 50x50 sheet the three cost more than the links' product.
 Here:
 
-* `rows` (once a substep, after cg.cg_setup) writes the inverse diagonal blocks with the locked rows and columns
-  zeroed, P' = D P D (D the free axes), and the inertia blocks M, each symmetric, as six rows of floats. With P'
-  the masks drop out of the iteration: z = P' r is zero on the locked axes, so is p = z + beta p, and so the dot
-  products p.A p and r.z take in no locked axis, as cg's masked ones do;
-* each pass writes its body's term of a dot product into `part`, and `reduce_alpha` or `reduce_beta` (one thread
-  a scene, the scene's nodes then its bodies, the order the CPU's atomic adds take) sums it and writes the
-  scene's alpha or beta to each of its bodies (`coef`), which the next pass reads at consecutive addresses;
+* `setup_nodes_t`, `setup_nodes_r` (the nodes: dynamic spheres) and `setup_bodies` (general form) do cg_setup,
+  the first cg_precondition, p = z and y = M p in one pass, and write each body's inverse diagonal blocks with
+  the locked rows and columns zeroed, P' = D P D (D the free axes), and its inertia blocks M, as rows of floats
+  (ROWS). With P' the masks drop out of the iteration: z = P' r is zero on the locked axes, so is
+  p = z + beta p, and so the dot products p.A p and r.z take in no locked axis, as cg's masked ones do;
+* each pass writes its body's term of a dot product into `part`, and `reduce_sum`, `reduce_alpha` or
+  `reduce_beta` (one thread a scene, the scene's nodes then its bodies, the order the CPU's atomic adds take)
+  sums it and writes the scene's alpha or beta to each of its bodies (`coef`), which the next pass reads at
+  consecutive addresses;
 * `dot` (y += the link runs' a side, p.A p), `advance` (x, r, z = P' r, r.z) and `direction` (p = z + beta p,
   then y = M p for the next product) read and write flat views.
 
@@ -21,7 +23,7 @@ a one-thread sum over a scene. The arithmetic is cg's, to the order of a block's
 
 from __future__ import annotations
 
-from ..common import DYNAMIC
+from ..common import SS, VS, free_masks, get_sym, get_vec, inertia_world
 from ..runtime import wp
 from . import split
 
@@ -29,39 +31,185 @@ wp.set_module_options(split.module_options())
 
 F1 = wp.array(dtype=float)
 
-
-@wp.kernel
-def rows(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int),
-         spin: wp.array(dtype=int), Pt: wp.array(dtype=wp.mat33), Pr: wp.array(dtype=wp.mat33),
-         Mt: wp.array(dtype=wp.mat33), Mr: wp.array(dtype=wp.mat33), out: wp.array2d(dtype=float)):
-    """out rows 0-5: P't, 6-11: P'r, 12-17: Mt, 18-23: Mr, each block's upper triangle (00, 01, 02, 11, 12, 22)."""
-    i = wp.tid()
-    ft = free_t[i]
-    fr = free_r[i]
-    if motion[i] != DYNAMIC:
-        ft = wp.vec3(0.0)
-        fr = wp.vec3(0.0)
-    if spin[i] == 0:
-        fr = wp.vec3(0.0)
-    put(out, 0, i, Pt[i], ft)
-    put(out, 6, i, Pr[i], fr)
-    put(out, 12, i, Mt[i], wp.vec3(1.0))
-    put(out, 18, i, Mr[i], wp.vec3(1.0))
-
-
-@wp.func
-def put(out: wp.array2d(dtype=float), row: int, i: int, m: wp.mat33, f: wp.vec3):
-    out[row, i] = m[0, 0] * f[0] * f[0]
-    out[row + 1, i] = m[0, 1] * f[0] * f[1]
-    out[row + 2, i] = m[0, 2] * f[0] * f[2]
-    out[row + 3, i] = m[1, 1] * f[1] * f[1]
-    out[row + 4, i] = m[1, 2] * f[1] * f[2]
-    out[row + 5, i] = m[2, 2] * f[2] * f[2]
+ROWS = 19
+"""Rows per body: 0-5 P't and 6-11 P'r (upper triangles: 00, 01, 02, 11, 12, 22), 12 the translation's inertia
+m (1 + h drag), 13-18 the rotation's M r = I_world (1 + h angular drag)."""
 
 
 @wp.func
 def sym(s00: float, s01: float, s02: float, s11: float, s12: float, s22: float, v0: float, v1: float, v2: float):
     return (s00 * v0 + s01 * v1 + s02 * v2, s01 * v0 + s11 * v1 + s12 * v2, s02 * v0 + s12 * v1 + s22 * v2)
+
+
+@wp.func
+def inverse_sym(a00: float, a01: float, a02: float, a11: float, a12: float, a22: float, f0: float, f1: float,
+                f2: float):
+    """D inverse(A') D as its upper triangle: A' the symmetric block A restricted to the free axes f (common.masked:
+    locked rows and columns replaced by the identity's), inverted by the adjugate, then its locked rows and
+    columns zeroed."""
+    m00 = a00 * f0 * f0 + (1.0 - f0)
+    m01 = a01 * f0 * f1
+    m02 = a02 * f0 * f2
+    m11 = a11 * f1 * f1 + (1.0 - f1)
+    m12 = a12 * f1 * f2
+    m22 = a22 * f2 * f2 + (1.0 - f2)
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    inv = 1.0 / (m00 * c00 + m01 * c01 + m02 * c02)
+    return (c00 * inv * f0 * f0, c01 * inv * f0 * f1, c02 * inv * f0 * f2, (m00 * m22 - m02 * m02) * inv * f1 * f1,
+            (m01 * m02 - m00 * m12) * inv * f1 * f2, (m00 * m11 - m01 * m01) * inv * f2 * f2)
+
+
+@wp.kernel
+def setup_nodes_t(mass: F1, drag: F1, f0: F1, f1: F1, f2: F1, g0: F1, g1: F1, g2: F1, F0: F1, F1_: F1, F2: F1,
+                  D0: F1, D1: F1, D2: F1, D3: F1, D4: F1, D5: F1, h: float, v: F1, rt: F1, zt: F1, pt: F1, yt: F1,
+                  t00: F1, t01: F1, t02: F1, t11: F1, t12: F1, t22: F1, mt: F1, part: F1):
+    """cg.cg_setup and the first cg_precondition, p = z and y = M p (cg_matvec_diag) for node i's translation (every
+    node is dynamic; ft the rows f0-f2): r = h f on the free axes, P't, Mt = m (1 + h drag) (isotropic), part =
+    z.r. The solution starts at zero (a memset)."""
+    i = wp.tid()
+    i3 = 3 * i
+    m = mass[i]
+    dr = drag[i]
+    md = m * (1.0 + h * dr)
+    a0 = f0[i]
+    a1 = f1[i]
+    a2 = f2[i]
+    r0 = (F0[i] + g0[i] - m * dr * v[i3]) * h * a0
+    r1 = (F1_[i] + g1[i] - m * dr * v[i3 + 1]) * h * a1
+    r2 = (F2[i] + g2[i] - m * dr * v[i3 + 2]) * h * a2
+    p00, p01, p02, p11, p12, p22 = inverse_sym(md + D0[i], D1[i], D2[i], md + D3[i], D4[i], md + D5[i], a0, a1, a2)
+    z0, z1, z2 = sym(p00, p01, p02, p11, p12, p22, r0, r1, r2)
+    rt[i3] = r0
+    rt[i3 + 1] = r1
+    rt[i3 + 2] = r2
+    zt[i3] = z0
+    zt[i3 + 1] = z1
+    zt[i3 + 2] = z2
+    pt[i3] = z0
+    pt[i3 + 1] = z1
+    pt[i3 + 2] = z2
+    yt[i3] = md * z0
+    yt[i3 + 1] = md * z1
+    yt[i3 + 2] = md * z2
+    t00[i] = p00
+    t01[i] = p01
+    t02[i] = p02
+    t11[i] = p11
+    t12[i] = p12
+    t22[i] = p22
+    mt[i] = md
+    part[i] = z0 * r0 + z1 * r1 + z2 * r2
+
+
+@wp.kernel
+def setup_nodes_r(inertia: F1, angular_drag: F1, f0: F1, f1: F1, f2: F1, spin: wp.array(dtype=int), T0: F1, T1: F1,
+                  T2: F1, R0: F1, R1: F1, R2: F1, R3: F1, R4: F1, R5: F1, h: float, w: F1, rr: F1, zr: F1, pr: F1,
+                  yr: F1, r00: F1, r01: F1, r02: F1, r11: F1, r12: F1, r22: F1, m00: F1, m01: F1, m02: F1, m11: F1,
+                  m12: F1, m22: F1, part: F1):
+    """setup_nodes_t for node i's rotation (a sphere: J isotropic, no gyroscopic torque; none where it does not
+    spin), part += z.r."""
+    i = wp.tid()
+    i3 = 3 * i
+    J = inertia[i]
+    ad = angular_drag[i]
+    Jd = J * (1.0 + h * ad)
+    turns = wp.where(spin[i] != 0, 1.0, 0.0)
+    a0 = f0[i] * turns
+    a1 = f1[i] * turns
+    a2 = f2[i] * turns
+    r0 = (T0[i] - ad * (J * w[i3])) * h * a0
+    r1 = (T1[i] - ad * (J * w[i3 + 1])) * h * a1
+    r2 = (T2[i] - ad * (J * w[i3 + 2])) * h * a2
+    p00, p01, p02, p11, p12, p22 = inverse_sym(Jd + R0[i], R1[i], R2[i], Jd + R3[i], R4[i], Jd + R5[i], a0, a1, a2)
+    z0, z1, z2 = sym(p00, p01, p02, p11, p12, p22, r0, r1, r2)
+    rr[i3] = r0
+    rr[i3 + 1] = r1
+    rr[i3 + 2] = r2
+    zr[i3] = z0
+    zr[i3 + 1] = z1
+    zr[i3 + 2] = z2
+    pr[i3] = z0
+    pr[i3 + 1] = z1
+    pr[i3 + 2] = z2
+    yr[i3] = Jd * z0
+    yr[i3 + 1] = Jd * z1
+    yr[i3 + 2] = Jd * z2
+    r00[i] = p00
+    r01[i] = p01
+    r02[i] = p02
+    r11[i] = p11
+    r12[i] = p12
+    r22[i] = p22
+    m00[i] = Jd
+    m01[i] = 0.0
+    m02[i] = 0.0
+    m11[i] = Jd
+    m12[i] = 0.0
+    m22[i] = Jd
+    part[i] = part[i] + (z0 * r0 + z1 * r1 + z2 * r2)
+
+
+@wp.kernel
+def setup_bodies(first: int, mass: wp.array(dtype=float), inertia: wp.array(dtype=wp.vec3),
+                 free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3),
+                 drag: wp.array(dtype=float), angular_drag: wp.array(dtype=float), motion: wp.array(dtype=int),
+                 spin: wp.array(dtype=int), F: VS, T: VS, Dt: SS, Dr: SS, h: float, q: wp.array(dtype=wp.quat),
+                 v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), rt: wp.array(dtype=wp.vec3),
+                 rr: wp.array(dtype=wp.vec3), zt: wp.array(dtype=wp.vec3), zr: wp.array(dtype=wp.vec3),
+                 pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3), yt: wp.array(dtype=wp.vec3),
+                 yr: wp.array(dtype=wp.vec3), out: wp.array2d(dtype=float), part: wp.array(dtype=float)):
+    """setup_nodes_t and _r for body first + tid, in cg.cg_setup's general form (its world-frame inertia, its
+    gyroscopic torque, its motion), its rows written as the nodes' are."""
+    i = first + wp.tid()
+    ft, fr = free_masks(free_t, free_r, motion, spin, i)
+    m = mass[i]
+    md = m * (1.0 + h * drag[i])
+    r_t = wp.cw_mul((get_vec(F, i) + weight[i] - m * drag[i] * v[i]) * h, ft)
+    D = get_sym(Dt, i)
+    p00, p01, p02, p11, p12, p22 = inverse_sym(md + D[0, 0], D[0, 1], D[0, 2], md + D[1, 1], D[1, 2], md + D[2, 2],
+                                               ft[0], ft[1], ft[2])
+    z0, z1, z2 = sym(p00, p01, p02, p11, p12, p22, r_t[0], r_t[1], r_t[2])
+    z_t = wp.vec3(z0, z1, z2)
+    Iw = inertia_world(q[i], inertia[i])
+    Mr = Iw * (1.0 + h * angular_drag[i])
+    wi = w[i]
+    torque = get_vec(T, i) - angular_drag[i] * (Iw * wi) - wp.cross(wi, Iw * wi)
+    r_r = wp.cw_mul(torque * h, fr)
+    A = Mr + get_sym(Dr, i)
+    q00, q01, q02, q11, q12, q22 = inverse_sym(A[0, 0], A[0, 1], A[0, 2], A[1, 1], A[1, 2], A[2, 2], fr[0], fr[1],
+                                               fr[2])
+    o0, o1, o2 = sym(q00, q01, q02, q11, q12, q22, r_r[0], r_r[1], r_r[2])
+    z_r = wp.vec3(o0, o1, o2)
+    rt[i] = r_t
+    rr[i] = r_r
+    zt[i] = z_t
+    zr[i] = z_r
+    pt[i] = z_t
+    pr[i] = z_r
+    yt[i] = md * z_t
+    yr[i] = Mr * z_r
+    out[0, i] = p00
+    out[1, i] = p01
+    out[2, i] = p02
+    out[3, i] = p11
+    out[4, i] = p12
+    out[5, i] = p22
+    out[6, i] = q00
+    out[7, i] = q01
+    out[8, i] = q02
+    out[9, i] = q11
+    out[10, i] = q12
+    out[11, i] = q22
+    out[12, i] = md
+    out[13, i] = Mr[0, 0]
+    out[14, i] = Mr[0, 1]
+    out[15, i] = Mr[0, 2]
+    out[16, i] = Mr[1, 1]
+    out[17, i] = Mr[1, 2]
+    out[18, i] = Mr[2, 2]
+    part[i] = wp.dot(z_t, r_t) + wp.dot(z_r, r_r)
 
 
 @wp.kernel
@@ -116,9 +264,9 @@ def advance(coef: F1, pt: F1, pr: F1, yt: F1, yr: F1, xt: F1, xr: F1, rt: F1, rr
 
 
 @wp.kernel
-def direction(coef: F1, zt: F1, zr: F1, pt: F1, pr: F1, t00: F1, t01: F1, t02: F1, t11: F1, t12: F1, t22: F1,
-              r00: F1, r01: F1, r02: F1, r11: F1, r12: F1, r22: F1, yt: F1, yr: F1):
-    """beta = coef; p = z + beta p; y = M p."""
+def direction(coef: F1, zt: F1, zr: F1, pt: F1, pr: F1, mt: F1, r00: F1, r01: F1, r02: F1, r11: F1, r12: F1,
+              r22: F1, yt: F1, yr: F1):
+    """beta = coef; p = z + beta p; y = M p (Mt isotropic)."""
     i = wp.tid()
     i3 = 3 * i
     b = coef[i]
@@ -134,7 +282,10 @@ def direction(coef: F1, zt: F1, zr: F1, pt: F1, pr: F1, t00: F1, t01: F1, t02: F
     pr[i3] = o0
     pr[i3 + 1] = o1
     pr[i3 + 2] = o2
-    y0, y1, y2 = sym(t00[i], t01[i], t02[i], t11[i], t12[i], t22[i], p0, p1, p2)
+    md = mt[i]
+    y0 = md * p0
+    y1 = md * p1
+    y2 = md * p2
     v0, v1, v2 = sym(r00[i], r01[i], r02[i], r11[i], r12[i], r22[i], o0, o1, o2)
     yt[i3] = y0
     yt[i3 + 1] = y1
@@ -188,3 +339,10 @@ def reduce_beta(part: F1, nodes: int, bodies_per: int, scenes: int, cg: wp.array
     if cg[c, old] > 0.0:
         beta = s / cg[c, old]
     scene_fill(coef, nodes, bodies_per, scenes, c, beta)
+
+
+@wp.kernel
+def reduce_sum(part: F1, nodes: int, bodies_per: int, scenes: int, cg: wp.array2d(dtype=float), slot: int):
+    """Scene c's sum of part into cg[c, slot] (the first r.z)."""
+    c = wp.tid()
+    cg[c, slot] = scene_sum(part, nodes, bodies_per, scenes, c)
