@@ -9,7 +9,8 @@
     python benchmarks/bench_fast.py precision [--sizes 20]                    # error against cost, every solver swept
     python benchmarks/bench_fast.py subnormals [--size 50] [--laws SJ,CJ]     # flushing subnormals to zero, on and off
     python benchmarks/bench_fast.py profile  [--size 50] [--laws SJ,CJ] [--after 200] [--keep-subnormals]
-                                             [--links-in-one-kernel]      # kernel by kernel
+                                             [--links-in-one-kernel] [--scheme jacobi|cg] [--flat off]
+                                                                          # kernel by kernel
     python benchmarks/bench_fast.py friction [--size 20] [--laws CJ]          # both schemes' rest states, friction on
     and off
     python benchmarks/bench_fast.py split    [--sizes 20,50,100,316] [--laws SJ,CJ]  # split passes against one kernel
@@ -98,20 +99,22 @@ def subnormals(size: int, laws: list[str], steps: int = 300, rounds: int = 3) ->
 
 
 def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 50, rounds: int = 6, *,
-            after: int = 200, keep_subnormals: bool = False, one_kernel: bool = False) -> None:
+            after: int = 200, keep_subnormals: bool = False, one_kernel: bool = False, flat: bool = True) -> None:
     """Each kernel launch of one substep, after `after` steps (200: the cube resting on the sheet), replayed alone in a
     captured graph of `repeats` launches: the best of `rounds` replays, per launch, summed per kernel. A
     kernel replayed alone finds its data in cache, so the sum runs below a real substep's time; compare
     kernels with each other, and variants of a kernel in one process (this machine drifts by up to 2x).
     keep_subnormals: the run and the replays keep IEEE subnormals (flush_subnormals off), to see what they cost.
-    one_kernel: every link goes through forces.links (split_passes off), to compare with the split passes."""
+    one_kernel: every link goes through forces.links (split_passes off), to compare with the split passes.
+    flat = False: the general per-body kernels (flat_kernels off), to compare with vectorized/flat.py and cgnodes.py."""
     import warp as wp
 
     from springmesh.solvers.fast import FastSolver, common
 
     for law in laws:
         model = sm.build(bench.sheet(law, size))
-        options = replace(model.options.fast, flush_subnormals=not keep_subnormals, split_passes=not one_kernel)
+        options = replace(model.options.fast, flush_subnormals=not keep_subnormals, split_passes=not one_kernel,
+                          flat_kernels=flat)
         fs = FastSolver(model, options=options, device="cpu", scheme=scheme)
         fs.advance(after)
         launches = []
@@ -144,7 +147,7 @@ def profile(size: int, laws: list[str], scheme: str = "jacobi", repeats: int = 5
             wp.launch(common.restore_subnormals, 1, [saved], device="cpu")
         total = sum(cost.values())
         kept = ((", subnormals kept" if keep_subnormals else "")
-                + (", every link in forces.links" if one_kernel else ""))
+                + (", every link in forces.links" if one_kernel else "") + ("" if flat else ", general kernels"))
         print(f"{law} {size}x{size}, {scheme}, {fs.substeps} substeps of {fs.h * 1e3:.3g} ms, {fs.L} links, {fs.N} "
               f"nodes, "
               f"after {after} steps{kept}:")
@@ -228,6 +231,9 @@ def main() -> None:
     ap.add_argument("--keep-subnormals", action="store_true", help="profile: run and time with IEEE subnormals")
     ap.add_argument("--links-in-one-kernel", action="store_true",
                     help="profile: every link through forces.links, not split.py's vectorized passes")
+    ap.add_argument("--scheme", choices=["jacobi", "cg"], default="jacobi", help="profile: the scheme's substep")
+    ap.add_argument("--flat", choices=["on", "off"], default="on",
+                    help="profile: off: the general per-body kernels, not the vectorized flat ones")
     a = ap.parse_args()
     a.laws = a.laws or {"friction": "CJ"}.get(a.mode, "SJ,CJ")
     out = a.out / a.mode
@@ -262,7 +268,8 @@ def main() -> None:
         subnormals(a.size or 50, laws)
         return
     if a.mode == "profile":
-        profile(a.size or 50, laws, after=a.after, keep_subnormals=a.keep_subnormals, one_kernel=a.links_in_one_kernel)
+        profile(a.size or 50, laws, a.scheme, after=a.after, keep_subnormals=a.keep_subnormals,
+                one_kernel=a.links_in_one_kernel, flat=a.flat == "on")
         return
     accuracy(a.size or 20, laws, out)
 

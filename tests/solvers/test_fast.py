@@ -176,8 +176,8 @@ def test_split_passes_compute_what_the_one_kernel_pass_does(scheme, block, min_r
 @pytest.mark.parametrize("block", [None, 7])
 @pytest.mark.parametrize("min_run", [4, 12])
 def test_cg_product_over_runs_is_the_one_kernel_product(min_run, block):
-    """vectorized/matvec.links_run (the CG's J^T S J p over a run of links, node a's side in a second set that
-    cg_dot adds in) against cg.cg_matvec_links over every link, on the blocks a random state's link pass stores
+    """vectorized/matvec.links_run (the CG's J^T S J p over a run of links, each node's side into rows that the dot
+    pass adds in) against cg.cg_matvec_links over every link, on the blocks a random state's link pass stores
     and a random p: SpringJoints that turn their attachment, distance links and ConfigurableJoints with angular
     blocks, in runs of 4 links and more (every link of this sheet in a run) or of 12 (some links left to the
     general kernel), and in blocks of 7 links (the last one short). float32 sums in another order: 1e-5 of the
@@ -203,11 +203,13 @@ def test_cg_product_over_runs_is_the_one_kernel_product(min_run, block):
     out = []
     for launches in (plan, [(cg.cg_matvec_links, fs.L, [0, fs.l_a, fs.l_b, fs.cg_direction, fs.cg_scales,
                                                         fs.cg_arm, c.pt, c.pr, c.yt, c.yr])]):
-        for arr in (c.yt, c.yr, c.at, c.ar):
+        for arr in (c.yt, c.yr, c.sides):
             arr.zero_()
         for kernel, dim, args in launches:
             wp.launch(kernel, dim, args, device=fs.device)
-        out.append(np.concatenate([c.yt.numpy() + c.at.numpy(), c.yr.numpy() + c.ar.numpy()]))
+        sides = c.sides.numpy()
+        out.append(np.concatenate([c.yt.numpy() + (sides[0:3] + sides[6:9]).T,
+                                   c.yr.numpy() + (sides[3:6] + sides[9:12]).T]))
     got, want = out
     assert np.abs(want).max() > 1e-3
     np.testing.assert_allclose(got, want, atol=1e-5 * np.abs(want).max())

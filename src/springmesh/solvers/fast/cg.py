@@ -161,17 +161,21 @@ def cg_matvec_elements(kind: int, nodes: wp.array2d(dtype=int), st_g: wp.array2d
 @wp.kernel
 def cg_dot(free_t: wp.array(dtype=wp.vec3), free_r: wp.array(dtype=wp.vec3), motion: wp.array(dtype=int),
            spin: wp.array(dtype=int), pt: wp.array(dtype=wp.vec3), pr: wp.array(dtype=wp.vec3),
-           yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), at: wp.array(dtype=wp.vec3),
-           ar: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), slot: int):
-    """y += a (the link runs' a side, vectorized/matvec.py), a zeroed for the next product; then p.A p on the free
-    DOFs into cg[slot] (locked rows of y are left out)."""
+           yt: wp.array(dtype=wp.vec3), yr: wp.array(dtype=wp.vec3), sides: wp.array2d(dtype=float), runs: int,
+           scene: wp.array(dtype=int), cg: wp.array2d(dtype=float), slot: int):
+    """Where runs = 1, y += the link runs' sums (vectorized/matvec.SIDES), zeroed for the next product; then p.A p
+    on the free DOFs into cg[slot] (locked rows of y are left out)."""
     i = wp.tid()
-    y_t = yt[i] + at[i]
-    y_r = yr[i] + ar[i]
-    yt[i] = y_t
-    yr[i] = y_r
-    at[i] = wp.vec3(0.0)
-    ar[i] = wp.vec3(0.0)
+    y_t = yt[i]
+    y_r = yr[i]
+    if runs != 0:
+        y_t = y_t + (wp.vec3(sides[0, i], sides[1, i], sides[2, i]) + wp.vec3(sides[6, i], sides[7, i], sides[8, i]))
+        y_r = y_r + (wp.vec3(sides[3, i], sides[4, i], sides[5, i]) + wp.vec3(sides[9, i], sides[10, i],
+                                                                             sides[11, i]))
+        yt[i] = y_t
+        yr[i] = y_r
+        for k in range(12):
+            sides[k, i] = 0.0
     ft, fr = free_masks(free_t, free_r, motion, spin, i)
     wp.atomic_add(cg, scene[i], slot, wp.dot(pt[i], wp.cw_mul(y_t, ft)) + wp.dot(pr[i], wp.cw_mul(y_r, fr)))
 

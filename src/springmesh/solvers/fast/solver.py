@@ -159,15 +159,16 @@ def default_substeps(models: Model | list[Model], scheme: str) -> int:
 
 
 class _CGArrays:
-    """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p (y, and a: the
-    link runs' a side, vectorized/matvec.py), solution."""
+    """Work arrays of the CG scheme: inertia and inverse diagonal blocks, residual, direction, A p (y, and the link
+    runs' sums, vectorized/matvec.SIDES), solution."""
 
     def __init__(self, wp, count: int, device: str, scenes: int):
         for name in ("Mt", "Mr", "Pt", "Pr"):
             setattr(self, name, wp.zeros(count, dtype=wp.mat33, device=device))
-        for name in ("rt", "rr", "zt", "zr", "pt", "pr", "yt", "yr", "at", "ar", "xt", "xr"):
+        for name in ("rt", "rr", "zt", "zr", "pt", "pr", "yt", "yr", "xt", "xr"):
             setattr(self, name, wp.zeros(count, dtype=wp.vec3, device=device))
         self.s = wp.zeros((scenes, 4), dtype=float, device=device)
+        self.sides = wp.zeros((12, count), dtype=float, device=device)  # matvec.SIDES
         self.flat = None
         """vectorized/cgnodes' arguments (FastSolver._cg_flat_launches) with its rows, part and coef arrays"""
 
@@ -808,7 +809,8 @@ class FastSolver(Solver):
                 if k + 1 < self.cg_iterations:
                     wp.launch(cgnodes.direction, tot, direction, device=dev)
                 continue
-            wp.launch(cg.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, c.at, c.ar, self.a_scene, c.s, cg.PAP],
+            runs = int(any(kernel is not cg.cg_matvec_links for kernel, _, _ in self._cg_link_launches()))
+            wp.launch(cg.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, c.sides, runs, self.a_scene, c.s, cg.PAP],
                       device=dev)
             wp.launch(cg.cg_advance, tot, [c.Pt, c.Pr, *masks, self.a_scene, c.s, old, fresh, c.pt, c.pr, c.yt, c.yr,
                                            c.xt, c.xr, c.rt, c.rr, c.zt, c.zr], device=dev)
@@ -839,8 +841,8 @@ class FastSolver(Solver):
             c.rows = wp.zeros((ROWS, tot), dtype=float, device=self.device)
             c.part = wp.zeros(tot, dtype=float, device=self.device)
             c.coef = wp.zeros(tot, dtype=float, device=self.device)
-            f = {name: view(getattr(c, name), tot, 3) for name in ("pt", "pr", "yt", "yr", "at", "ar", "xt", "xr",
-                                                                     "rt", "rr", "zt", "zr")}
+            f = {name: view(getattr(c, name), tot, 3) for name in ("pt", "pr", "yt", "yr", "xt", "xr", "rt", "rr",
+                                                                     "zt", "zr")}
             R = [c.rows[k] for k in range(ROWS)]
             rows = lambda acc: [acc[k] for k in range(acc.shape[0])]  # noqa: E731
             J, ft0, ft1, ft2, fr0, fr1, fr2, g0, g1, g2 = self._node_rows if self.N else [None] * 10
@@ -854,7 +856,7 @@ class FastSolver(Solver):
                       self.v, self.w, c.rt, c.rr, c.zt, c.zr, c.pt, c.pr, c.yt, c.yr, c.rows, c.part]
             scenes = [c.part, self.n, self.nb, self.batch, c.s]
             c.flat = (nodes_t, nodes_r, bodies, scenes,
-                      [f["pt"], f["pr"], f["yt"], f["yr"], f["at"], f["ar"], c.part], scenes,
+                      [f["pt"], f["pr"], f["yt"], f["yr"], *rows(c.sides), c.part], scenes,
                       [c.coef, f["pt"], f["pr"], f["yt"], f["yr"], f["xt"], f["xr"], f["rt"], f["rr"], *R[0:12],
                        f["zt"], f["zr"], c.part], scenes,
                       [c.coef, f["zt"], f["zr"], f["pt"], f["pr"], R[12], *R[13:19], f["yt"], f["yr"]])
@@ -862,8 +864,8 @@ class FastSolver(Solver):
 
     def _cg_link_launches(self) -> list:
         """(kernel, threads, arguments) that add the links' J^T S J p into the CG's y: a split pass's run blocks
-        through vectorized/matvec.links_run (node a's side into cg.at, ar), every other range of links through
-        cg.cg_matvec_links; made once."""
+        through vectorized/matvec.links_run (into the rows cg.sides, which the dot pass adds in), every other range
+        of links through cg.cg_matvec_links; made once."""
         if self._cg_links is None:
             from . import cg
 
@@ -875,8 +877,8 @@ class FastSolver(Solver):
                 from .vectorized.matvec import links_run
                 from .vectorized.split import view
 
-                fp, fw, fyt, fyr, fat, far = (view(arr, arr.shape[0], 3)
-                                              for arr in (c.pt, c.pr, c.yt, c.yr, c.at, c.ar))
+                fp, fw = (view(arr, arr.shape[0], 3) for arr in (c.pt, c.pr))
+                sides = [c.sides[k] for k in range(c.sides.shape[0])]
                 fu, fs, fa = (view(arr, self.L, 3) for arr in (self.cg_direction, self.cg_scales, self.cg_arm))
                 for p_ in self.passes:
                     for first, n, _, _, run in p_.blocks:
@@ -885,8 +887,8 @@ class FastSolver(Solver):
                             continue
                         a0, b0 = run
                         plan.append((links_run, n, [fp[3 * a0:], fp[3 * b0:], fw[3 * a0:], fw[3 * b0:], fu[3 * first:],
-                                                    fs[3 * first:], fa[3 * first:], fat[3 * a0:], far[3 * a0:],
-                                                    fyt[3 * b0:], fyr[3 * b0:]]))
+                                                    fs[3 * first:], fa[3 * first:], *(row[a0:] for row in sides[:6]),
+                                                    *(row[b0:] for row in sides[6:])]))
                 rest = self.L_split
             else:
                 rest = 0

@@ -11,14 +11,14 @@ Here:
   (ROWS). With P' the masks drop out of the iteration: z = P' r is zero on the locked axes, so is
   p = z + beta p, and so the dot products p.A p and r.z take in no locked axis, as cg's masked ones do;
 * each pass writes its body's term of a dot product into `part`, and `reduce_sum`, `reduce_alpha` or
-  `reduce_beta` (one thread a scene, the scene's nodes then its bodies, the order the CPU's atomic adds take)
-  sums it and writes the scene's alpha or beta to each of its bodies (`coef`), which the next pass reads at
-  consecutive addresses;
-* `dot` (y += the link runs' a side, p.A p), `advance` (x, r, z = P' r, r.z) and `direction` (p = z + beta p,
-  then y = M p for the next product) read and write flat views.
+  `reduce_beta` (one thread a scene, its nodes then its bodies, each in eight interleaved sums) sums it and
+  writes the scene's alpha or beta to each of its bodies (`coef`), which the next pass reads at consecutive
+  addresses;
+* `dot` (y += the link runs' sums, matvec.SIDES, p.A p), `advance` (x, r, z = P' r, r.z) and `direction`
+  (p = z + beta p, then y = M p for the next product) read and write flat views.
 
 The solver uses them on the CPU (FastOptions.flat_kernels); on CUDA the atomic adds of cg.py cost nothing like
-a one-thread sum over a scene. The arithmetic is cg's, to the order of a block's products.
+a one-thread sum over a scene. The arithmetic is cg's, to the order of a block's products and of the sums.
 """
 
 from __future__ import annotations
@@ -213,20 +213,37 @@ def setup_bodies(first: int, mass: wp.array(dtype=float), inertia: wp.array(dtyp
 
 
 @wp.kernel
-def dot(pt: F1, pr: F1, yt: F1, yr: F1, at: F1, ar: F1, part: F1):
-    """y += a (zeroed for the next product); part = p.y."""
+def dot(pt: F1, pr: F1, yt: F1, yr: F1, at0: F1, at1: F1, at2: F1, ar0: F1, ar1: F1, ar2: F1, bt0: F1, bt1: F1,
+        bt2: F1, br0: F1, br1: F1, br2: F1, part: F1):
+    """y += the link runs' sums (vectorized/matvec.SIDES rows: a's side, b's side), zeroed for the next product;
+    part = p.y."""
     i = wp.tid()
     i3 = 3 * i
-    s = float(0.0)
-    for c in range(3):
-        t = yt[i3 + c] + at[i3 + c]
-        r = yr[i3 + c] + ar[i3 + c]
-        yt[i3 + c] = t
-        yr[i3 + c] = r
-        at[i3 + c] = 0.0
-        ar[i3 + c] = 0.0
-        s = s + pt[i3 + c] * t + pr[i3 + c] * r
-    part[i] = s
+    t0 = yt[i3] + (at0[i] + bt0[i])
+    t1 = yt[i3 + 1] + (at1[i] + bt1[i])
+    t2 = yt[i3 + 2] + (at2[i] + bt2[i])
+    r0 = yr[i3] + (ar0[i] + br0[i])
+    r1 = yr[i3 + 1] + (ar1[i] + br1[i])
+    r2 = yr[i3 + 2] + (ar2[i] + br2[i])
+    yt[i3] = t0
+    yt[i3 + 1] = t1
+    yt[i3 + 2] = t2
+    yr[i3] = r0
+    yr[i3 + 1] = r1
+    yr[i3 + 2] = r2
+    at0[i] = 0.0
+    at1[i] = 0.0
+    at2[i] = 0.0
+    ar0[i] = 0.0
+    ar1[i] = 0.0
+    ar2[i] = 0.0
+    bt0[i] = 0.0
+    bt1[i] = 0.0
+    bt2[i] = 0.0
+    br0[i] = 0.0
+    br1[i] = 0.0
+    br2[i] = 0.0
+    part[i] = (pt[i3] * t0 + pt[i3 + 1] * t1 + pt[i3 + 2] * t2) + (pr[i3] * r0 + pr[i3 + 1] * r1 + pr[i3 + 2] * r2)
 
 
 @wp.kernel
@@ -296,23 +313,63 @@ def direction(coef: F1, zt: F1, zr: F1, pt: F1, pr: F1, mt: F1, r00: F1, r01: F1
 
 
 @wp.func
+def range_sum(part: F1, lo: int, hi: int):
+    """part[lo:hi] summed in eight interleaved sums (eight chains of adds, not one: a float add's latency is what a
+    one-chain sum costs), added pairwise."""
+    s0 = float(0.0)
+    s1 = float(0.0)
+    s2 = float(0.0)
+    s3 = float(0.0)
+    s4 = float(0.0)
+    s5 = float(0.0)
+    s6 = float(0.0)
+    s7 = float(0.0)
+    k = lo
+    while k + 8 <= hi:
+        s0 = s0 + part[k]
+        s1 = s1 + part[k + 1]
+        s2 = s2 + part[k + 2]
+        s3 = s3 + part[k + 3]
+        s4 = s4 + part[k + 4]
+        s5 = s5 + part[k + 5]
+        s6 = s6 + part[k + 6]
+        s7 = s7 + part[k + 7]
+        k = k + 8
+    while k < hi:
+        s0 = s0 + part[k]
+        k = k + 1
+    return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+
+
+@wp.func
 def scene_sum(part: F1, nodes: int, bodies_per: int, scenes: int, c: int):
-    s = float(0.0)
-    for i in range(c * nodes, (c + 1) * nodes):
-        s = s + part[i]
     first = scenes * nodes + c * bodies_per
-    for i in range(first, first + bodies_per):
-        s = s + part[i]
-    return s
+    return range_sum(part, c * nodes, (c + 1) * nodes) + range_sum(part, first, first + bodies_per)
+
+
+@wp.func
+def range_fill(coef: F1, lo: int, hi: int, value: float):
+    k = lo
+    while k + 8 <= hi:  # eight stores a pass, which the CPU makes one
+        coef[k] = value
+        coef[k + 1] = value
+        coef[k + 2] = value
+        coef[k + 3] = value
+        coef[k + 4] = value
+        coef[k + 5] = value
+        coef[k + 6] = value
+        coef[k + 7] = value
+        k = k + 8
+    while k < hi:
+        coef[k] = value
+        k = k + 1
 
 
 @wp.func
 def scene_fill(coef: F1, nodes: int, bodies_per: int, scenes: int, c: int, value: float):
-    for i in range(c * nodes, (c + 1) * nodes):
-        coef[i] = value
+    range_fill(coef, c * nodes, (c + 1) * nodes, value)
     first = scenes * nodes + c * bodies_per
-    for i in range(first, first + bodies_per):
-        coef[i] = value
+    range_fill(coef, first, first + bodies_per, value)
 
 
 @wp.kernel
