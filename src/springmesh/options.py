@@ -103,9 +103,11 @@ class FastOptions:
     """On the CPU, flush subnormal floats to zero while stepping: faster, and the same D_mean to 6 digits."""
     split_passes: bool = True
     """Run the links of each law in three launches over flat float arrays (fast/vectorized/split.py), which the
-    CPU runs 8 links at a time; off: every link in the one general link kernel."""
+    CPU runs 8 links at a time, and on the cg scheme the product with their blocks over the same runs
+    (fast/vectorized/matvec.py); off: every link in the one general link kernel and product."""
     flat_kernels: bool = True
-    """Update nodes and predict poses on flat float arrays (fast/vectorized/flat.py) instead of vec3 arrays."""
+    """Update nodes and predict poses (fast/vectorized/flat.py), and on the cg scheme set up and iterate the
+    solve body by body (fast/vectorized/cgnodes.py), on flat float arrays instead of vec3 arrays."""
     cpu_block: int = 4096
     """Links per launch of a split pass on the CPU, so that a block's inputs and results (up to 228 bytes a link)
     stay in a core's L2 cache from gather to scatter."""
