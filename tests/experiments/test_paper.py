@@ -349,3 +349,19 @@ def test_a_relaxed_case_whose_nodes_jitter_settles_once_its_answer_stops_moving(
     assert drift["settled"] and drift["settle_time_s"] < 30.0
     assert abs(drift["d_mean_m"]) == pytest.approx(ref, rel=paper.REFERENCE_TOLERANCE)
     assert not residual["settled"] and residual["max_speed_m_per_s"] > 1e-4
+
+
+def test_the_report_header_counts_each_time_step_the_cases_ran_at(tmp_path):
+    """The protocol runs its wedged cases at a tenth of the step: the header named the first row's step alone
+    (dt 0.005 s for a run of 102 cases at 0.05 s), where it must say each with its count."""
+    def row(key, dt):
+        return {"key": key, "status": "ok", "error": None, "tags": {}, "params": {}, "metrics": {"d_mean_m": -0.1},
+                "info": {"solver": "fast", "dt_s": dt, "springmesh": "0.1.0", "git_commit": "abc"},
+                "scene": {"name": key}, "finished_at": 1_800_000_000.0}
+
+    rows = [row("wedged", 0.005)] + [row(f"c{k}", 0.05) for k in range(3)]
+    report.write_report(rows, tmp_path, title="t", paper_tables=False)
+    header = (tmp_path / "report.md").read_text()
+    assert "dt 0.05 s (3 cases), 0.005 s (1 case)" in header and "Solver fast," in header
+    report.write_report(rows[1:], tmp_path, title="t", paper_tables=False)
+    assert "Solver fast, dt 0.05 s;" in (tmp_path / "report.md").read_text()

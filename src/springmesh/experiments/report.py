@@ -673,15 +673,20 @@ def picture(rows: list[dict], state_dir: Path, path: Path) -> Path | None:
 # ------------------------------------------------------------------------------------------------
 
 
-def _commits(rows) -> str:
-    """The git commits the rows were run at: one, or each with its count when a database holds several
-    sittings (a resumed run records the commit it ran at)."""
+def _counted(rows, key: str, unit: str = "") -> str:
+    """The values of the rows' info[key]: one, or each with its count, the commonest first (a resumed run records
+    the commit it ran at; the wedged cases of the protocol run at a shorter step)."""
     from collections import Counter
 
-    counts = Counter(str((r.get("info") or {}).get("git_commit")) for r in rows)
+    counts = Counter(str((r.get("info") or {}).get(key)) for r in rows)
     if len(counts) <= 1:
-        return next(iter(counts), "None")
-    return ", ".join(f"{c} ({n} cases)" for c, n in counts.most_common())
+        return next(iter(counts), "None") + unit
+    return ", ".join(f"{c}{unit} ({n} case{'s' if n != 1 else ''})" for c, n in counts.most_common())
+
+
+def _commits(rows) -> str:
+    """The git commits the rows were run at (_counted)."""
+    return _counted(rows, "git_commit")
 
 
 def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | None = None,
@@ -707,7 +712,7 @@ def write_report(rows: list[dict], out: Path, *, title: str, state_dir: Path | N
     if command:
         w(f"Produced by `{command}`.")
     w(f"{len(recs)} cases: {len(ok)} finished ({len(unsettled)} of them not settled), {len(failed)} failed. "
-      f"Solver {info.get('solver')}, dt {info.get('dt_s')} s; springmesh {info.get('springmesh')}, "
+      f"Solver {_counted(rows, 'solver')}, dt {_counted(rows, 'dt_s', ' s')}; springmesh {info.get('springmesh')}, "
       f"git {_commits(rows)}; machine: {info.get('machine')}. "
       f"Grids are read as {paper.GRID_MEANING} (a 20x20 grid has 21x21 nodes).")
     note = relaxation_note(recs)
