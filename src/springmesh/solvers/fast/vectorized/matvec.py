@@ -3,14 +3,14 @@ at a time.
 
 cg.cg_matvec_links adds J^T S J p link by link, reading both ends' p through the link's ends and adding into both
 ends' y: LLVM vectorizes neither access (split.py says why), and on the paper's sheets that kernel was about
-two thirds of a CG iteration. Over a run of split.layout (link k joins nodes a0 + k and b0 + k) `links_run` does
-the same arithmetic reading p through flat float views starting at a0 and b0, and adds node a's side and node
-b's side into two sets of rows (SIDES: component by component, where the interleaved vec3 rows of y cost
-about twice as much to add into; two sets, since in one the views at a and at b would overlap and LLVM's
-run-time alias check would send the loop to scalar code); the dot pass adds both into y and zeroes them.
-Links outside long runs, and those of registered laws, keep cg_matvec_links over their range.
+half of a CG iteration (docs/fast-solver.md, "The cg substep"). Over a run of split.layout (link k joins nodes
+a0 + k and b0 + k) `links_run` does the same arithmetic reading p through flat float views starting at a0 and
+b0, and adds node a's side and node b's side into two sets of rows (SIDES: component by component, where the
+interleaved vec3 rows of y cost about twice as much to add into; two sets, since in one the views at a and at b
+would overlap and LLVM's run-time alias check would send the loop to scalar code); the dot pass adds both into y
+and zeroes them. Links outside long runs, and those of registered laws, keep cg_matvec_links over their range.
 
-The per-link arithmetic is cg_matvec_links' to round-off; the sums come in another order (a's side last).
+The per-link arithmetic is cg_matvec_links' to round-off; the sums come in another order (each side apart).
 """
 
 from __future__ import annotations
