@@ -222,13 +222,15 @@ def test_cg_flat_kernels_follow_the_general_ones(law):
     over the cube's landing (250 steps, the cube's contacts and the CJ sheet's turning nodes and angular blocks
     in the solve): the same positions to 1e-4 m and the same D_mean to 1e-4 of it in each scene (float32 products
     in another order, over 250 steps of a landing), and both scenes alike to the digit (each scene's sums its
-    own)."""
+    own). Runs of 4 links and more (min_run = 4), so that both paths add the link runs' sums (matvec.SIDES) into
+    y: cgnodes.dot, and cg.cg_dot where the CPU's runs meet the general per-body kernels."""
     model = sm.build(sheet_scene(law, 6))
     out = {}
     for flat in (True, False):
-        fs = FastSolver([model, model], options=dataclasses.replace(model.options.fast, flat_kernels=flat),
-                        scheme="cg")
+        options = dataclasses.replace(model.options.fast, flat_kernels=flat, min_run=4)  # runs: matvec.SIDES
+        fs = FastSolver([model, model], options=options, scheme="cg")
         assert (fs._cg_flat_launches() is not None) == flat
+        assert any(blk[4] is not None for p_ in fs.passes for blk in p_.blocks)
         fs.advance(250)
         out[flat] = fs.positions(), fs.metrics()[:, 0]
         assert fs.states()[0].body_contact_force[0, 1] > 1.0  # the cube is on the sheet

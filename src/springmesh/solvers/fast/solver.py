@@ -786,6 +786,7 @@ class FastSolver(Solver):
             wp.copy(c.pt, c.zt)
             wp.copy(c.pr, c.zr)
             wp.launch(cg.cg_matvec_diag, tot, [c.Mt, c.Mr, c.pt, c.pr, c.yt, c.yr], device=dev)
+        runs = int(any(kernel is not cg.cg_matvec_links for kernel, _, _ in self._cg_link_launches()))
         for k in range(self.cg_iterations):  # y = M p on entry: cg_direction leaves it
             old, fresh, spare = cg.rz_slots(k)
             for kernel, dim, args in self._cg_link_launches():
@@ -809,7 +810,6 @@ class FastSolver(Solver):
                 if k + 1 < self.cg_iterations:
                     wp.launch(cgnodes.direction, tot, direction, device=dev)
                 continue
-            runs = int(any(kernel is not cg.cg_matvec_links for kernel, _, _ in self._cg_link_launches()))
             wp.launch(cg.cg_dot, tot, [*masks, c.pt, c.pr, c.yt, c.yr, c.sides, runs, self.a_scene, c.s, cg.PAP],
                       device=dev)
             wp.launch(cg.cg_advance, tot, [c.Pt, c.Pr, *masks, self.a_scene, c.s, old, fresh, c.pt, c.pr, c.yt, c.yr,
@@ -870,8 +870,11 @@ class FastSolver(Solver):
             from . import cg
 
             c = self.cg
-            general = lambda first, n: (cg.cg_matvec_links, n, [first, self.l_a, self.l_b, self.cg_direction,  # noqa: E731
-                                                               self.cg_scales, self.cg_arm, c.pt, c.pr, c.yt, c.yr])
+
+            def general(first: int, n: int):
+                return cg.cg_matvec_links, n, [first, self.l_a, self.l_b, self.cg_direction, self.cg_scales,
+                                               self.cg_arm, c.pt, c.pr, c.yt, c.yr]
+
             plan = []
             if any(p_.has_runs for p_ in self.passes):
                 from .vectorized.matvec import links_run
